@@ -1,0 +1,207 @@
+"""``narrowspace`` command line: serve | plan | experiments | scenes | bench.
+
+Every expected failure (a bad scene, no path, an unwritable output) is one line on
+stderr and exit code 2, with no traceback and no output file written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from app.errors import NarrowspaceError, SceneError
+
+EXIT_USAGE = 2
+
+
+def _scene_arg(value: str | None) -> str | None:
+    """A scene argument is a file path or the name of a built-in scene."""
+    if value is None:
+        return None
+    from app.scene import builtin_scenes
+
+    if not Path(value).exists():
+        named = builtin_scenes()
+        key = value[:-5] if value.endswith(".yaml") else value
+        if key in named:
+            return named[key]
+    return value
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    from app.plan import Planner
+    from app.scene import load_scene
+
+    scene = load_scene(_scene_arg(args.scene), args.set or ())
+    planner = Planner(urdf_path=args.urdf)
+    p = planner.plan(scene)
+    outputs = []
+    if args.json or args.csv:
+        from app import trajectory as trajmod
+
+        if p.trajectory is None:
+            raise NarrowspaceError(f"no trajectory to export: {p.trajectory_error}")
+        if args.json:
+            doc = trajmod.trajectory_to_dict(
+                p.trajectory,
+                plan_info=p.info(),
+                scene_name=scene.name,
+                urdf_path=planner.robot.urdf_path,
+            )
+            trajmod.write_json(args.json, doc)
+            outputs.append(args.json)
+        if args.csv:
+            trajmod.write_csv(args.csv, p.trajectory)
+            outputs.append(args.csv)
+    con = Console(highlight=False)
+    c = "-" if p.C_used is None else f"{p.C_used:.6g}"
+    con.print(f"[bold]{scene.name}[/bold]  ({scene.source})")
+    con.print(
+        f"  method {scene.cost.method} (combine {scene.cost.combine}, C {c})   grid {scene.shape[0]}x{scene.shape[1]}"
+        f"   {scene.search.connectivity}-neighbour   epsilon {scene.search.heuristic_weight:g}"
+        f"   arm constraints {'on' if scene.search.arm_constraints else 'off'}"
+    )
+    con.print(f"  start cell {p.start_cell} -> goal cell {p.goal_cell}")
+    con.print(
+        f"  expansions {p.expansions}   path cells {len(p.path_cells)}   path length {p.path_length_m:.3f} m"
+        f"   path cost {p.path_cost:.4g}   min clearance {p.min_clearance_cells:g} cells"
+    )
+    if p.trajectory is not None:
+        t = p.trajectory
+        con.print(
+            f"  trajectory {t.duration_s:.2f} s, {len(t.times_s)} points, branch {t.branch},"
+            f" min whole-arm clearance {t.min_clearance_m * 1000:.1f} mm"
+        )
+    elif p.trajectory_error:
+        con.print(f"  no arm trajectory: {p.trajectory_error}")
+    con.print(f"  search {p.duration_s * 1e3:.3f} ms   plan {p.plan_time_s * 1e3:.1f} ms")
+    for o in outputs:
+        con.print(f"  wrote {o}")
+    return 0
+
+
+def _parse_sizes(text: str) -> list[int]:
+    try:
+        if ":" in text:
+            parts = [int(v) for v in text.split(":")]
+            lo, hi = parts[0], parts[1]
+            step = parts[2] if len(parts) > 2 else 2
+            sizes = list(range(lo, hi + 1, step))
+        else:
+            sizes = [int(v) for v in text.split(",")]
+    except ValueError:
+        raise SceneError(
+            "--sizes", f"must be LO:HI[:STEP] or a comma list of integers, got {text!r}"
+        ) from None
+    if not sizes or min(sizes) < 2:
+        raise SceneError("--sizes", f"needs grid sizes >= 2, got {text!r}")
+    return sizes
+
+
+def _cmd_experiments(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.progress import Progress
+
+    from app import experiments as ex
+    from app.plan import Planner
+    from app.scene import load_scene
+
+    sizes = _parse_sizes(args.sizes)
+    if args.repeats < 1:
+        raise SceneError("--repeats", f"must be an integer >= 1, got {args.repeats}")
+    scene = load_scene(_scene_arg(args.scene))
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise NarrowspaceError(f"--out: {out} exists and is not a directory")
+    planner = Planner()
+    con = Console(highlight=False)
+    with Progress(console=con, transient=True) as bar:
+        t1 = bar.add_task("Table 1 ", total=len(ex.METHODS) * args.repeats)
+        rows = ex.table1(scene, args.repeats, lambda k, n: bar.update(t1, completed=k), planner)
+        t8 = bar.add_task("Figure 8", total=len(sizes) * 2)
+        points = ex.figure8(
+            scene, sizes, progress=lambda k, n: bar.update(t8, completed=k), planner=planner
+        )
+    try:
+        paths = ex.write_outputs(out, rows, points)
+    except OSError as e:
+        raise NarrowspaceError(f"--out: cannot write to {out}: {e.strerror}") from None
+    print(ex.table1_markdown(rows))
+    for p in paths:
+        con.print(f"wrote {p}")
+    return 0
+
+
+def _cmd_scenes(args: argparse.Namespace) -> int:
+    from app.scene import builtin_scenes
+
+    for name, path in builtin_scenes().items():
+        print(f"{name}\t{path}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="narrowspace",
+        description="Obstacle-weighted A* path planning for a dual-arm robot in a narrow box.",
+    )
+    sub = ap.add_subparsers(dest="command")
+
+    pp = sub.add_parser(
+        "plan", help="plan a scene and print a summary; optionally export the trajectory"
+    )
+    pp.add_argument(
+        "scene", nargs="?", help="scene YAML file or built-in scene name (default: product_box)"
+    )
+    pp.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a scene key, e.g. obstacles[0].weight=2 or grid=[40,40] (repeatable)",
+    )
+    pp.add_argument("--json", metavar="OUT", help="write the trajectory as JSON")
+    pp.add_argument("--csv", metavar="OUT", help="write the trajectory as CSV")
+    pp.add_argument("--urdf", metavar="PATH", help="robot URDF (default: the built-in one)")
+    pp.set_defaults(func=_cmd_plan)
+
+    pe = sub.add_parser("experiments", help="reproduce the paper's Table 1 and Figure 8")
+    pe.add_argument("scene", nargs="?", help="scene (default: product_box)")
+    pe.add_argument(
+        "--out", default="experiments_out", help="output directory (default: experiments_out)"
+    )
+    pe.add_argument(
+        "--sizes",
+        default="10:40:2",
+        help="Figure 8 grid sizes, LO:HI[:STEP] or a list (default 10:40:2)",
+    )
+    pe.add_argument(
+        "--repeats", type=int, default=21, help="timing repeats per Table 1 method (default 21)"
+    )
+    pe.set_defaults(func=_cmd_experiments)
+
+    ps = sub.add_parser("scenes", help="list the built-in scenes")
+    ps.set_defaults(func=_cmd_scenes)
+    return ap
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    if args.command is None:
+        ap.print_help()
+        return 0
+    try:
+        return int(args.func(args))
+    except NarrowspaceError as e:
+        print(f"narrowspace: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,113 @@
+"""Cost fields G(i, j): the price of entering a cell (paper section 4).
+
+Three methods, one per experiment of section 4.2:
+
+- ``uniform``   Experiment 1: G = 1 on every free cell.
+- ``empirical`` Experiment 2: hand-set G (rings around obstacles, or a whole grid),
+                with G = 0 at the start and the goal as the paper does.
+- ``paper``     Experiment 3, equation (2): G = C / (omega_r * Dmin_r), combined over
+                the obstacles by ``max`` (the nearest-weighted obstacle decides) or ``sum``.
+
+Obstacle cells are ``inf`` in every field. Cells that only the arm rules out are not
+marked here: that is the planner's ``blocked`` mask.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+
+@dataclass(frozen=True)
+class CostField:
+    G: np.ndarray
+    """(nx, nz) float64 entering cost; inf on obstacle cells."""
+    C_used: float | None
+    """The C of equation (2) that was applied (auto or given); None for other methods."""
+
+
+def taxicab_distance(mask: np.ndarray) -> np.ndarray:
+    """(nx, nz) bool obstacle mask -> (nx, nz) float64 Dmin: the Manhattan distance in
+    cells from each cell to the nearest True cell (equation 1); 0 on the mask.
+
+    A mask with no True cell gives inf everywhere.
+    """
+    mask = np.asarray(mask, dtype=bool)
+    if not mask.any():
+        return np.full(mask.shape, np.inf)
+    # The taxicab chamfer transform is exact for the L1 metric, and the L1 distance to
+    # a set is a pure geometric quantity: other obstacles do not shadow it.
+    return ndimage.distance_transform_cdt(~mask, metric="taxicab").astype(np.float64)
+
+
+def distance_fields(masks: np.ndarray) -> np.ndarray:
+    """(q, nx, nz) bool -> (q, nx, nz) float64 Dmin_r for every obstacle r."""
+    return np.stack([taxicab_distance(m) for m in masks]) if len(masks) else np.zeros((0, 0, 0))
+
+
+def paper_cost(
+    dmin: np.ndarray,
+    weights: Sequence[float] | np.ndarray,
+    occupied: np.ndarray,
+    C: float | None = None,
+    combine: str = "max",
+) -> CostField:
+    """Equation (2). ``dmin`` (q, nx, nz), ``weights`` (q,), ``occupied`` (nx, nz) bool.
+
+    ``C=None`` picks the smallest C for which the minimum G over free cells is exactly 1
+    (the paper: "C is used to adjust the G value bigger than 1").
+    """
+    w = np.asarray(weights, dtype=np.float64).reshape(-1, 1, 1)
+    free = ~np.asarray(occupied, dtype=bool)
+    with np.errstate(divide="ignore"):
+        if combine == "max":
+            # max_r C / (w_r D_r) = C / min_r (w_r D_r)
+            denom = (w * dmin).min(axis=0)
+            shape_ = 1.0 / denom
+        elif combine == "sum":
+            shape_ = (1.0 / (w * dmin)).sum(axis=0)
+        else:
+            raise ValueError(f"combine must be 'max' or 'sum', got {combine!r}")
+    if C is None:
+        lo = shape_[free].min() if free.any() else 1.0
+        C = float(1.0 / lo)
+    G = np.where(free, C * shape_, np.inf)
+    return CostField(G, float(C))
+
+
+def uniform_cost(occupied: np.ndarray) -> CostField:
+    """Experiment 1: G = 1 on free cells."""
+    return CostField(np.where(np.asarray(occupied, dtype=bool), np.inf, 1.0), None)
+
+
+def empirical_cost(
+    dmin_nearest: np.ndarray,
+    occupied: np.ndarray,
+    start: tuple[int, int],
+    goal: tuple[int, int],
+    rings: Sequence[float] | None = None,
+    grid_rows_top_first: Sequence[Sequence[float]] | None = None,
+) -> CostField:
+    """Experiment 2: hand-set G.
+
+    ``rings[k]`` is G at Manhattan distance k + 1 from the nearest obstacle, 1 beyond;
+    or ``grid_rows_top_first``: nz rows of nx numbers, first row = highest z, as a person
+    writes the paper's figure 6. G = 0 at start and goal as in the paper.
+    """
+    occ = np.asarray(occupied, dtype=bool)
+    if grid_rows_top_first is not None:
+        rows = np.asarray(grid_rows_top_first, dtype=np.float64)
+        G = rows[::-1].T.copy()  # rows[0] is the top: j = nz - 1
+        if G.shape != occ.shape:
+            raise ValueError(f"empirical grid has shape {G.shape}, the grid is {occ.shape}")
+    else:
+        table = np.asarray(list(rings or ()) + [1.0], dtype=np.float64)
+        d = np.where(np.isfinite(dmin_nearest), dmin_nearest, len(table)).astype(np.int64)
+        G = table[np.clip(d - 1, 0, len(table) - 1)]
+    G = np.where(occ, np.inf, G)
+    G[start] = 0.0
+    G[goal] = 0.0
+    return CostField(G, None)

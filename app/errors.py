@@ -1,0 +1,39 @@
+"""Typed errors. Each carries a one-line message a user can act on.
+
+The CLI turns any :class:`NarrowspaceError` into one line on stderr and exit code 2;
+the browser app turns it into a notification and keeps the previous good state.
+"""
+
+from __future__ import annotations
+
+
+class NarrowspaceError(Exception):
+    """Base class of every error this package raises on purpose."""
+
+
+class SceneError(NarrowspaceError, ValueError):
+    """A scene document (or an override of one) is malformed.
+
+    The message starts with the key path, e.g. ``obstacles[2].weight: must be ...``.
+    """
+
+    def __init__(self, key: str, message: str) -> None:
+        self.key = key
+        self.reason = message
+        super().__init__(f"{key}: {message}" if key else message)
+
+
+class NoPathError(NarrowspaceError):
+    """The search exhausted every reachable cell without reaching the goal."""
+
+
+class IkError(NarrowspaceError):
+    """A cup position has no joint solution (out of reach or outside a joint limit)."""
+
+
+class RobotError(NarrowspaceError):
+    """The URDF is missing, unreadable, or lacks the joints the planner needs."""
+
+
+class ExportError(NarrowspaceError):
+    """A trajectory file could not be written or does not validate when read back."""

@@ -1,0 +1,105 @@
+"""The planning grid: metres <-> cells, and rectangles -> occupied cells.
+
+Cell (i, j) covers [x0 + i dx, x0 + (i+1) dx] x [z0 + j dz, z0 + (j+1) dz]; arrays are
+indexed ``[i, j]`` with shape (nx, nz): i along x, j along z.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+# Scene coordinates are written in decimal metres (0.35, 0.19, ...) that are not exact
+# in binary; without a tolerance an edge lying exactly on a cell boundary would
+# rasterize one cell too many, or a start at 0.15 would fall into the cell below.
+_EDGE_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class Grid:
+    origin_m: tuple[float, float]
+    """(x, z) of the lower-left corner of cell (0, 0), metres."""
+    size_m: tuple[float, float]
+    """(width along x, height along z), metres."""
+    shape: tuple[int, int]
+    """(nx, nz)."""
+
+    @property
+    def dx(self) -> float:
+        return self.size_m[0] / self.shape[0]
+
+    @property
+    def dz(self) -> float:
+        return self.size_m[1] / self.shape[1]
+
+    @property
+    def x_range(self) -> tuple[float, float]:
+        return (self.origin_m[0], self.origin_m[0] + self.size_m[0])
+
+    @property
+    def z_range(self) -> tuple[float, float]:
+        return (self.origin_m[1], self.origin_m[1] + self.size_m[1])
+
+    def contains(self, xz_m: tuple[float, float]) -> bool:
+        (x0, x1), (z0, z1) = self.x_range, self.z_range
+        return x0 <= xz_m[0] <= x1 and z0 <= xz_m[1] <= z1
+
+    def cell_of(self, xz_m: tuple[float, float]) -> tuple[int, int]:
+        """The cell containing a point (a point on a shared edge goes to the higher cell;
+        the plane's far edges belong to the last cells). Raises ValueError outside."""
+        if not self.contains(xz_m):
+            (x0, x1), (z0, z1) = self.x_range, self.z_range
+            raise ValueError(
+                f"({xz_m[0]:g}, {xz_m[1]:g}) m is outside the plane x [{x0:g}, {x1:g}], z [{z0:g}, {z1:g}]"
+            )
+        i = math.floor((xz_m[0] - self.origin_m[0]) / self.dx + _EDGE_TOL)
+        j = math.floor((xz_m[1] - self.origin_m[1]) / self.dz + _EDGE_TOL)
+        return (min(max(i, 0), self.shape[0] - 1), min(max(j, 0), self.shape[1] - 1))
+
+    def centres_of(self, cells: np.ndarray) -> np.ndarray:
+        """(k, 2) int cells -> (k, 2) float64 cell centres (x, z) in metres."""
+        cells = np.asarray(cells)
+        out = np.empty(cells.shape, dtype=np.float64)
+        out[..., 0] = self.origin_m[0] + (cells[..., 0] + 0.5) * self.dx
+        out[..., 1] = self.origin_m[1] + (cells[..., 1] + 0.5) * self.dz
+        return out
+
+    def centres(self) -> np.ndarray:
+        """(nx, nz, 2) float64: the centre (x, z) of every cell, metres."""
+        ii, jj = np.meshgrid(np.arange(self.shape[0]), np.arange(self.shape[1]), indexing="ij")
+        return self.centres_of(np.stack([ii, jj], axis=-1))
+
+    def cell_range(
+        self, rect_m: tuple[float, float, float, float] | np.ndarray
+    ) -> tuple[int, int, int, int]:
+        """Inclusive (i_lo, j_lo, i_hi, j_hi) of the cells a rectangle overlaps with positive
+        area, clipped to the grid; i_lo > i_hi (or j_lo > j_hi) when it overlaps none."""
+        xmin, zmin, xmax, zmax = (float(v) for v in rect_m)
+        x0, z0 = self.origin_m
+        i_lo = math.floor((xmin - x0) / self.dx + _EDGE_TOL)
+        i_hi = math.ceil((xmax - x0) / self.dx - _EDGE_TOL) - 1
+        j_lo = math.floor((zmin - z0) / self.dz + _EDGE_TOL)
+        j_hi = math.ceil((zmax - z0) / self.dz - _EDGE_TOL) - 1
+        return (
+            max(i_lo, 0),
+            max(j_lo, 0),
+            min(i_hi, self.shape[0] - 1),
+            min(j_hi, self.shape[1] - 1),
+        )
+
+
+def rasterize(grid: Grid, rects_m: np.ndarray) -> np.ndarray:
+    """Conservative rasterization: (q, 4) rectangles -> (q, nx, nz) bool masks.
+
+    A cell belongs to obstacle r when its square overlaps rectangle r with positive
+    area (touching along an edge or at a corner does not count).
+    """
+    rects_m = np.asarray(rects_m, dtype=np.float64).reshape(-1, 4)
+    masks = np.zeros((len(rects_m), *grid.shape), dtype=bool)
+    for r, rect in enumerate(rects_m):
+        i_lo, j_lo, i_hi, j_hi = grid.cell_range(rect)
+        if i_lo <= i_hi and j_lo <= j_hi:
+            masks[r, i_lo : i_hi + 1, j_lo : j_hi + 1] = True
+    return masks

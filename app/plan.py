@@ -1,0 +1,289 @@
+"""plan(scene) -> Plan: the one entry point that the CLI and the browser app call.
+
+Build, then solve: rasterize the obstacles, build the cost field, intersect with the
+arm's feasibility map, run weighted A*, then turn the cell path into a timed joint
+trajectory. :class:`Planner` keeps what a change does not invalidate (distance fields
+for a geometry, the feasibility map for a geometry and rail position), so dragging a
+weight slider redoes only the cost field, the search and the trajectory.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from app import cost as costmod
+from app.errors import IkError, NarrowspaceError, NoPathError, SceneError
+from app.grid import Grid, rasterize
+from app.scene import Scene
+from app.search import SearchResult, astar
+
+# The robot modules are imported lazily: the paper's experiments (arm_constraints off)
+# must not pay for loading a URDF.
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Everything that depends only on the grid and the obstacle rectangles."""
+
+    grid: Grid
+    masks: np.ndarray
+    """(q, nx, nz) bool, one conservative rasterization per obstacle."""
+    occupied: np.ndarray
+    """(nx, nz) bool, any obstacle."""
+    dmin: np.ndarray
+    """(q, nx, nz) float64, Dmin_r of equation (1) in cells."""
+    dmin_nearest: np.ndarray
+    """(nx, nz) float64, min_r Dmin_r: distance to the nearest obstacle in cells."""
+
+
+@dataclass(frozen=True)
+class Plan:
+    scene: Scene
+    geometry: Geometry
+    cost_field: np.ndarray
+    """(nx, nz) float64: the method's G, inf on obstacle cells (not on arm-only cells)."""
+    C_used: float | None
+    """C of equation (2) actually applied (None for uniform / empirical)."""
+    feasible: np.ndarray | None
+    """(nx, nz) bool arm feasibility map (None when arm constraints are off)."""
+    blocked: np.ndarray
+    """(nx, nz) bool: the mask the search actually used."""
+    start_cell: tuple[int, int]
+    goal_cell: tuple[int, int]
+    search: SearchResult
+    path_length_m: float
+    """Length of the polyline through the path's cell centres, metres."""
+    min_clearance_cells: float
+    """min over the path's cells of the Manhattan distance to the nearest obstacle."""
+    trajectory: Any
+    """app.trajectory.Trajectory, or None when no arm trajectory could be made."""
+    trajectory_error: str | None
+    """Why there is no trajectory (arm constraints off and the path is not arm-feasible)."""
+    plan_time_s: float
+    """Wall time of the whole plan() call, including cached steps' lookups."""
+
+    @property
+    def grid(self) -> Grid:
+        return self.geometry.grid
+
+    @property
+    def path_cells(self) -> np.ndarray:
+        """(k, 2) int64 cells of the path, start first."""
+        return self.search.path
+
+    @property
+    def path_cost(self) -> float:
+        return self.search.cost
+
+    @property
+    def expansions(self) -> int:
+        return self.search.expansions
+
+    @property
+    def duration_s(self) -> float:
+        """Search time (the paper's "duration time")."""
+        return self.search.duration_s
+
+    @property
+    def path_xz_m(self) -> np.ndarray:
+        """(k, 2) float64 cell centres of the path, metres."""
+        return self.grid.centres_of(self.search.path)
+
+    def info(self) -> dict[str, Any]:
+        """The ``plan`` block of the trajectory export (JSON-ready)."""
+        s = self.scene
+        traj = self.trajectory
+        return {
+            "method": s.cost.method,
+            "combine": s.cost.combine,
+            "weights": {o.name: o.weight for o in s.obstacles},
+            "C": self.C_used,
+            "grid": list(s.shape),
+            "connectivity": s.search.connectivity,
+            "heuristic_weight": s.search.heuristic_weight,
+            "arm_constraints": s.search.arm_constraints,
+            "start_cell": list(self.start_cell),
+            "goal_cell": list(self.goal_cell),
+            "path_cells": self.search.path.tolist(),
+            "path_cost": self.search.cost,
+            "path_length_m": self.path_length_m,
+            "expansions": self.search.expansions,
+            "search_time_s": self.search.duration_s,
+            "min_clearance_cells": self.min_clearance_cells,
+            "min_clearance_m": None if traj is None else float(traj.min_clearance_m),
+        }
+
+
+def build_geometry(grid: Grid, rects_m: np.ndarray) -> Geometry:
+    masks = rasterize(grid, rects_m)
+    dmin = costmod.distance_fields(masks)
+    return Geometry(grid, masks, masks.any(axis=0), dmin, dmin.min(axis=0))
+
+
+def build_cost_field(
+    scene: Scene, geom: Geometry, start: tuple[int, int], goal: tuple[int, int]
+) -> costmod.CostField:
+    spec = scene.cost
+    if spec.method == "uniform":
+        return costmod.uniform_cost(geom.occupied)
+    if spec.method == "empirical":
+        return costmod.empirical_cost(
+            geom.dmin_nearest, geom.occupied, start, goal, spec.rings, spec.empirical_grid
+        )
+    return costmod.paper_cost(geom.dmin, scene.weights, geom.occupied, spec.C, spec.combine)
+
+
+class Planner:
+    """Plans scenes, caching geometry and arm feasibility across calls. Thread-safe."""
+
+    def __init__(self, urdf_path: str | None = None, cache_size: int = 8) -> None:
+        self.urdf_path = urdf_path
+        self._robot: Any = None
+        self._lock = threading.Lock()
+        self._geoms: OrderedDict[Any, Geometry] = OrderedDict()
+        self._feas: OrderedDict[Any, Any] = OrderedDict()
+        self._size = cache_size
+
+    @property
+    def robot(self) -> Any:
+        """The carry arm read from the URDF (loaded on first use)."""
+        with self._lock:
+            if self._robot is None:
+                from app.kinematics import load_robot
+
+                self._robot = load_robot(self.urdf_path)
+            return self._robot
+
+    def _cached(self, store: OrderedDict[Any, Any], key: Any, make: Any) -> Any:
+        with self._lock:
+            if key in store:
+                store.move_to_end(key)
+                return store[key]
+        value = make()
+        with self._lock:
+            store[key] = value
+            while len(store) > self._size:
+                store.popitem(last=False)
+        return value
+
+    def geometry(self, scene: Scene) -> Geometry:
+        key = (scene.origin_m, scene.size_m, scene.shape, tuple(o.rect_m for o in scene.obstacles))
+        return self._cached(self._geoms, key, lambda: build_geometry(scene.grid, scene.rects_m))
+
+    def feasibility(self, scene: Scene) -> Any:
+        """The arm feasibility map for the scene's geometry and rail position (cached)."""
+        from app.collision import feasibility_map
+
+        robot = self.robot
+        key = (
+            scene.origin_m,
+            scene.size_m,
+            scene.shape,
+            tuple(o.rect_m for o in scene.obstacles),
+            scene.rail_m,
+        )
+        return self._cached(
+            self._feas,
+            key,
+            lambda: feasibility_map(robot, scene.grid.centres(), scene.rects_m, scene.rail_m),
+        )
+
+    def plan(self, scene: Scene, with_trajectory: bool = True) -> Plan:
+        """Plan one scene. Raises SceneError (bad start/goal), NoPathError.
+
+        ``with_trajectory=False`` stops after the search (the paper's experiments).
+        """
+        t0 = time.perf_counter()
+        geom = self.geometry(scene)
+        grid = geom.grid
+        start = scene.start.cell_in(grid)
+        goal = scene.goal.cell_in(grid)
+        field = build_cost_field(scene, geom, start, goal)
+        blocked = geom.occupied.copy()
+        feasible = None
+        if scene.search.arm_constraints:
+            fm = self.feasibility(scene)
+            feasible = np.asarray(fm.feasible, dtype=bool)
+            for key, cell in (("start", start), ("goal", goal)):
+                if not feasible[cell]:
+                    raise SceneError(
+                        key,
+                        f"cell {cell} is not reachable by the carry arm without collision "
+                        f"({_why_infeasible(fm, cell)}); pick another cell or set "
+                        "search.arm_constraints: false",
+                    )
+            blocked |= ~feasible
+        costs = np.where(blocked, np.inf, field.G)
+        try:
+            result = astar(
+                costs, start, goal, scene.search.connectivity, scene.search.heuristic_weight
+            )
+        except NoPathError as e:
+            why = " with the arm's feasibility map" if scene.search.arm_constraints else ""
+            raise NoPathError(f"{e}{why}") from None
+        xz = grid.centres_of(result.path)
+        length = float(np.linalg.norm(np.diff(xz, axis=0), axis=1).sum())
+        clearance = float(geom.dmin_nearest[result.path[:, 0], result.path[:, 1]].min())
+        traj, traj_err = (
+            self._trajectory(scene, xz, feasible is not None)
+            if with_trajectory
+            else (None, "not requested")
+        )
+        return Plan(
+            scene,
+            geom,
+            field.G,
+            field.C_used,
+            feasible,
+            blocked,
+            start,
+            goal,
+            result,
+            length,
+            clearance,
+            traj,
+            traj_err,
+            time.perf_counter() - t0,
+        )
+
+    def _trajectory(self, scene: Scene, xz: np.ndarray, must: bool) -> tuple[Any, str | None]:
+        from app.trajectory import build_trajectory
+
+        try:
+            traj = build_trajectory(
+                self.robot,
+                xz,
+                scene.rail_m,
+                scene.rects_m,
+                smoothing=scene.trajectory.smoothing,
+                max_acceleration=scene.trajectory.max_acceleration,
+            )
+        except (IkError, NarrowspaceError) as e:
+            if must or isinstance(e, SceneError):
+                raise
+            return None, str(e)
+        return traj, None
+
+
+def _why_infeasible(fm: Any, cell: tuple[int, int]) -> str:
+    reason = getattr(fm, "reason", None)
+    if reason is not None:
+        try:
+            return str(reason(cell))
+        except Exception:  # a diagnostic must never hide the real error
+            pass
+    return "out of reach, outside a joint limit, or the arm would hit an obstacle"
+
+
+_default = Planner()
+
+
+def plan(scene: Scene, planner: Planner | None = None, with_trajectory: bool = True) -> Plan:
+    """Plan a scene with the built-in robot (or the given planner and its caches)."""
+    return (planner or _default).plan(scene, with_trajectory)
