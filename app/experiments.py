@@ -58,7 +58,10 @@ def paper_setting(scene: Scene, method: str, size: int | None = None) -> Scene:
     )
     shape = scene.shape if size is None else (size, size)
     return dataclasses.replace(
-        scene, shape=shape, search=search, cost=dataclasses.replace(scene.cost, method=method)
+        scene,
+        shape=shape,
+        search=search,
+        cost=dataclasses.replace(scene.cost, method=method),  # type: ignore[arg-type]
     )
 
 

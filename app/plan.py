@@ -123,7 +123,7 @@ class Plan:
 def build_geometry(grid: Grid, rects_m: np.ndarray) -> Geometry:
     masks = rasterize(grid, rects_m)
     dmin = costmod.distance_fields(masks)
-    return Geometry(grid, masks, masks.any(axis=0), dmin, dmin.min(axis=0))
+    return Geometry(grid, masks, np.asarray(masks.any(axis=0)), dmin, np.asarray(dmin.min(axis=0)))
 
 
 def build_cost_field(

@@ -456,7 +456,7 @@ def parse_scene(doc: object, source: str = "<scene>") -> Scene:
                 f"{_show(list(o.rect_m))} lies entirely outside the plane "
                 f"x [{grid.x_range[0]:g}, {grid.x_range[1]:g}], z [{grid.z_range[0]:g}, {grid.z_range[1]:g}]",
             )
-    occupied = masks.any(axis=0)
+    occupied = np.asarray(masks.any(axis=0))
 
     # start / goal
     ends = []

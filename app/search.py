@@ -103,10 +103,7 @@ def _astar_kernel(costs, si, sj, gi, gj, conn8, eps, hmin, slack):
     heap[3] = float(start)
     size = 1
     seq = 1
-    if conn8:
-        nnb = 8
-    else:
-        nnb = 4
+    nnb = 8 if conn8 else 4
     dis = np.array([1, -1, 0, 0, 1, 1, -1, -1], dtype=np.int64)
     djs = np.array([0, 0, 1, -1, 1, -1, 1, -1], dtype=np.int64)
     expansions = 0
@@ -260,7 +257,7 @@ def _walk_back(parent: np.ndarray, start: int, goal: int, nz: int) -> np.ndarray
 def path_cost(costs: np.ndarray, path: np.ndarray) -> float:
     """The cost of a given path under the same rules as :func:`astar` (for checks)."""
     total = 0.0
-    for a, b in zip(path[:-1], path[1:]):
+    for a, b in zip(path[:-1], path[1:], strict=True):
         step = _SQRT2 if abs(int(a[0]) - int(b[0])) + abs(int(a[1]) - int(b[1])) == 2 else 1.0
         total += step * float(costs[int(b[0]), int(b[1])])
     return total
