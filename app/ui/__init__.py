@@ -1,0 +1,1 @@
+"""Browser UI of narrowspace (viser)."""

@@ -1,0 +1,358 @@
+"""Server-side hardening of the viser server that narrowspace's browser app runs on.
+
+Call :func:`harden` right after creating the server::
+
+    server = viser.ViserServer(host="127.0.0.1", port=port)
+    harden(server, allowed_hosts=user_hosts)   # before adding any GUI or scene content
+    server.gui.configure_theme(..., show_share_button=False)   # every later call too
+
+What it does (viser 1.1.1, websockets 16):
+
+1. **Share tunnel off.** viser lets *any* connected client send ``ShareUrlRequest``, which
+   opens a tunnel to a public relay (``share.viser.studio``). :func:`harden` replaces the
+   server-side handlers for ``ShareUrlRequest`` / ``ShareUrlDisconnect`` with ones that
+   only log, makes ``server.request_share_url()`` raise :class:`ShareTunnelDisabledError`,
+   and replaces viser's tunnel factory (``viser._viser.ViserTunnel``) with one that
+   refuses to construct. The factory is replaced as soon as this module is imported, so
+   it also covers the deprecated ``ViserServer(share=True)`` as long as this module was
+   imported first. It also hides the Share button.
+2. **Origin and Host checks.** viser serves the page and the websocket on one port
+   through a ``websockets`` server with no Origin check. :func:`harden` wraps that
+   server's ``process_request`` hook so that every request (websocket handshake or plain
+   HTTP GET) is answered ``403 Forbidden`` unless
+
+   * its ``Host`` header is one of this server's own ``host:port`` pairs (loopback names,
+     the bound host, and ``allowed_hosts``, all with the real port), which stops DNS
+     rebinding, and
+   * its ``Origin`` header, if any, is ``http://`` plus one of those same ``host:port``
+     pairs, which stops foreign web pages from opening the websocket (cross-site
+     websocket hijacking).
+
+   A request with **no** Origin header is let through on purpose. Browsers always send
+   Origin on websocket handshakes (and on cross-origin requests), so a request without
+   one is not a web page acting for the user. It comes from a local non-browser client,
+   such as our own Python tests, which could send any header it liked anyway.
+   ``Origin: null`` (sandboxed iframes, ``file://`` pages) is refused.
+
+Not protected: any local process or user on this machine can still connect (there is no
+authentication), and if the app binds a non-loopback host, anyone on the network who
+sends a matching Host header can too. No TLS. Plain HTTP GETs with no Origin (top-level
+navigation) are checked on Host only.
+
+If a viser upgrade moves the internals this relies on, :func:`harden` raises
+:class:`ViserInternalsChanged` (and stops the server) instead of running unprotected;
+``tests/test_security.py`` checks the same internals.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import gc
+import http
+import ipaddress
+import logging
+from collections.abc import Awaitable, Callable, Sequence
+from typing import Any, NoReturn
+
+import viser
+import viser._messages
+import viser._viser
+import websockets.asyncio.server
+from viser import infra
+from websockets.asyncio.server import ServerConnection
+from websockets.http11 import Request, Response
+
+__all__ = [
+    "LOOPBACK_HOSTS",
+    "REVIEWED_VISER_VERSION",
+    "ShareTunnelDisabledError",
+    "ViserInternalsChanged",
+    "harden",
+]
+
+logger = logging.getLogger(__name__)
+
+#: The viser version whose internals this module was written against.
+REVIEWED_VISER_VERSION = "1.1.1"
+
+#: Host names that always count as "this server" (with the server's real port).
+LOOPBACK_HOSTS: tuple[str, ...] = ("127.0.0.1", "localhost", "::1")
+
+_WILDCARD_HOSTS = frozenset({"", "0.0.0.0", "::", "*"})
+_RECHECK = "re-check app/ui/security.py"
+
+ProcessRequest = Callable[[ServerConnection, Request], Any]
+
+
+class ViserInternalsChanged(RuntimeError):
+    """A viser/websockets internal that :func:`harden` hooks is missing or changed."""
+
+
+class ShareTunnelDisabledError(RuntimeError):
+    """The viser share tunnel is disabled in narrowspace."""
+
+
+def _internals_changed(what: str) -> NoReturn:
+    raise ViserInternalsChanged(f"viser internals changed: {what}; {_RECHECK}")
+
+
+# --------------------------------------------------------------------------------------
+# Share tunnel
+# --------------------------------------------------------------------------------------
+
+
+class _RefusedTunnel:
+    """Stands in for ``viser._tunnel.ViserTunnel``: refuses to construct."""
+
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        logger.warning("Refused to create a viser share tunnel (disabled in narrowspace)")
+        raise ShareTunnelDisabledError("the viser share tunnel is disabled in narrowspace")
+
+
+def _install_tunnel_refuser(*, strict: bool) -> None:
+    """Replace viser's tunnel factory for the whole process (idempotent)."""
+    current = getattr(viser._viser, "ViserTunnel", None)
+    if current is _RefusedTunnel:
+        return
+    if not isinstance(current, type):
+        if strict:
+            _internals_changed("viser._viser.ViserTunnel is not a class")
+        return
+    viser._viser.ViserTunnel = _RefusedTunnel  # type: ignore[misc,assignment]
+
+
+def _refuse_share_request(client_id: int, message: object) -> None:
+    logger.warning(
+        "Refused ShareUrlRequest from client %s: the share tunnel is disabled", client_id
+    )
+
+
+def _ignore_share_disconnect(client_id: int, message: object) -> None:
+    logger.debug("Ignored ShareUrlDisconnect from client %s", client_id)
+
+
+def _refused_request_share_url(verbose: bool = True) -> str | None:
+    logger.warning("Refused request_share_url(): the share tunnel is disabled")
+    raise ShareTunnelDisabledError("the viser share tunnel is disabled in narrowspace")
+
+
+def _disable_share_tunnel(server: viser.ViserServer, ws: infra.WebsockServer) -> None:
+    _install_tunnel_refuser(strict=True)
+    replacements: tuple[tuple[type[Any], Callable[[int, object], None]], ...] = (
+        (viser._messages.ShareUrlRequest, _refuse_share_request),
+        (viser._messages.ShareUrlDisconnect, _ignore_share_disconnect),
+    )
+    for message_cls, replacement in replacements:
+        if message_cls not in ws._incoming_handlers:
+            _internals_changed(f"no handler registered for {message_cls.__name__}")
+        # Swap the whole list in one assignment: no moment where viser's handler and
+        # ours coexist, and the event loop (which snapshots the list) sees old or new.
+        ws._incoming_handlers[message_cls] = [replacement]
+    # viser's handler lambda looks up ``self.request_share_url`` at call time, so this
+    # instance override also covers a viser handler that somehow got re-registered.
+    setattr(server, "request_share_url", _refused_request_share_url)  # noqa: B010
+    server.gui.configure_theme(show_share_button=False)
+
+
+# --------------------------------------------------------------------------------------
+# Host / Origin checks
+# --------------------------------------------------------------------------------------
+
+
+def _normalize_host(host: str) -> str:
+    """Lower-case a host name; put IPv6 literals in brackets. Raise on ports or junk."""
+    name = host.strip().lower()
+    if name.startswith("[") and name.endswith("]"):
+        name = name[1:-1]
+    if name in _WILDCARD_HOSTS:
+        raise ValueError(f"allowed host {host!r} is a wildcard, not a host name")
+    if any(c in name for c in "/@?#[] \t") or name.startswith("."):
+        raise ValueError(f"allowed host {host!r} must be a bare host name or IP address")
+    if ":" in name:
+        try:
+            return f"[{ipaddress.IPv6Address(name).compressed}]"
+        except ValueError:
+            raise ValueError(
+                f"allowed host {host!r} must not include a port (the real port is added)"
+            ) from None
+    return name
+
+
+class _Policy:
+    """The exact ``Host`` and ``Origin`` header values this server accepts."""
+
+    def __init__(self, hosts: Sequence[str], port: int) -> None:
+        self.port = port
+        host_values: set[str] = set()
+        for host in hosts:
+            name = _normalize_host(host)
+            host_values.add(f"{name}:{port}")
+            if port == 80:  # Browsers omit the default port.
+                host_values.add(name)
+        self.host_values = frozenset(host_values)
+        self.origin_values = frozenset(f"http://{value}" for value in host_values)
+
+    def refusal_reason(self, request: Request) -> str | None:
+        """Why this request must be refused, or None if it may go through."""
+        hosts = request.headers.get_all("Host")
+        if len(hosts) != 1:
+            return f"expected one Host header, got {len(hosts)}"
+        if hosts[0].strip().lower() not in self.host_values:
+            return f"Host {hosts[0][:100]!r} is not this server"
+        origins = request.headers.get_all("Origin")
+        if not origins:
+            return None  # Not a browser page: see the module docstring.
+        if len(origins) > 1:
+            return f"expected at most one Origin header, got {len(origins)}"
+        if origins[0].strip().lower() not in self.origin_values:
+            return f"Origin {origins[0][:100]!r} is not this server"
+        return None
+
+
+class _RequestFilter:
+    """Replacement for the websockets server's ``process_request`` hook."""
+
+    def __init__(self, inner: ProcessRequest | None, policy: _Policy) -> None:
+        self.inner = inner
+        self.policy = policy
+
+    def __call__(
+        self, connection: ServerConnection, request: Request
+    ) -> Response | None | Awaitable[Response | None]:
+        reason = self.policy.refusal_reason(request)
+        if reason is not None:
+            kind = "websocket handshake" if "Sec-WebSocket-Key" in request.headers else "request"
+            logger.warning("Refused %s for %r: %s", kind, request.path[:100], reason)
+            return connection.respond(http.HTTPStatus.FORBIDDEN, "Forbidden\n")
+        if self.inner is None:
+            return None
+        return self.inner(connection, request)
+
+
+def _find_websockets_server(
+    loop: asyncio.AbstractEventLoop, port: int
+) -> websockets.asyncio.server.Server:
+    """The websockets ``Server`` viser runs on ``loop``.
+
+    viser keeps it only in a local variable of ``WebsockServer._background_worker``, so it
+    is found among live objects: the one ``websockets.asyncio.server.Server`` whose event
+    loop is viser's background loop and whose sockets listen on ``port``.
+    """
+    found = [
+        obj
+        for obj in gc.get_objects()
+        if isinstance(obj, websockets.asyncio.server.Server) and getattr(obj, "loop", None) is loop
+    ]
+    if len(found) != 1:
+        _internals_changed(
+            f"expected one websockets.asyncio.server.Server on viser's event loop, "
+            f"found {len(found)}"
+        )
+    ws_server = found[0]
+    ports = {sock.getsockname()[1] for sock in ws_server.sockets}
+    if ports != {port}:
+        _internals_changed(f"websockets server listens on {sorted(ports)}, not on {port}")
+    if not hasattr(ws_server, "process_request") or not isinstance(ws_server.handlers, dict):
+        _internals_changed("websockets Server has no process_request / handlers attributes")
+    return ws_server
+
+
+def _install_request_filter(ws: infra.WebsockServer, policy: _Policy) -> None:
+    loop = getattr(ws, "_background_event_loop", None)
+    if not isinstance(loop, asyncio.AbstractEventLoop) or not loop.is_running():
+        _internals_changed("WebsockServer._background_event_loop is not a running loop")
+
+    async def install() -> int:
+        # Runs on viser's event loop, so no handshake can start half-way through.
+        ws_server = _find_websockets_server(loop, policy.port)
+        current = ws_server.process_request
+        first_time = not isinstance(current, _RequestFilter)
+        inner: ProcessRequest | None = (
+            current.inner if isinstance(current, _RequestFilter) else current
+        )
+        if inner is not None and getattr(inner, "__name__", None) != "viser_http_server":
+            _internals_changed(f"unexpected process_request {inner!r}")
+        ws_server.process_request = _RequestFilter(inner, policy)
+        dropped = 0
+        if first_time:
+            # Connections accepted before the swap already captured the old hook (or
+            # passed it): drop them. Browsers reconnect and are checked this time.
+            for connection in list(ws_server.handlers):
+                connection.transport.abort()
+                dropped += 1
+        return dropped
+
+    dropped = asyncio.run_coroutine_threadsafe(install(), loop).result(timeout=10.0)
+    if dropped:
+        logger.warning("Dropped %d connection(s) opened before harden()", dropped)
+
+
+# --------------------------------------------------------------------------------------
+# Entry point
+# --------------------------------------------------------------------------------------
+
+
+def _websock_server(server: viser.ViserServer) -> infra.WebsockServer:
+    ws = getattr(server, "_websock_server", None)
+    if not isinstance(ws, infra.WebsockServer):
+        _internals_changed("ViserServer._websock_server is not a viser.infra.WebsockServer")
+    if not isinstance(getattr(ws, "_incoming_handlers", None), dict):
+        _internals_changed("WebsockServer._incoming_handlers is not a dict")
+    return ws
+
+
+def harden(server: viser.ViserServer, *, allowed_hosts: Sequence[str] = ()) -> None:
+    """Lock down a freshly created :class:`viser.ViserServer` (see the module docstring).
+
+    Args:
+        server: the server, created with ``host="127.0.0.1"`` unless the user asked
+            for another address. Call this right after creating it.
+        allowed_hosts: extra host names or IP addresses (no scheme, no port) under which
+            the user opens the page, e.g. ``["mybox.local"]``. Loopback names and the
+            bound host are always allowed, with the server's real port.
+
+    Raises:
+        ValueError: an entry of ``allowed_hosts`` is not a bare host name.
+        ViserInternalsChanged: viser's internals no longer match; the server has been
+            stopped, because running it unprotected is worse than not running it.
+    """
+    if isinstance(allowed_hosts, str):
+        raise TypeError("allowed_hosts must be a sequence of host names, not a string")
+    if viser.__version__ != REVIEWED_VISER_VERSION:
+        logger.warning(
+            "viser %s is not the reviewed version %s: %s",
+            viser.__version__,
+            REVIEWED_VISER_VERSION,
+            _RECHECK,
+        )
+    extra_hosts = [_normalize_host(host) for host in allowed_hosts]  # ValueError first.
+    try:
+        ws = _websock_server(server)
+        bound_host = server.get_host()
+        hosts = [*LOOPBACK_HOSTS, *extra_hosts]
+        if bound_host.strip("[]").lower() in _WILDCARD_HOSTS:
+            logger.warning(
+                "viser listens on all interfaces (%r): anyone on the network can connect "
+                "by sending an allowed Host header; there is no authentication",
+                bound_host,
+            )
+        else:
+            hosts.append(bound_host)
+        policy = _Policy(hosts, server.get_port())
+        _disable_share_tunnel(server, ws)
+        _install_request_filter(ws, policy)
+    except ViserInternalsChanged:
+        logger.error("viser internals changed: stopping the server instead of running it open")
+        try:
+            server.stop()
+        except Exception:
+            logger.exception("could not stop the viser server")
+        raise
+    logger.info(
+        "viser server hardened: share tunnel off, Host/Origin allowed for %s",
+        sorted(policy.host_values),
+    )
+
+
+# Refuse tunnels from the moment this module is imported (covers ViserServer(share=True)).
+_install_tunnel_refuser(strict=False)
