@@ -6,6 +6,9 @@ Call :func:`harden` right after creating the server::
     harden(server, allowed_hosts=user_hosts)   # before adding any GUI or scene content
     server.gui.configure_theme(..., show_share_button=False)   # every later call too
 
+``harden`` itself calls ``configure_theme(show_share_button=False)``, which resets every
+other theme option, so the app's own ``configure_theme`` must come after it.
+
 What it does (viser 1.1.1, websockets 16):
 
 1. **Share tunnel off.** viser lets *any* connected client send ``ShareUrlRequest``, which
@@ -37,7 +40,8 @@ What it does (viser 1.1.1, websockets 16):
 Not protected: any local process or user on this machine can still connect (there is no
 authentication), and if the app binds a non-loopback host, anyone on the network who
 sends a matching Host header can too. No TLS. Plain HTTP GETs with no Origin (top-level
-navigation) are checked on Host only.
+navigation) are checked on Host only. The page must be opened on the server's own port:
+an SSH/port forward to a *different* local port is refused (Host/Origin port mismatch).
 
 If a viser upgrade moves the internals this relies on, :func:`harden` raises
 :class:`ViserInternalsChanged` (and stops the server) instead of running unprotected;
