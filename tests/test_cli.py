@@ -1,0 +1,81 @@
+"""The command line: summaries, overrides, exit codes and one-line errors."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from app.cli import main
+
+
+def run(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "app.cli", *args], capture_output=True, text=True, timeout=300
+    )
+
+
+def test_plan_paper_setting_prints_a_summary(capsys):
+    assert main(["plan", "--set", "search.arm_constraints=false", "--set", "grid=[24,24]"]) == 0
+    out = capsys.readouterr().out
+    assert "product box" in out and "grid 24x24" in out and "expansions" in out
+    assert "path length" in out and " m " in out
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (
+            ["plan", "--set", "obstacles[2].weight=-2"],
+            "obstacles[2].weight: must be a finite number > 0, got -2",
+        ),
+        (["plan", "--set", "grid=[0,20]"], "grid[0]: must be an integer >= 2"),
+        (["plan", "--set", "cost.methd=paper"], "did you mean 'method'"),
+        (["plan", "no_such_scene.yaml"], "does not exist"),
+        (["plan", "--set", "goal=[0.37,0.3]"], "inside obstacle"),
+        (["experiments", "--sizes", "a:b"], "--sizes"),
+    ],
+)
+def test_errors_are_one_line_with_exit_code_2_and_write_nothing(tmp_path, args, words):
+    out = tmp_path / "out.json"
+    r = run(*args, *(["--json", str(out)] if args[0] == "plan" else []))
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+    assert words in r.stderr
+    assert not out.exists()
+
+
+def test_walled_off_goal_is_no_path_exit_2(tmp_path):
+    r = run(
+        "plan",
+        "--set",
+        "search.arm_constraints=false",
+        "--set",
+        "obstacles[3].rect=[0.3,0.55,1.05,1.0]",
+    )
+    assert r.returncode == 2 and "no path" in r.stderr and r.stderr.count("\n") == 1
+
+
+def test_builtin_scene_by_name_and_scenes_listing(capsys):
+    assert main(["scenes"]) == 0
+    listing = capsys.readouterr().out
+    assert "product_box" in listing and "tight_gap" in listing
+    assert main(["plan", "tight_gap", "--set", "search.arm_constraints=false"]) == 0
+    assert "tight gap" in capsys.readouterr().out
+
+
+def test_experiments_command_on_a_small_size_range(tmp_path):
+    out = tmp_path / "exp"
+    r = run("experiments", "--out", str(out), "--sizes", "10:14:2", "--repeats", "2")
+    assert r.returncode == 0, r.stderr
+    assert {p.name for p in out.iterdir()} == {
+        "table1.md",
+        "table1.csv",
+        "figure8.csv",
+        "figure8.png",
+    }
+    assert "A* with mathematical G(i, j)" in (out / "table1.md").read_text()
+    lines = (out / "figure8.csv").read_text().strip().splitlines()
+    assert lines[0] == "size,method,expansions,path_cells" and len(lines) == 1 + 3 * 2
+    assert (out / "figure8.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -1,0 +1,86 @@
+"""Cost fields against a brute-force evaluation of the paper's equations (1) and (2)."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
+
+from app.cost import empirical_cost, paper_cost, taxicab_distance, uniform_cost
+
+
+def brute_dmin(mask: np.ndarray) -> np.ndarray:
+    """Equation (1): min over obstacle cells of |i - a| + |j - b|, by enumeration."""
+    cells = np.argwhere(mask)
+    out = np.zeros(mask.shape)
+    for i, j in itertools.product(range(mask.shape[0]), range(mask.shape[1])):
+        out[i, j] = np.min(np.abs(cells[:, 0] - i) + np.abs(cells[:, 1] - j))
+    return out
+
+
+masks_strategy = (
+    st.integers(1, 4)
+    .flatmap(
+        lambda q: hnp.arrays(bool, st.tuples(st.just(q), st.integers(2, 9), st.integers(2, 9)))
+    )
+    .filter(lambda m: all(mm.any() for mm in m) and not m.any(axis=0).all())
+)
+
+
+@given(masks_strategy, st.data())
+def test_paper_cost_matches_brute_force_formula(masks, data):
+    q = len(masks)
+    weights = data.draw(st.lists(st.floats(0.1, 10.0), min_size=q, max_size=q))
+    C = data.draw(st.one_of(st.none(), st.floats(0.01, 100.0)))
+    combine = data.draw(st.sampled_from(["max", "sum"]))
+    dmin = np.stack([taxicab_distance(m) for m in masks])
+    for r in range(q):
+        np.testing.assert_array_equal(dmin[r], brute_dmin(masks[r]))
+    occ = masks.any(axis=0)
+    field = paper_cost(dmin, weights, occ, C, combine)
+    # brute force, cell by cell
+    terms = {}
+    for i, j in itertools.product(range(occ.shape[0]), range(occ.shape[1])):
+        if occ[i, j]:
+            continue
+        t = [1.0 / (weights[r] * dmin[r, i, j]) for r in range(q)]
+        terms[i, j] = max(t) if combine == "max" else sum(t)
+    C_expect = 1.0 / min(terms.values()) if C is None else C
+    assert field.C_used == pytest.approx(C_expect, rel=1e-12)
+    for (i, j), t in terms.items():
+        assert field.G[i, j] == pytest.approx(C_expect * t, rel=1e-12)
+    assert np.isinf(field.G[occ]).all()
+    if C is None:
+        assert field.G[~occ].min() == pytest.approx(1.0, rel=1e-12)
+
+
+def test_auto_C_max_is_the_largest_weighted_distance():
+    mask = np.zeros((1, 5, 1), dtype=bool)
+    mask[0, 0, 0] = True
+    field = paper_cost(np.stack([taxicab_distance(mask[0])]), [2.0], mask[0])
+    assert field.C_used == 8.0  # furthest cell at distance 4, weight 2
+    np.testing.assert_allclose(field.G[1:, 0], [4.0, 2.0, 8 / 6, 1.0])
+
+
+def test_uniform_is_one_on_free_cells():
+    occ = np.array([[True, False], [False, False]])
+    G = uniform_cost(occ).G
+    assert np.isinf(G[0, 0]) and (G[~occ] == 1.0).all()
+
+
+def test_empirical_rings_and_zero_at_start_and_goal():
+    occ = np.zeros((6, 1), dtype=bool)
+    occ[0, 0] = True
+    field = empirical_cost(taxicab_distance(occ), occ, (5, 0), (4, 0), rings=[8, 4, 2])
+    np.testing.assert_array_equal(field.G[:, 0], [np.inf, 8, 4, 2, 0, 0])
+
+
+def test_empirical_grid_is_written_top_row_first():
+    occ = np.zeros((3, 2), dtype=bool)
+    rows = [[1, 2, 3], [4, 5, 6]]  # top row (j = 1) first
+    G = empirical_cost(np.ones((3, 2)), occ, (0, 0), (2, 1), grid_rows_top_first=rows).G
+    assert G[1, 1] == 2 and G[1, 0] == 5 and G[0, 0] == 0 and G[2, 1] == 0
