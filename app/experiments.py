@@ -41,6 +41,8 @@ class Table1Row:
     path_cost: float
     min_clearance_cells: float
     """Smallest Manhattan distance (cells) from a path cell to the nearest obstacle."""
+    mean_clearance_cells: float
+    """Mean of that distance over the path's cells: how far the path keeps off overall."""
 
 
 @dataclass(frozen=True)
@@ -93,6 +95,7 @@ def table1(
                 p.path_length_m,
                 p.path_cost,
                 p.min_clearance_cells,
+                float(p.geometry.dmin_nearest[p.path_cells[:, 0], p.path_cells[:, 1]].mean()),
             )
         )
     return rows
@@ -120,13 +123,14 @@ def figure8(
 def table1_markdown(rows: Sequence[Table1Row]) -> str:
     lines = [
         "| Method | Duration (ms, median) | Expansions (ours) | Steps (paper) | Path cells | "
-        "Path length (m) | Path cost | Min clearance (cells) |",
+        "Path length (m) | Path cost | Min / mean clearance (cells) |",
         "|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
         lines.append(
             f"| {LABELS[r.method]} | {r.duration_s * 1e3:.3f} | {r.expansions} | {PAPER_TABLE1[r.method][1]} | "
-            f"{r.path_cells} | {r.path_length_m:.3f} | {r.path_cost:.2f} | {r.min_clearance_cells:g} |"
+            f"{r.path_cells} | {r.path_length_m:.3f} | {r.path_cost:.2f} | "
+            f"{r.min_clearance_cells:g} / {r.mean_clearance_cells:.2f} |"
         )
     return "\n".join(lines) + "\n"
 
