@@ -1,0 +1,61 @@
+"""plan(): the one entry point, its caches and its contract with the search."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from app.errors import NoPathError
+from app.plan import Planner, build_cost_field, plan
+from app.scene import load_scene
+from app.search import astar, path_cost
+
+
+def paper_only(**over):
+    return load_scene(
+        None, ["search.arm_constraints=false", *(f"{k}={v}" for k, v in over.items())]
+    )
+
+
+def test_plan_result_matches_a_direct_search_on_its_cost_field():
+    p = plan(paper_only(), with_trajectory=False)
+    assert p.cost_field.shape == (20, 20) and p.blocked.shape == (20, 20)
+    assert np.isinf(p.cost_field[p.geometry.occupied]).all()
+    assert np.isfinite(p.cost_field[~p.geometry.occupied]).all()
+    assert p.C_used is not None and p.cost_field[~p.geometry.occupied].min() == pytest.approx(1.0)
+    r = astar(np.where(p.blocked, np.inf, p.cost_field), p.start_cell, p.goal_cell)
+    assert r.cost == pytest.approx(p.path_cost, rel=1e-12)
+    assert path_cost(p.cost_field, p.path_cells) == pytest.approx(p.path_cost, rel=1e-12)
+    assert p.expansions == r.expansions and len(p.path_cells) == len(r.path)
+    steps = np.linalg.norm(np.diff(p.path_xz_m, axis=0), axis=1)
+    assert p.path_length_m == pytest.approx(steps.sum())
+
+
+def test_weight_change_reuses_the_cached_geometry():
+    planner = Planner()
+    a = planner.plan(paper_only(), with_trajectory=False)
+    b = planner.plan(paper_only(**{"obstacles[0].weight": 9}), with_trajectory=False)
+    assert a.geometry is b.geometry
+    assert not np.array_equal(a.cost_field, b.cost_field)
+    c = planner.plan(paper_only(grid="[30,30]"), with_trajectory=False)
+    assert c.geometry is not a.geometry and c.cost_field.shape == (30, 30)
+
+
+def test_each_method_builds_its_own_field():
+    s = paper_only()
+    geom = Planner().geometry(s)
+    st, go = s.start.cell_in(s.grid), s.goal.cell_in(s.grid)
+    for method in ("uniform", "empirical", "paper"):
+        sc = dataclasses.replace(s, cost=dataclasses.replace(s.cost, method=method))
+        f = build_cost_field(sc, geom, st, go)
+        assert np.isinf(f.G[geom.occupied]).all()
+        if method == "empirical":
+            assert f.G[st] == 0 and f.G[go] == 0
+
+
+def test_a_walled_off_goal_raises_no_path():
+    s = paper_only(**{"obstacles[3].rect": "[0.3,0.55,1.05,1.0]"})
+    with pytest.raises(NoPathError, match="no path"):
+        plan(s, with_trajectory=False)
