@@ -39,144 +39,213 @@ class SearchResult:
     """(nx, nz) bool: the cells expanded (closed) by this search."""
 
 
-# Heap entries are stored interleaved in one float64 array, 4 slots each:
-# (f, h, seq, node). Ordering by (f, h, seq): lowest f, then the node nearer the goal
-# (fewer expansions on plateaus of equal f), then first pushed, which makes ties
-# deterministic. seq and node are integers < 2**53, exact in float64.
-_SLOTS = 4
+# Memory layout (what makes the kernel fast; see /work/shared/PERF-NOTES.md):
+#
+# - The grid is padded with a border of blocked cells and its row stride W is a power of
+#   two >= nz + 1, so a neighbour is p +- 1 or p +- W with no bounds check, and a node's
+#   row and column are a shift and a mask, not a division.
+# - Entering cost and g of a cell sit side by side in one float64 array (``cg[2p]``,
+#   ``cg[2p + 1]``): a relaxation touches one cache line, not two.
+# - A closed node's g is set to -inf, and a blocked cell's cost is inf, so the one test
+#   ``g(u) + c(v) < g(v)`` rejects blocked, closed and non-improving neighbours alike.
+# - The open list is a binary heap of 2 float64 slots per entry, (f, key) with
+#   key = tie * 2**32 + p. Ordering by (f, key) means lowest f, then the node nearer the
+#   goal (fewer expansions on plateaus of equal f), then the lower node index: a total
+#   order, so ties are deterministic. key < 2**53 is exact in float64. Each node is
+#   pushed at most once per neighbour, so the heap is allocated at that bound once
+#   (untouched pages cost nothing) and never grows.
+# - Every index is uint64: numba then emits no negative-index wraparound checks. Mixing
+#   int64 and uint64 in numba gives float64, hence the explicit constants.
+_TWO32 = 4294967296.0
 
 
 @nb.njit(cache=True, inline="always")
-def _less(heap, a, b):
-    ia = a * _SLOTS
-    ib = b * _SLOTS
-    if heap[ia] != heap[ib]:
-        return heap[ia] < heap[ib]
-    if heap[ia + 1] != heap[ib + 1]:
-        return heap[ia + 1] < heap[ib + 1]
-    return heap[ia + 2] < heap[ib + 2]
+def _sift_down(heap, size):
+    """Remove the root of a heap that now holds ``size`` entries (the last one moves)."""
+    one = np.uint64(1)
+    two = np.uint64(2)
+    f = heap[two * size]
+    key = heap[two * size + one]
+    pos = np.uint64(0)
+    n2 = two * size
+    while True:
+        child = two * pos + two
+        if child >= n2:
+            break
+        c2 = child + two
+        if c2 < n2:
+            fa = heap[c2]
+            fb = heap[child]
+            if fa < fb or (fa == fb and heap[c2 + one] < heap[child + one]):
+                child = c2
+        fc = heap[child]
+        kc = heap[child + one]
+        if fc < f or (fc == f and kc < key):
+            heap[pos] = fc
+            heap[pos + one] = kc
+            pos = child
+        else:
+            break
+    heap[pos] = f
+    heap[pos + one] = key
 
 
 @nb.njit(cache=True, inline="always")
-def _swap(heap, a, b):
-    ia = a * _SLOTS
-    ib = b * _SLOTS
-    for k in range(_SLOTS):
-        t = heap[ia + k]
-        heap[ia + k] = heap[ib + k]
-        heap[ib + k] = t
+def _sift_up(heap, pos, f, key):
+    """Insert (f, key) at entry ``pos`` (the new last entry) and restore heap order."""
+    one = np.uint64(1)
+    two = np.uint64(2)
+    zero = np.uint64(0)
+    while pos > zero:
+        par = (pos - one) >> one
+        fp = heap[two * par]
+        if f < fp or (f == fp and key < heap[two * par + one]):
+            heap[two * pos] = fp
+            heap[two * pos + one] = heap[two * par + one]
+            pos = par
+        else:
+            break
+    heap[two * pos] = f
+    heap[two * pos + one] = key
 
 
 @nb.njit(cache=True)
-def _heuristic(i, j, gi, gj, conn8, hmin, slack):
-    di = abs(i - gi)
-    dj = abs(j - gj)
+def _layout(costs, shift, si, sj, gi, gj):
+    """(nx, nz) costs -> (cg, bad, hmin): the padded interleaved (cost, g) array, True
+    if a cost is NaN or negative, and the smallest cost of a free cell other than the
+    start and the goal (0 if there is none). One pass over the input."""
+    nx, nz = costs.shape
+    W = np.int64(1) << shift
+    n = (nx + 2) * W
+    cg = np.full(2 * n, np.inf)
+    bad = False
+    m = np.inf
+    for i in range(nx):
+        base = 2 * (i + 1) * W
+        for j in range(nz):
+            c = costs[i, j]
+            if not (c >= 0.0):
+                bad = True
+            if c < m and not ((i == si and j == sj) or (i == gi and j == gj)):
+                m = c
+            cg[base + 2 * j] = c
+    return cg, bad, (m if m < np.inf else 0.0)
+
+
+@nb.njit(cache=True, inline="always")
+def _h(v, sh, mask, pgi, gj, conn8, hmin, slack):
+    """(h, tie) of padded node v: h = max(0, hmin * Manhattan (octile) distance - slack),
+    tie an integer increasing with that distance."""
+    vi = v >> sh
+    vj = v & mask
+    di = np.int64(vi - pgi if vi > pgi else pgi - vi)
+    dj = np.int64(vj - gj if vj > gj else gj - vj)
     if conn8:
         lo = min(di, dj)
-        d = (max(di, dj) - lo) + 1.4142135623730951 * lo
+        d = float(max(di, dj) - lo) + 1.4142135623730951 * float(lo)
+        tie = np.int64(d * 1024.0)
     else:
-        d = float(di + dj)
+        tie = di + dj
+        d = float(tie)
     h = hmin * d - slack
-    return h if h > 0.0 else 0.0
+    return (h if h > 0.0 else 0.0), tie
 
 
 @nb.njit(cache=True)
-def _astar_kernel(costs, si, sj, gi, gj, conn8, eps, hmin, slack):
-    """Returns (found, cost, expansions, parent (N,) int64, closed (N,) bool)."""
-    nx, nz = costs.shape
-    n = nx * nz
-    flat = costs.ravel()
-    g = np.full(n, np.inf)
-    parent = np.full(n, -1, dtype=np.int64)
-    closed = np.zeros(n, dtype=np.bool_)
-    cap = 1024
-    heap = np.empty(cap * _SLOTS, dtype=np.float64)
-    size = 0
-    seq = 0
-    start = si * nz + sj
-    goal = gi * nz + gj
-    g[start] = 0.0
-    h0 = _heuristic(si, sj, gi, gj, conn8, hmin, slack)
-    heap[0] = eps * h0
-    heap[1] = h0
-    heap[2] = 0.0
-    heap[3] = float(start)
-    size = 1
-    seq = 1
+def _astar_kernel(cg, nx, shift, start, goal, conn8, eps, hmin, slack):
+    """A* on the padded layout. Returns (found, cost, expansions, parent (n,) uint32)."""
+    zero = np.uint64(0)
+    one = np.uint64(1)
+    two = np.uint64(2)
+    sh = np.uint64(shift)
+    W = one << sh
+    mask = W - one
+    low = np.uint64(0xFFFFFFFF)
+    n = np.uint64(nx + 2) * W
+    parent = np.empty(n, dtype=np.uint32)
     nnb = 8 if conn8 else 4
-    dis = np.array([1, -1, 0, 0, 1, 1, -1, -1], dtype=np.int64)
-    djs = np.array([0, 0, 1, -1, 1, -1, 1, -1], dtype=np.int64)
+    heap = np.empty(2 * (nnb * n + 1), dtype=np.float64)
+    start = np.uint64(start)
+    goal = np.uint64(goal)
+    pgi = goal >> sh
+    gj = goal & mask
+    inf = np.inf
+    cg[two * start + one] = 0.0
+    h0, t0 = _h(start, sh, mask, pgi, gj, conn8, hmin, slack)
+    heap[0] = eps * h0
+    heap[1] = float(t0) * _TWO32 + float(np.int64(start))
+    size = one
+    orth = (W, zero - W, one, zero - one)
+    diag = ((W, one), (W, zero - one), (zero - W, one), (zero - W, zero - one))
     expansions = 0
-    while size > 0:
-        # pop
-        u = np.int64(heap[3])
-        size -= 1
-        if size > 0:
-            for k in range(_SLOTS):
-                heap[k] = heap[size * _SLOTS + k]
-            pos = 0
-            while True:
-                left = 2 * pos + 1
-                if left >= size:
-                    break
-                best = left
-                right = left + 1
-                if right < size and _less(heap, right, left):
-                    best = right
-                if _less(heap, best, pos):
-                    _swap(heap, best, pos)
-                    pos = best
-                else:
-                    break
-        if closed[u]:
-            continue
-        closed[u] = True
+    while size > zero:
+        u = np.uint64(np.int64(heap[1])) & low
+        size -= one
+        if size > zero:
+            _sift_down(heap, size)
+        gu = cg[two * u + one]
+        if gu == -inf:
+            continue  # a stale entry of a node already closed
+        cg[two * u + one] = -inf
         expansions += 1
         if u == goal:
-            return True, g[goal], expansions, parent, closed
-        ui = u // nz
-        uj = u - ui * nz
-        gu = g[u]
-        for k in range(nnb):
-            vi = ui + dis[k]
-            vj = uj + djs[k]
-            if vi < 0 or vi >= nx or vj < 0 or vj >= nz:
-                continue
-            v = vi * nz + vj
-            c = flat[v]
-            if c == np.inf or closed[v]:
-                continue
-            if k >= 4:
+            return True, gu, expansions, parent
+        for a in orth:
+            v = u + a
+            ng = gu + cg[two * v]
+            # false for a blocked v (ng = inf), a closed v (g = -inf), or no improvement
+            if ng < cg[two * v + one]:
+                cg[two * v + one] = ng
+                parent[v] = np.uint32(u)
+                h, tie = _h(v, sh, mask, pgi, gj, conn8, hmin, slack)
+                _sift_up(heap, size, ng + eps * h, float(tie) * _TWO32 + float(np.int64(v)))
+                size += one
+        if conn8:
+            for a, b in diag:
                 # no corner cutting: both orthogonal neighbours must be free
-                if flat[ui * nz + vj] == np.inf or flat[vi * nz + uj] == np.inf:
+                if cg[two * (u + a)] == inf or cg[two * (u + b)] == inf:
                     continue
-                c = c * 1.4142135623730951
-            ng = gu + c
-            if ng < g[v]:
-                g[v] = ng
-                parent[v] = u
-                h = _heuristic(vi, vj, gi, gj, conn8, hmin, slack)
-                if size == cap:
-                    bigger = np.empty(2 * cap * _SLOTS, dtype=np.float64)
-                    bigger[: cap * _SLOTS] = heap
-                    heap = bigger
-                    cap *= 2
-                base = size * _SLOTS
-                heap[base] = ng + eps * h
-                heap[base + 1] = h
-                heap[base + 2] = float(seq)
-                heap[base + 3] = float(v)
-                seq += 1
-                pos = size
-                size += 1
-                while pos > 0:
-                    par = (pos - 1) // 2
-                    if _less(heap, pos, par):
-                        _swap(heap, pos, par)
-                        pos = par
-                    else:
-                        break
-    return False, np.inf, expansions, parent, closed
+                v = u + a + b
+                ng = gu + cg[two * v] * 1.4142135623730951
+                if ng < cg[two * v + one]:
+                    cg[two * v + one] = ng
+                    parent[v] = np.uint32(u)
+                    h, tie = _h(v, sh, mask, pgi, gj, conn8, hmin, slack)
+                    _sift_up(heap, size, ng + eps * h, float(tie) * _TWO32 + float(np.int64(v)))
+                    size += one
+    return False, inf, expansions, parent
+
+
+@nb.njit(cache=True)
+def _unpad(cg, parent, nx, nz, shift, start, goal, found):
+    """(path (k, 2) int64 start first, expanded (nx, nz) bool) from the padded arrays."""
+    W = np.int64(1) << shift
+    mask = W - 1
+    expanded = np.empty((nx, nz), dtype=np.bool_)
+    for i in range(nx):
+        base = 2 * ((i + 1) * W)
+        for j in range(nz):
+            expanded[i, j] = cg[base + 2 * j + 1] == -np.inf
+    if not found:
+        return np.empty((0, 2), dtype=np.int64), expanded
+    k = 1
+    p = goal
+    while p != start:
+        p = np.int64(parent[p])
+        k += 1
+    path = np.empty((k, 2), dtype=np.int64)
+    p = goal
+    for m in range(k - 1, -1, -1):
+        path[m, 0] = (p >> shift) - 1
+        path[m, 1] = p & mask
+        if m > 0:
+            p = np.int64(parent[p])
+    return path, expanded
+
+
+def _shift_for(nz: int) -> int:
+    """log2 of the padded row stride: the smallest power of two >= nz + 1."""
+    return max(1, int(nz).bit_length())
 
 
 def heuristic_scale(
@@ -188,16 +257,46 @@ def heuristic_scale(
     goal enters at least d such cells but the last (the goal). When the goal is cheaper
     than hmin (empirical G = 0 there), lowering h by one step of the difference keeps the
     last edge consistent. The start may be cheaper too, but g(start) = 0 is final at
-    once, so edges into it never matter.
+    once, so edges into it never matter. (:func:`astar` computes the same in its
+    compiled layout pass; this is the readable reference.)
     """
     free = np.isfinite(costs)
     saved = costs[start], costs[goal]
     free[start] = False
     free[goal] = False
     hmin = float(costs[free].min()) if free.any() else 0.0
-    step = _SQRT2 if conn8 else 1.0
-    slack = step * max(0.0, hmin - float(saved[1]))
-    return hmin, slack
+    return hmin, _slack(hmin, float(saved[1]), conn8)
+
+
+def _slack(hmin: float, goal_cost: float, conn8: bool) -> float:
+    return (_SQRT2 if conn8 else 1.0) * max(0.0, hmin - goal_cost)
+
+
+def _check(
+    costs: np.ndarray, cells: dict[str, tuple[int, int]], connectivity: int
+) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """Validate the input (except NaN / negative costs, which the layout pass finds)."""
+    costs = np.ascontiguousarray(costs, dtype=np.float64)
+    if costs.ndim != 2:
+        raise ValueError(f"costs must be a 2-D array, got shape {costs.shape}")
+    if connectivity not in (4, 8):
+        raise ValueError(f"connectivity must be 4 or 8, got {connectivity}")
+    nx, nz = costs.shape
+    if (nx + 2) << _shift_for(nz) >= 2**31:
+        raise ValueError(f"a {nx}x{nz} grid is too large for the search (int32 node indices)")
+    out = []
+    for name, cell in cells.items():
+        c = (int(cell[0]), int(cell[1]))
+        if not (0 <= c[0] < nx and 0 <= c[1] < nz):
+            raise ValueError(f"{name} {c} is outside the {nx}x{nz} grid")
+        if not costs[c] < np.inf:  # also catches NaN; the layout pass reports it below
+            if np.isnan(costs[c]):
+                raise ValueError(
+                    "costs must be >= 0 or inf (blocked); found NaN or a negative value"
+                )
+            raise NoPathError(f"{name} cell {c} is blocked")
+        out.append(c)
+    return costs, out
 
 
 def astar(
@@ -214,44 +313,29 @@ def astar(
     whose cost is at most epsilon times the optimum. Raises NoPathError when the goal
     cannot be reached, ValueError on malformed input.
     """
-    costs = np.ascontiguousarray(costs, dtype=np.float64)
-    if costs.ndim != 2:
-        raise ValueError(f"costs must be a 2-D array, got shape {costs.shape}")
-    if np.isnan(costs).any() or (costs < 0).any():
-        raise ValueError("costs must be >= 0 or inf (blocked); found NaN or a negative value")
-    if connectivity not in (4, 8):
-        raise ValueError(f"connectivity must be 4 or 8, got {connectivity}")
     if not (math.isfinite(heuristic_weight) and heuristic_weight >= 1.0):
         raise ValueError(f"heuristic_weight must be a finite number >= 1, got {heuristic_weight}")
+    costs, (s, t) = _check(costs, {"start": start, "goal": goal}, connectivity)
     nx, nz = costs.shape
-    s = (int(start[0]), int(start[1]))
-    t = (int(goal[0]), int(goal[1]))
-    for name, c in (("start", s), ("goal", t)):
-        if not (0 <= c[0] < nx and 0 <= c[1] < nz):
-            raise ValueError(f"{name} {c} is outside the {nx}x{nz} grid")
-        if not np.isfinite(costs[c]):
-            raise NoPathError(f"{name} cell {c} is blocked")
     conn8 = connectivity == 8
-    hmin, slack = heuristic_scale(costs, s, t, conn8)
+    shift = _shift_for(nz)
+    cg, bad, hmin = _layout(costs, shift, s[0], s[1], t[0], t[1])
+    if bad:
+        raise ValueError("costs must be >= 0 or inf (blocked); found NaN or a negative value")
+    slack = _slack(hmin, float(costs[t]), conn8)
+    ps = ((s[0] + 1) << shift) + s[1]
+    pt = ((t[0] + 1) << shift) + t[1]
     t0 = time.perf_counter()
-    found, cost, expansions, parent, closed = _astar_kernel(
-        costs, s[0], s[1], t[0], t[1], conn8, float(heuristic_weight), hmin, slack
+    found, cost, expansions, parent = _astar_kernel(
+        cg, nx, shift, ps, pt, conn8, float(heuristic_weight), hmin, slack
     )
     duration = time.perf_counter() - t0
+    path, expanded = _unpad(cg, parent, nx, nz, shift, ps, pt, found)
     if not found:
         raise NoPathError(
             f"no path from {s} to {t}: the goal is walled off ({expansions} cells reachable from the start)"
         )
-    path = _walk_back(parent, s[0] * nz + s[1], t[0] * nz + t[1], nz)
-    return SearchResult(path, float(cost), int(expansions), duration, closed.reshape(nx, nz))
-
-
-def _walk_back(parent: np.ndarray, start: int, goal: int, nz: int) -> np.ndarray:
-    nodes = [goal]
-    while nodes[-1] != start:
-        nodes.append(int(parent[nodes[-1]]))
-    flat = np.array(nodes[::-1], dtype=np.int64)
-    return np.stack([flat // nz, flat % nz], axis=1)
+    return SearchResult(path, float(cost), int(expansions), duration, expanded)
 
 
 def path_cost(costs: np.ndarray, path: np.ndarray) -> float:
