@@ -1,0 +1,250 @@
+"""The GUI panel: folders of controls, created here, wired in :mod:`app.ui.app`.
+
+Creating controls and reacting to them are kept apart: this module only builds the
+handles (and puts scene values into them); callbacks live with the app state.
+"""
+
+from __future__ import annotations
+
+import html
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import viser
+import viser.uplot
+
+from app.scene import Scene
+from app.ui.scene_view import GOAL_COLOUR, START_COLOUR, hex_colour, obstacle_colour
+
+GRID_MIN = 10
+GRID_MAX = 300
+WEIGHT_MIN = 0.1
+WEIGHT_MAX = 10.0
+METHOD_OPTIONS = ("paper", "uniform", "empirical")
+COMBINE_OPTIONS = ("max", "sum")
+CONNECTIVITY_OPTIONS = ("4", "8")
+
+# Explicit folder order, so that rebuilding the Weights folder keeps its place.
+ORDER_SCENE, ORDER_WEIGHTS, ORDER_PLANNER, ORDER_ENDS = 0.0, 10.0, 20.0, 30.0
+ORDER_RESULT, ORDER_PLAYBACK, ORDER_EXPORT, ORDER_VIEW = 40.0, 50.0, 60.0, 70.0
+
+
+@dataclass
+class WeightHandles:
+    """The Weights folder; rebuilt when the scene (and its obstacles) changes."""
+
+    folder: Any
+    legend: Any
+    weights: list[Any]
+    """One slider per obstacle, labelled with the obstacle's name, in scene order."""
+    auto_c: Any
+    c_value: Any
+    combine: Any
+
+
+@dataclass
+class Handles:
+    """Every GUI handle of the app."""
+
+    scene: Any
+    weights: WeightHandles
+    method: Any
+    connectivity: Any
+    epsilon: Any
+    arm: Any
+    grid_n: Any
+    pick_start: Any
+    pick_goal: Any
+    endpoints: Any
+    result: Any
+    chart: Any
+    pin: Any
+    unpin: Any
+    play: Any
+    time_s: Any
+    speed: Any
+    loop: Any
+    export_traj: Any
+    export_scene: Any
+    show_heat: Any
+    show_grid: Any
+    show_expanded: Any
+    show_infeasible: Any
+    show_collision: Any
+    show_pinned: Any
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def legend_html(scene: Scene) -> str:
+    rows = []
+    for r, o in enumerate(scene.obstacles):
+        col = hex_colour(obstacle_colour(r))
+        rows.append(
+            f'<span style="display:inline-block;width:0.8em;height:0.8em;background:{col};'
+            f'margin-right:0.4em;border-radius:2px"></span>{html.escape(o.name)}'
+        )
+    marks = (
+        f'<span style="color:{hex_colour(START_COLOUR)}">&#9679;</span> start &nbsp; '
+        f'<span style="color:{hex_colour(GOAL_COLOUR)}">&#9679;</span> goal'
+    )
+    return (
+        '<div style="font-size:0.8em;line-height:1.5;padding:0 0.5em">'
+        + "<br>".join(rows)
+        + f"<br>{marks}</div>"
+    )
+
+
+def build_weights(gui: Any, scene: Scene) -> WeightHandles:
+    folder = gui.add_folder("Weights", order=ORDER_WEIGHTS)
+    with folder:
+        legend = gui.add_html(legend_html(scene))
+        sliders = [
+            gui.add_slider(
+                o.name,
+                min=WEIGHT_MIN,
+                max=WEIGHT_MAX,
+                step=0.1,
+                initial_value=float(np.clip(o.weight, WEIGHT_MIN, WEIGHT_MAX)),
+                hint=f"omega_r of obstacle {r + 1} ({o.name}): larger keeps the path further away",
+            )
+            for r, o in enumerate(scene.obstacles)
+        ]
+        auto_c = gui.add_checkbox(
+            "Auto C", initial_value=scene.cost.C is None, hint="smallest C with min G = 1"
+        )
+        c_value = gui.add_number(
+            "C",
+            initial_value=1.0 if scene.cost.C is None else scene.cost.C,
+            min=1e-6,
+            step=0.1,
+            disabled=scene.cost.C is None,
+            hint="C of equation (2)",
+        )
+        combine = gui.add_dropdown(
+            "Combine", COMBINE_OPTIONS, initial_value=scene.cost.combine, hint="max: eq. (2)"
+        )
+    return WeightHandles(folder, legend, sliders, auto_c, c_value, combine)
+
+
+def build(
+    server: viser.ViserServer, scene: Scene, scene_names: list[str], scene_name: str
+) -> Handles:
+    gui = server.gui
+    with gui.add_folder("Scene", order=ORDER_SCENE):
+        scene_dd = gui.add_dropdown("Scene", scene_names, initial_value=scene_name)
+    weights = build_weights(gui, scene)
+    with gui.add_folder("Planner", order=ORDER_PLANNER):
+        method = gui.add_dropdown("Method", METHOD_OPTIONS, initial_value=scene.cost.method)
+        connectivity = gui.add_dropdown(
+            "Connectivity", CONNECTIVITY_OPTIONS, initial_value=str(scene.search.connectivity)
+        )
+        epsilon = gui.add_slider(
+            "Heuristic weight ε",
+            min=1.0,
+            max=5.0,
+            step=0.1,
+            initial_value=float(np.clip(scene.search.heuristic_weight, 1.0, 5.0)),
+        )
+        arm = gui.add_checkbox(
+            "Arm constraints",
+            initial_value=scene.search.arm_constraints,
+            hint="search only cells where the whole carry arm fits",
+        )
+        grid_n = gui.add_slider(
+            "Grid cells (x)",
+            min=GRID_MIN,
+            max=GRID_MAX,
+            step=1,
+            initial_value=int(np.clip(scene.shape[0], GRID_MIN, GRID_MAX)),
+            hint="cells along x; z keeps the scene's aspect ratio",
+        )
+    with gui.add_folder("Start / goal", order=ORDER_ENDS):
+        pick_start = gui.add_button("Pick start", color="green")
+        pick_goal = gui.add_button("Pick goal", color="yellow")
+        endpoints = gui.add_markdown("")
+    with gui.add_folder("Result", order=ORDER_RESULT):
+        result = gui.add_markdown("planning...")
+        chart = gui.add_uplot(
+            data=(np.zeros(2), np.zeros(2), np.zeros(2)),
+            series=(
+                viser.uplot.Series(label="cell"),
+                viser.uplot.Series(label="G", stroke="#1f5fa8", width=2, scale="G"),
+                viser.uplot.Series(
+                    label="clearance (cells)", stroke="#c80000", width=2, scale="clr"
+                ),
+            ),
+            scales={
+                "x": viser.uplot.Scale(time=False, auto=True),
+                "G": viser.uplot.Scale(auto=True),
+                "clr": viser.uplot.Scale(auto=True),
+            },
+            axes=(
+                viser.uplot.Axis(label="path cell"),
+                viser.uplot.Axis(label="G", scale="G"),
+                viser.uplot.Axis(label="clearance", scale="clr", side=1),
+            ),
+            title="Along the path",
+            aspect=1.6,
+        )
+        pin = gui.add_button("Pin for comparison")
+        unpin = gui.add_button("Clear pinned", visible=False)
+    with gui.add_folder("Playback", order=ORDER_PLAYBACK):
+        play = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE)
+        time_s = gui.add_slider("Time (s)", min=0.0, max=1.0, step=0.01, initial_value=0.0)
+        speed = gui.add_slider("Speed", min=0.1, max=4.0, step=0.1, initial_value=1.0)
+        loop = gui.add_checkbox("Loop", initial_value=True)
+    with gui.add_folder("Export", order=ORDER_EXPORT):
+        export_traj = gui.add_button("Export trajectory", icon=viser.Icon.DOWNLOAD)
+        export_scene = gui.add_button("Export scene", icon=viser.Icon.DOWNLOAD)
+    with gui.add_folder("View", order=ORDER_VIEW, expand_by_default=False):
+        show_heat = gui.add_checkbox("Heat map", initial_value=True)
+        show_grid = gui.add_checkbox("Grid", initial_value=True)
+        show_expanded = gui.add_checkbox("Expanded cells", initial_value=False)
+        show_infeasible = gui.add_checkbox("Arm-infeasible cells", initial_value=True)
+        show_collision = gui.add_checkbox("Collision geometry", initial_value=False)
+        show_pinned = gui.add_checkbox("Pinned path", initial_value=True)
+    return Handles(
+        scene_dd,
+        weights,
+        method,
+        connectivity,
+        epsilon,
+        arm,
+        grid_n,
+        pick_start,
+        pick_goal,
+        endpoints,
+        result,
+        chart,
+        pin,
+        unpin,
+        play,
+        time_s,
+        speed,
+        loop,
+        export_traj,
+        export_scene,
+        show_heat,
+        show_grid,
+        show_expanded,
+        show_infeasible,
+        show_collision,
+        show_pinned,
+    )
+
+
+def sync_from_scene(h: Handles, scene: Scene) -> None:
+    """Put a scene's values into the controls (the caller suppresses the callbacks)."""
+    for slider, o in zip(h.weights.weights, scene.obstacles, strict=False):
+        slider.value = float(np.clip(o.weight, WEIGHT_MIN, WEIGHT_MAX))
+    h.weights.auto_c.value = scene.cost.C is None
+    h.weights.c_value.disabled = scene.cost.C is None
+    if scene.cost.C is not None:
+        h.weights.c_value.value = scene.cost.C
+    h.weights.combine.value = scene.cost.combine
+    h.method.value = scene.cost.method
+    h.connectivity.value = str(scene.search.connectivity)
+    h.epsilon.value = float(np.clip(scene.search.heuristic_weight, 1.0, 5.0))
+    h.arm.value = scene.search.arm_constraints
+    h.grid_n.value = int(np.clip(scene.shape[0], GRID_MIN, GRID_MAX))

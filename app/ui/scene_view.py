@@ -1,0 +1,349 @@
+"""Drawing the scene in viser: robot, obstacle boxes, working plane, heat map, path.
+
+World frame = the robot's base frame, +z up; the carry arm works in the x-z plane at
+y = ``scene.rail_m``. The camera looks at that plane from -y, so +x is to the right.
+Every function here only draws; nothing plans.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import viser
+
+from app.scene import Scene
+
+logger = logging.getLogger(__name__)
+
+# Obstacle colours (tab10 without its blue, green and yellow: the heat map is blue,
+# start is green and goal is yellow). The GUI legend uses the same list.
+OBSTACLE_COLOURS: tuple[tuple[int, int, int], ...] = (
+    (255, 127, 14),
+    (148, 103, 189),
+    (140, 86, 75),
+    (227, 119, 194),
+    (23, 190, 207),
+    (127, 127, 127),
+    (214, 39, 40),
+    (188, 189, 34),
+)
+START_COLOUR = (40, 180, 60)
+GOAL_COLOUR = (250, 210, 20)
+PATH_COLOUR = (200, 0, 0)
+PINNED_COLOUR = (120, 120, 120)
+EXPANDED_COLOUR = (30, 30, 30)
+INFEASIBLE_COLOUR = np.array([205, 205, 205], dtype=np.float64)
+MAX_DISPLAY_CELLS = 200
+"""Heat maps above this many cells per side are shown downsampled."""
+TARGET_IMAGE_PX = 480
+"""Small grids are upscaled (nearest) to about this size so PNG cells stay sharp."""
+# The plane's overlays sit a few millimetres in front of it (towards the camera at -y)
+# so they do not z-fight with each other.
+LIFT_HEAT_M = 0.001
+LIFT_GRID_M = 0.002
+LIFT_PATH_M = 0.006
+
+
+def obstacle_colour(r: int) -> tuple[int, int, int]:
+    return OBSTACLE_COLOURS[r % len(OBSTACLE_COLOURS)]
+
+
+def hex_colour(rgb: tuple[int, int, int]) -> str:
+    return "#{:02x}{:02x}{:02x}".format(*rgb)
+
+
+CAMERA_FOV_RAD = math.radians(30.0)
+"""Vertical field of view of the default camera: narrow, so the boxes' depth hides
+little of the plane."""
+
+
+def camera_pose(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+    """Default camera (position, look_at): in front of the working plane, slightly above.
+
+    The distance fits the plane into the 30 degree vertical field of view.
+    """
+    (x0, x1), (z0, z1) = scene.grid.x_range, scene.grid.z_range
+    cx, cz = (x0 + x1) / 2, (z0 + z1) / 2
+    span = max(x1 - x0, (z1 - z0) * 1.3)
+    dist = 0.5 * span / math.tan(CAMERA_FOV_RAD / 2) + 0.35
+    look_at = np.array([cx, scene.rail_m, cz])
+    position = np.array([cx, scene.rail_m - dist, cz + 0.12 * dist])
+    return position, look_at
+
+
+def heat_image(
+    G: np.ndarray,
+    masks: np.ndarray,
+    feasible: np.ndarray | None,
+    *,
+    show_cost: bool = True,
+    show_infeasible: bool = True,
+    grid_lines: bool = False,
+) -> np.ndarray:
+    """RGB image (H, W, 3) uint8 of a cost field, first row = lowest z.
+
+    G: (nx, nz) cost (inf on obstacles); masks: (q, nx, nz) per obstacle; feasible:
+    (nx, nz) bool or None. Free cells: log-scaled G on a white-to-blue ramp; obstacle
+    cells: the obstacle's colour; arm-infeasible free cells: light grey stripes.
+    """
+    from matplotlib import colormaps
+
+    nx, nz = G.shape
+    occupied = masks.any(axis=0)
+    free = ~occupied & np.isfinite(G)
+    rgb = np.full((nx, nz, 3), 250.0)
+    if show_cost and free.any():
+        logg = np.log(np.where(free, G, 1.0))
+        lo, hi = float(logg[free].min()), float(logg[free].max())
+        t = np.zeros_like(logg) if hi - lo < 1e-12 else (logg - lo) / (hi - lo)
+        cols = colormaps["PuBu"](0.05 + 0.8 * t)[..., :3] * 255.0
+        rgb[free] = cols[free]
+    for r in range(masks.shape[0]):
+        rgb[masks[r]] = np.array(obstacle_colour(r), dtype=np.float64) * 0.85
+    infeasible = None
+    if show_infeasible and feasible is not None:
+        infeasible = ~feasible & ~occupied
+    # Downsample very fine grids (the browser does not need more than ~200 per side).
+    step = max(1, math.ceil(max(nx, nz) / MAX_DISPLAY_CELLS))
+    if step > 1:
+        rgb = rgb[::step, ::step]
+        if infeasible is not None:
+            infeasible = infeasible[::step, ::step]
+    sx, sz = rgb.shape[:2]
+    k = max(1, TARGET_IMAGE_PX // max(sx, sz))
+    img = np.repeat(np.repeat(rgb, k, axis=0), k, axis=1)  # (sx*k, sz*k, 3)
+    if infeasible is not None and infeasible.any():
+        big = np.repeat(np.repeat(infeasible, k, axis=0), k, axis=1)
+        ii, jj = np.meshgrid(np.arange(sx * k), np.arange(sz * k), indexing="ij")
+        stripe = ((ii + jj) // max(2, k // 3)) % 2 == 0
+        img[big] = INFEASIBLE_COLOUR
+        img[big & stripe] = INFEASIBLE_COLOUR * 0.75
+    if grid_lines and k >= 4:
+        img[::k, :, :] *= 0.8
+        img[:, ::k, :] *= 0.8
+    # (x, z) -> image (row = z, column = x). viser 1.1.1 draws image row 0 at the
+    # local -y edge once the plane is rotated into world x-z (seen in a screenshot).
+    out = np.transpose(img, (1, 0, 2))
+    return np.ascontiguousarray(out.clip(0, 255).astype(np.uint8))
+
+
+def _plane_wxyz() -> tuple[float, float, float, float]:
+    """Rotation taking an image's local (x right, y up) to world (x, z): +90 deg about x."""
+    s = math.sqrt(0.5)
+    return (s, s, 0.0, 0.0)
+
+
+def _polyline_segments(xz: np.ndarray, y: float) -> np.ndarray:
+    """(k, 2) points in the plane -> (k-1, 2, 3) segments at height y along the rail."""
+    pts = np.stack([xz[:, 0], np.full(len(xz), y), xz[:, 1]], axis=-1)
+    if len(pts) < 2:
+        pts = np.concatenate([pts, pts])
+    return np.stack([pts[:-1], pts[1:]], axis=1).astype(np.float32)
+
+
+def box_edges(lo: tuple[float, float, float], hi: tuple[float, float, float]) -> np.ndarray:
+    """(12, 2, 3) edges of the axis-aligned box [lo, hi]."""
+    corners = np.array(
+        [
+            [(lo, hi)[a][0], (lo, hi)[b][1], (lo, hi)[c][2]]
+            for a in (0, 1)
+            for b in (0, 1)
+            for c in (0, 1)
+        ]
+    )
+    pairs = [(i, j) for i in range(8) for j in range(i + 1, 8) if bin(i ^ j).count("1") == 1]
+    return np.array([[corners[i], corners[j]] for i, j in pairs], dtype=np.float32)
+
+
+def grid_segments(scene: Scene) -> np.ndarray:
+    """(nx+1 + nz+1, 2, 3) cell boundary lines of the working plane."""
+    g = scene.grid
+    (x0, x1), (z0, z1) = g.x_range, g.z_range
+    y = scene.rail_m - LIFT_GRID_M
+    xs = np.linspace(x0, x1, g.shape[0] + 1)
+    zs = np.linspace(z0, z1, g.shape[1] + 1)
+    vert = [[[x, y, z0], [x, y, z1]] for x in xs]
+    horiz = [[[x0, y, z], [x1, y, z]] for z in zs]
+    return np.array(vert + horiz, dtype=np.float32)
+
+
+@dataclass
+class SceneView:
+    """The 3D content of one scene; rebuilt on a scene switch."""
+
+    server: viser.ViserServer
+    scene: Scene
+    urdf: Any = None
+    """yourdfpy.URDF of the whole robot, or None when no robot model is available."""
+    urdf_vis: Any = None
+    nodes: dict[str, Any] = field(default_factory=dict)
+
+    # ------------------------------------------------------------------ static content
+
+    def build(self) -> None:
+        """Draw what depends on the scene only (boxes, plane outline, grid, robot)."""
+        sc = self.server.scene
+        s = self.scene
+        g = s.grid
+        (x0, x1), (z0, z1) = g.x_range, g.z_range
+        for r, o in enumerate(s.obstacles):
+            xmin, zmin, xmax, zmax = o.rect_m
+            ymin, ymax = o.depth_m if o.depth_m is not None else (s.rail_m - 0.2, s.rail_m + 0.2)
+            col = obstacle_colour(r)
+            # Solid only behind the working plane, edges only in front of it: a full
+            # (even translucent) box would cover the plane the user clicks on.
+            y_cut = float(np.clip(s.rail_m + LIFT_HEAT_M, ymin, ymax))
+            if y_cut < ymax:
+                self.nodes[f"obstacle{r}"] = sc.add_box(
+                    f"/obstacles/{r}",
+                    color=col,
+                    dimensions=(xmax - xmin, ymax - y_cut, zmax - zmin),
+                    position=((xmin + xmax) / 2, (y_cut + ymax) / 2, (zmin + zmax) / 2),
+                )
+            self.nodes[f"edges{r}"] = sc.add_line_segments(
+                f"/obstacle_edges/{r}",
+                box_edges((xmin, ymin, zmin), (xmax, ymax, zmax)),
+                colors=tuple(int(c * 0.7) for c in col),
+                thickness=0.003,
+            )
+            self.nodes[f"label{r}"] = sc.add_label(
+                f"/obstacle_labels/{r}",
+                o.name,
+                position=((xmin + xmax) / 2, ymin, zmax + 0.02),
+            )
+        outline = np.array([[x0, z0], [x1, z0], [x1, z1], [x0, z1], [x0, z0]], dtype=np.float64)
+        self.nodes["outline"] = sc.add_line_segments(
+            "/plane/outline",
+            _polyline_segments(outline, s.rail_m - LIFT_GRID_M),
+            colors=(60, 60, 60),
+            thickness=0.003,
+        )
+        self.nodes["grid"] = sc.add_line_segments(
+            "/plane/grid",
+            grid_segments(s),
+            colors=(150, 150, 150),
+            thickness=min(g.dx, g.dz) * 0.04,
+            visible=max(g.shape) <= 100,
+        )
+        self.nodes["heat"] = sc.add_image(
+            "/plane/heat",
+            np.full((2, 2, 3), 250, dtype=np.uint8),
+            render_width=x1 - x0,
+            render_height=z1 - z0,
+            format="png",
+            wxyz=_plane_wxyz(),
+            position=((x0 + x1) / 2, s.rail_m - LIFT_HEAT_M, (z0 + z1) / 2),
+            cast_shadow=False,
+            receive_shadow=False,
+        )
+        r_marker = 0.25 * min(g.dx, g.dz) + 0.008
+        self.nodes["start"] = sc.add_icosphere(
+            "/plane/start", radius=r_marker, color=START_COLOUR, visible=False
+        )
+        self.nodes["goal"] = sc.add_icosphere(
+            "/plane/goal", radius=r_marker, color=GOAL_COLOUR, visible=False
+        )
+        if self.urdf is not None:
+            from viser.extras import ViserUrdf
+
+            self.urdf_vis = ViserUrdf(
+                self.server,
+                self.urdf,
+                root_node_name="/robot",
+                load_collision_meshes=self.urdf.collision_scene is not None,
+            )
+            # Joint origins are applied only after the first update_cfg (viser 1.1.1).
+            self.urdf_vis.update_cfg(np.zeros(len(self.urdf_vis.get_actuated_joint_names())))
+            if self.urdf.collision_scene is not None:
+                self.urdf_vis.show_collision = False
+
+    def remove(self) -> None:
+        for node in self.nodes.values():
+            with contextlib.suppress(Exception):  # already gone with its parent
+                node.remove()
+        self.nodes.clear()
+        if self.urdf_vis is not None:
+            self.urdf_vis.remove()
+            self.urdf_vis = None
+
+    # ---------------------------------------------------------------- per-plan content
+
+    def set_grid_visible(self, visible: bool) -> None:
+        self.nodes["grid"].visible = visible and max(self.scene.shape) <= 100
+
+    def show_endpoints(self, scene: Scene) -> None:
+        g = scene.grid
+        for key, ep in (("start", scene.start), ("goal", scene.goal)):
+            try:
+                cell = ep.cell_in(g)
+            except ValueError:
+                self.nodes[key].visible = False
+                continue
+            xz = g.centres_of(np.array([cell]))[0]
+            self.nodes[key].position = (xz[0], scene.rail_m - LIFT_PATH_M, xz[1])
+            self.nodes[key].visible = True
+
+    def show_heat(
+        self, plan: Any, *, show_cost: bool, show_infeasible: bool, grid_lines: bool
+    ) -> None:
+        self.nodes["heat"].image = heat_image(
+            plan.cost_field,
+            plan.geometry.masks,
+            plan.feasible,
+            show_cost=show_cost,
+            show_infeasible=show_infeasible,
+            grid_lines=grid_lines,
+        )
+
+    def show_path(self, name: str, xz: np.ndarray | None, colour: tuple[int, int, int]) -> None:
+        """Draw (or hide, with ``xz=None``) a path polyline in the working plane."""
+        node = self.nodes.get(name)
+        if xz is None or len(xz) == 0:
+            if node is not None:
+                node.visible = False
+            return
+        lift = LIFT_PATH_M if name == "path" else LIFT_PATH_M * 0.7
+        segs = _polyline_segments(np.asarray(xz, dtype=np.float64), self.scene.rail_m - lift)
+        g = self.scene.grid
+        thickness = max(0.004, 0.15 * min(g.dx, g.dz))
+        if name == "pinned":
+            thickness *= 0.8
+        if node is not None:
+            node.remove()
+        self.nodes[name] = self.server.scene.add_line_segments(
+            f"/plane/{name}", segs, colors=colour, thickness=thickness
+        )
+
+    def show_expanded(self, plan: Any | None, visible: bool) -> None:
+        node = self.nodes.pop("expanded", None)
+        if node is not None:
+            node.remove()
+        if plan is None or not visible:
+            return
+        cells = np.argwhere(plan.search.expanded)
+        if len(cells) == 0:
+            return
+        g = plan.grid
+        xz = g.centres_of(cells)
+        y = self.scene.rail_m - LIFT_GRID_M * 1.5
+        pts = np.stack([xz[:, 0], np.full(len(xz), y), xz[:, 1]], axis=-1).astype(np.float32)
+        self.nodes["expanded"] = self.server.scene.add_point_cloud(
+            "/plane/expanded",
+            pts,
+            colors=EXPANDED_COLOUR,
+            point_size=0.22 * min(g.dx, g.dz),
+            point_shape="circle",
+        )
+
+    def set_robot_cfg(self, cfg: np.ndarray) -> None:
+        if self.urdf_vis is not None:
+            self.urdf_vis.update_cfg(cfg)
+
+    def set_collision_visible(self, visible: bool) -> None:
+        if self.urdf_vis is not None and self.urdf.collision_scene is not None:
+            self.urdf_vis.show_collision = visible

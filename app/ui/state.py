@@ -1,0 +1,129 @@
+"""The planning worker: one thread plans the newest request; stale results are dropped.
+
+GUI callbacks never plan. They validate the edited scene document and post it here
+(:meth:`PlanWorker.request`); the worker takes the newest request, plans it, and calls
+``publish`` only if no newer request arrived meanwhile (that one will publish instead).
+``publish`` is where the app draws, inside ``server.atomic()``.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from app.errors import NarrowspaceError
+from app.scene import Scene
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What one planning request produced."""
+
+    request_id: int
+    """Increasing id of the request (the newest request has the largest id)."""
+    scene: Scene
+    """The scene that was planned."""
+    plan: Any
+    """app.plan.Plan, or None when planning failed."""
+    error: str | None
+    """One-line reason when planning failed (no path, IK failure, infeasible endpoint)."""
+    publish_time_s: float = 0.0
+    """Wall time of the previous ``publish`` call (filled in for diagnostics)."""
+
+
+class PlanWorker:
+    """A single background thread that plans the latest posted scene ("latest wins")."""
+
+    def __init__(
+        self,
+        plan_fn: Callable[[Scene], Any],
+        publish: Callable[[Outcome], None],
+        name: str = "narrowspace-planner",
+    ) -> None:
+        self._plan_fn = plan_fn
+        self._publish = publish
+        self._cond = threading.Condition()
+        self._pending: tuple[int, Scene] | None = None
+        self._busy = False
+        self._stopped = False
+        self._next_id = 0
+        self.last_publish_s = 0.0
+        """Wall time of the last ``publish`` call, seconds."""
+        self.published = 0
+        """How many outcomes were published."""
+        self.dropped = 0
+        """How many results were dropped because a newer request had arrived."""
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def request(self, scene: Scene) -> int:
+        """Post a scene to plan; replaces any request not yet started. Never blocks."""
+        with self._cond:
+            self._next_id += 1
+            self._pending = (self._next_id, scene)
+            self._cond.notify_all()
+            return self._next_id
+
+    def wait_idle(self, timeout: float = 10.0) -> bool:
+        """Block until nothing is pending or running (True) or the timeout passes."""
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            while self._pending is not None or self._busy:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return False
+                self._cond.wait(left)
+            return True
+
+    def stop(self, timeout: float = 5.0) -> None:
+        with self._cond:
+            self._stopped = True
+            self._pending = None
+            self._cond.notify_all()
+        if self._thread.is_alive() and self._thread is not threading.current_thread():
+            self._thread.join(timeout)
+
+    def _run(self) -> None:
+        while True:
+            with self._cond:
+                while self._pending is None and not self._stopped:
+                    self._cond.wait()
+                if self._stopped:
+                    return
+                assert self._pending is not None
+                request_id, scene = self._pending
+                self._pending = None
+                self._busy = True
+            try:
+                self._handle(request_id, scene)
+            except Exception:  # the worker must survive any bug in one request
+                logger.exception("planning worker: request %d failed", request_id)
+            finally:
+                with self._cond:
+                    self._busy = False
+                    self._cond.notify_all()
+
+    def _handle(self, request_id: int, scene: Scene) -> None:
+        plan: Any = None
+        error: str | None = None
+        try:
+            plan = self._plan_fn(scene)
+        except NarrowspaceError as e:
+            error = str(e)
+        with self._cond:
+            if self._pending is not None or self._stopped:
+                # A newer request is waiting: its result supersedes this one.
+                self.dropped += 1
+                return
+        t0 = time.perf_counter()
+        self._publish(Outcome(request_id, scene, plan, error, self.last_publish_s))
+        self.last_publish_s = time.perf_counter() - t0
+        self.published += 1
