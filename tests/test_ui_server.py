@@ -1,0 +1,338 @@
+"""Headless tests of the browser app: drive the GUI handles from Python, no browser."""
+
+from __future__ import annotations
+
+import json
+import socket
+import threading
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import yaml
+
+from app.scene import default_scene_path, parse_scene, parse_scene_text, read_scene_document
+from app.ui.app import NarrowspaceApp, _is_loopback
+from app.ui.scene_view import heat_image
+from app.ui.state import Outcome, PlanWorker
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def start_app(scene_path: str | None = None) -> NarrowspaceApp:
+    app = NarrowspaceApp(scene_path, "127.0.0.1", free_port()).start()
+    assert app.wait_idle(30), "the first plan did not finish"
+    return app
+
+
+@pytest.fixture
+def app():
+    a = start_app()
+    yield a
+    a.stop()
+
+
+def ray_at(app: NarrowspaceApp, cell: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """A view ray from in front of the plane through a cell's centre."""
+    s = app.scene
+    x, z = s.grid.centres_of(np.array([cell]))[0]
+    origin = np.array([x + 0.1, s.rail_m - 2.0, z + 0.3])
+    target = np.array([x, s.rail_m, z])
+    return origin, (target - origin) / np.linalg.norm(target - origin)
+
+
+def free_cell(app: NarrowspaceApp, avoid: tuple[int, int]) -> tuple[int, int]:
+    """A free cell (and arm-feasible when the plan has a feasibility map) near the start."""
+    p = app.outcome.plan
+    ok = ~p.blocked
+    cells = np.argwhere(ok)
+    d = np.abs(cells - np.array(p.start_cell)).sum(axis=1)
+    for k in np.argsort(d):
+        c = (int(cells[k][0]), int(cells[k][1]))
+        if c != avoid and c != p.start_cell and d[k] >= 2:
+            return c
+    raise AssertionError("no free cell")
+
+
+def test_first_plan_is_published_with_result_text(app):
+    """On start the default scene is planned and the Result panel shows its metrics."""
+    out = app.outcome
+    assert out is not None and out.plan is not None and out.error is None
+    text = app.handles.result.content
+    assert f"| expansions | {out.plan.expansions} |" in text
+    assert "path cells" in text and "plan time" in text
+    assert app.view.nodes["path"].visible
+    assert [s.label for s in app.handles.weights.weights] == [o.name for o in app.scene.obstacles]
+
+
+def test_weight_slider_replans_and_changes_export(app):
+    """Moving an obstacle's weight slider replans; the trajectory export changes."""
+    _, before = app.export_bytes("trajectory")
+    app.handles.weights.weights[0].value = 9.5
+    assert app.wait_idle(10)
+    p = app.outcome.plan
+    assert p.scene.obstacles[0].weight == 9.5
+    _, after = app.export_bytes("trajectory")
+    assert json.loads(after)["plan"]["weights"][app.scene.obstacles[0].name] == 9.5
+    assert before != after
+
+
+def test_planner_controls_reach_the_plan(app):
+    """Method, connectivity, epsilon and grid controls each end up in the planned scene."""
+    h = app.handles
+    h.method.value = "uniform"
+    h.connectivity.value = "8"
+    h.epsilon.value = 2.0
+    h.grid_n.value = 40
+    assert app.wait_idle(20)
+    s = app.outcome.plan.scene
+    assert (s.cost.method, s.search.connectivity, s.search.heuristic_weight) == ("uniform", 8, 2.0)
+    assert s.shape[0] == 40
+    assert app.outcome.plan.cost_field.shape[0] == 40
+
+
+def test_manual_c_and_auto_c(app):
+    """Unticking Auto C plans with the number's C; ticking it again goes back to auto."""
+    w = app.handles.weights
+    w.auto_c.value = False
+    w.c_value.value = 50.0
+    assert app.wait_idle(10)
+    assert app.outcome.plan.C_used == pytest.approx(50.0)
+    w.auto_c.value = True
+    assert app.wait_idle(10)
+    assert app.scene.cost.C is None
+
+
+def test_bad_value_is_refused_and_keeps_the_previous_state(app):
+    """An invalid C is refused with a notification naming the key; the plan is kept."""
+    w = app.handles.weights
+    w.auto_c.value = False
+    w.c_value.value = 30.0
+    assert app.wait_idle(10)
+    good_plan = app.outcome.plan
+    w.c_value.value = -5.0
+    assert app.wait_idle(10)
+    assert app.notifications[-1][0] == "Change refused"
+    assert "cost.C" in app.notifications[-1][1]
+    assert app.scene.cost.C == 30.0
+    assert w.c_value.value == 30.0  # the control snapped back
+    assert app.outcome.plan is good_plan
+
+
+def test_click_on_a_free_cell_sets_the_start(app):
+    """A pick ray through a free cell's centre makes that cell the start."""
+    cell = free_cell(app, app.outcome.plan.goal_cell)
+    origin, direction = ray_at(app, cell)
+    assert app.click_endpoint("start", origin, direction)
+    assert app.wait_idle(10)
+    assert app.outcome.plan.start_cell == cell
+    assert app.scene.start.cell_in(app.scene.grid) == cell
+    assert f"start: cell ({cell[0]}, {cell[1]})" in app.handles.endpoints.content
+
+
+def test_click_on_an_obstacle_is_refused(app):
+    """A click on an obstacle cell is refused, says which obstacle, and changes nothing."""
+    p = app.outcome.plan
+    cell = tuple(int(v) for v in np.argwhere(p.geometry.masks[0])[0])
+    doc_before = yaml.safe_dump(app.doc)
+    origin, direction = ray_at(app, cell)
+    assert not app.click_endpoint("goal", origin, direction)
+    title, body = app.notifications[-1]
+    assert title == "Goal not set" and app.scene.obstacles[0].name in body
+    assert yaml.safe_dump(app.doc) == doc_before
+    assert app.outcome.plan is p
+
+
+def test_click_off_the_plane_is_refused(app):
+    """Rays that miss the plane (pointing away, or outside its rectangle) are refused."""
+    s = app.scene
+    origin = np.array([0.5, s.rail_m - 2.0, 0.5])
+    assert not app.click_endpoint("start", origin, np.array([0.0, -1.0, 0.0]))
+    assert "did not hit" in app.notifications[-1][1]
+    d = np.array([5.0, 2.0, 0.0])
+    assert not app.click_endpoint("start", origin, d / np.linalg.norm(d))
+    assert "off the working plane" in app.notifications[-1][1]
+
+
+def test_arm_infeasible_click_is_refused(app):
+    """With arm constraints on, a free but arm-infeasible cell is refused."""
+    p = app.outcome.plan
+    if p.feasible is None:
+        pytest.skip("robot model not available: no arm feasibility map")
+    bad = np.argwhere(~p.feasible & ~p.geometry.occupied)
+    if len(bad) == 0:
+        pytest.skip("every free cell is arm-feasible in this scene")
+    cell = (int(bad[0][0]), int(bad[0][1]))
+    assert not app.set_endpoint_cell("start", cell)
+    assert "arm-infeasible" in app.notifications[-1][1]
+
+
+def test_pick_registers_the_scene_click_only_while_picking(app):
+    """Pick start registers a scene click callback; the click removes it again.
+
+    Reads viser 1.1.1's private ``_scene_pointer_cb`` list: if viser renames it, this test
+    fails loudly (the app itself uses only on_click / remove_click_callback).
+    """
+    registered = app.server.scene._scene_pointer_cb
+    assert registered == []
+    app.pick("start")
+    assert len(app.server.scene._scene_pointer_cb) == 1
+    cell = free_cell(app, app.outcome.plan.goal_cell)
+    origin, direction = ray_at(app, cell)
+    app._on_scene_click(SimpleNamespace(ray_origin=origin, ray_direction=direction, client=None))
+    assert app.server.scene._scene_pointer_cb == []
+    assert app.wait_idle(10)
+    assert app.outcome.plan.start_cell == cell
+
+
+def test_exported_scene_reproduces_the_plan(app):
+    """Export scene -> YAML; planning that file again gives the same path."""
+    app.handles.weights.weights[1].value = 7.0
+    app.handles.method.value = "paper"
+    app.handles.weights.combine.value = "sum"
+    cell = free_cell(app, app.outcome.plan.goal_cell)
+    app.set_endpoint_cell("start", cell)
+    assert app.wait_idle(10)
+    name, data = app.export_bytes("scene")
+    assert name == "scene.yaml"
+    scene = parse_scene(parse_scene_text(data), source="exported")
+    again = app._plan(scene)  # the app's own planning call, on the re-read file
+    assert np.array_equal(again.path_cells, app.outcome.plan.path_cells)
+    assert again.path_cost == pytest.approx(app.outcome.plan.path_cost)
+
+
+def test_latest_request_wins(app):
+    """Many quick changes: the published plan is the one of the last value."""
+    sliders = app.handles.weights.weights
+    for k in range(30):
+        sliders[k % len(sliders)].value = 1.0 + 0.25 * k
+    assert app.wait_idle(20)
+    s = app.outcome.plan.scene
+    last = {k % len(sliders): 1.0 + 0.25 * k for k in range(30)}
+    assert [o.weight for o in s.obstacles] == [last[r] for r in range(len(sliders))]
+
+
+def test_pin_keeps_the_old_path_and_metrics(app):
+    """Pin for comparison: a grey path and a second metrics column."""
+    app.pin()
+    assert app.view.nodes["pinned"].visible
+    assert "| pinned |" in app.handles.result.content
+    app.handles.weights.weights[0].value = 0.5
+    assert app.wait_idle(10)
+    assert app.pinned is not app.outcome.plan
+    app.unpin()
+    assert not app.view.nodes["pinned"].visible
+
+
+def _boxed_goal_scene(tmp_path) -> str:
+    doc = read_scene_document(default_scene_path())
+    doc["name"] = "boxed goal"
+    doc["grid"] = [20, 20]
+    # A closed ring of walls around the goal (0.80, 0.25): no path can reach it.
+    doc["obstacles"] = [
+        {"name": "ring left", "rect": [0.65, 0.15, 0.70, 0.40], "weight": 1.0},
+        {"name": "ring right", "rect": [0.90, 0.15, 0.95, 0.40], "weight": 1.0},
+        {"name": "ring top", "rect": [0.65, 0.35, 0.95, 0.40], "weight": 1.0},
+        {"name": "ring bottom", "rect": [0.65, 0.10, 0.95, 0.15], "weight": 1.0},
+    ]
+    doc["search"]["arm_constraints"] = False
+    path = tmp_path / "boxed.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return str(path)
+
+
+def test_no_path_is_reported_and_the_next_change_plans_again(tmp_path):
+    """No path: result says "no path", the path is hidden, controls keep their values."""
+    app = start_app(_boxed_goal_scene(tmp_path))
+    try:
+        out = app.outcome
+        assert out.plan is None and out.error
+        assert app.handles.result.content.startswith("**no path**")
+        assert "path" not in app.view.nodes or not app.view.nodes["path"].visible
+        assert app.notifications[-1][0] == "No path"
+        app.handles.weights.weights[0].value = 3.0  # still no path, value kept
+        assert app.wait_idle(10)
+        assert app.outcome.plan is None and app.handles.weights.weights[0].value == 3.0
+        assert app.set_endpoint_cell("goal", (2, 15))
+        assert app.wait_idle(10)
+        assert app.outcome.plan is not None and app.view.nodes["path"].visible
+    finally:
+        app.stop()
+
+
+def test_scene_dropdown_rebuilds_view_and_controls(tmp_path):
+    """Switching scene replaces the weight sliders (names) and plans the new scene."""
+    app = start_app(_boxed_goal_scene(tmp_path))
+    try:
+        assert [s.label for s in app.handles.weights.weights][0] == "ring left"
+        assert "product_box" in app.handles.scene.options
+        app.handles.scene.value = "product_box"
+        assert app.wait_idle(20)
+        names = [o["name"] for o in read_scene_document(default_scene_path())["obstacles"]]
+        assert [s.label for s in app.handles.weights.weights] == names
+        assert app.outcome.plan is not None
+        assert app.outcome.plan.scene.name == "product box"
+        # The new sliders are wired.
+        app.handles.weights.weights[2].value = 6.0
+        assert app.wait_idle(10)
+        assert app.outcome.plan.scene.obstacles[2].weight == 6.0
+    finally:
+        app.stop()
+
+
+def test_playback_moves_through_the_trajectory(app):
+    """The playback thread advances the time slider; scrubbing pauses at that time."""
+    if app.outcome.plan.trajectory is None:
+        pytest.skip("no trajectory (robot model not available)")
+    ev = threading.Event()
+    ev.wait(0.5)
+    assert app._play_t > 0.0
+    app.scrub(0.1)
+    assert not app._playing and app._play_t == pytest.approx(0.1)
+    app.toggle_play()
+    assert app._playing
+
+
+def test_worker_drops_stale_results():
+    """A result whose request was superseded while planning is not published."""
+    published: list[Outcome] = []
+    gate = threading.Event()
+
+    def slow_plan(scene):
+        gate.wait(5)
+        return scene
+
+    w = PlanWorker(slow_plan, published.append)
+    w.start()
+    try:
+        w.request("a")  # type: ignore[arg-type]
+        threading.Event().wait(0.05)  # the worker is now inside slow_plan("a")
+        w.request("b")  # type: ignore[arg-type]
+        w.request("c")  # type: ignore[arg-type]
+        gate.set()
+        assert w.wait_idle(5)
+        assert [o.plan for o in published] == ["c"]
+        assert w.dropped == 1
+    finally:
+        w.stop()
+
+
+def test_heat_image_orientation_and_colours():
+    """Obstacle cells take their obstacle's colour; row 0 is the lowest z."""
+    G = np.ones((4, 3))
+    masks = np.zeros((1, 4, 3), dtype=bool)
+    masks[0, 3, 0] = True  # high x, low z
+    G[masks[0]] = np.inf
+    img = heat_image(G, masks, None)
+    k = img.shape[1] // 4
+    assert img.shape[:2] == (3 * k, 4 * k)
+    assert tuple(img[k // 2, 3 * k + k // 2]) != tuple(img[k // 2, k // 2])
+
+
+def test_loopback_detection():
+    assert _is_loopback("127.0.0.1") and _is_loopback("localhost") and _is_loopback("::1")
+    assert not _is_loopback("0.0.0.0") and not _is_loopback("192.168.1.2")
