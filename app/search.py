@@ -14,6 +14,7 @@ and consistent on every edge that can improve a g value, so a node is final when
 from __future__ import annotations
 
 import math
+import threading
 import time
 from dataclasses import dataclass
 
@@ -110,16 +111,21 @@ def _sift_up(heap, pos, f, key):
 
 
 @nb.njit(cache=True)
-def _layout(costs, shift, si, sj, gi, gj):
-    """(nx, nz) costs -> (cg, bad, hmin): the padded interleaved (cost, g) array, True
-    if a cost is NaN or negative, and the smallest cost of a free cell other than the
-    start and the goal (0 if there is none). One pass over the input."""
+def _layout(costs, shift, si, sj, gi, gj, cg):
+    """Write (nx, nz) costs into ``cg`` as the padded interleaved (cost, g = inf) array.
+
+    Returns (bad, hmin): True if a cost is NaN or negative, and the smallest cost of a
+    free cell other than the start and the goal (0 if there is none). One pass.
+    """
     nx, nz = costs.shape
     W = np.int64(1) << shift
-    n = (nx + 2) * W
-    cg = np.full(2 * n, np.inf)
+    inf = np.inf
+    for p in range(2 * W):
+        cg[p] = inf
+    for p in range(2 * (nx + 1) * W, 2 * (nx + 2) * W):
+        cg[p] = inf
     bad = False
-    m = np.inf
+    m = inf
     for i in range(nx):
         base = 2 * (i + 1) * W
         for j in range(nz):
@@ -129,7 +135,34 @@ def _layout(costs, shift, si, sj, gi, gj):
             if c < m and not ((i == si and j == sj) or (i == gi and j == gj)):
                 m = c
             cg[base + 2 * j] = c
-    return cg, bad, (m if m < np.inf else 0.0)
+            cg[base + 2 * j + 1] = inf
+        for p in range(base + 2 * nz, base + 2 * W):
+            cg[p] = inf
+    return bad, (m if m < inf else 0.0)
+
+
+class _Scratch(threading.local):
+    """Per-thread work arrays, reused across searches: a fresh 16 MB array per search at
+    1000x1000 costs ~4 ms of page faults alone (a quarter of the search at 100x100)."""
+
+    cg: np.ndarray = np.empty(0)
+    parent: np.ndarray = np.empty(0, dtype=np.uint32)
+    heap: np.ndarray = np.empty(0)
+
+
+_scratch = _Scratch()
+
+
+def _buffers(n: int, nnb: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(cg, parent, heap) work arrays for n padded cells and nnb neighbours per cell."""
+    sc = _scratch
+    if sc.cg.shape[0] < 2 * n:
+        sc.cg = np.empty(2 * n)
+        sc.parent = np.empty(n, dtype=np.uint32)
+    # each node is pushed at most once per neighbour; untouched pages cost nothing
+    if sc.heap.shape[0] < 2 * (nnb * n + 1):
+        sc.heap = np.empty(2 * (nnb * n + 1))
+    return sc.cg, sc.parent, sc.heap
 
 
 @nb.njit(cache=True, inline="always")
@@ -152,8 +185,9 @@ def _h(v, sh, mask, pgi, gj, conn8, hmin, slack):
 
 
 @nb.njit(cache=True)
-def _astar_kernel(cg, nx, shift, start, goal, conn8, eps, hmin, slack):
-    """A* on the padded layout. Returns (found, cost, expansions, parent (n,) uint32)."""
+def _astar_kernel(cg, parent, heap, closed, shift, start, goal, conn8, eps, hmin, slack):
+    """A* on the padded layout. Returns (found, cost, expansions); fills ``parent`` and
+    ``closed`` (padded, bool)."""
     zero = np.uint64(0)
     one = np.uint64(1)
     two = np.uint64(2)
@@ -161,10 +195,6 @@ def _astar_kernel(cg, nx, shift, start, goal, conn8, eps, hmin, slack):
     W = one << sh
     mask = W - one
     low = np.uint64(0xFFFFFFFF)
-    n = np.uint64(nx + 2) * W
-    parent = np.empty(n, dtype=np.uint32)
-    nnb = 8 if conn8 else 4
-    heap = np.empty(2 * (nnb * n + 1), dtype=np.float64)
     start = np.uint64(start)
     goal = np.uint64(goal)
     pgi = goal >> sh
@@ -187,9 +217,10 @@ def _astar_kernel(cg, nx, shift, start, goal, conn8, eps, hmin, slack):
         if gu == -inf:
             continue  # a stale entry of a node already closed
         cg[two * u + one] = -inf
+        closed[u] = True
         expansions += 1
         if u == goal:
-            return True, gu, expansions, parent
+            return True, gu, expansions
         for a in orth:
             v = u + a
             ng = gu + cg[two * v]
@@ -213,34 +244,26 @@ def _astar_kernel(cg, nx, shift, start, goal, conn8, eps, hmin, slack):
                     h, tie = _h(v, sh, mask, pgi, gj, conn8, hmin, slack)
                     _sift_up(heap, size, ng + eps * h, float(tie) * _TWO32 + float(np.int64(v)))
                     size += one
-    return False, inf, expansions, parent
+    return False, inf, expansions
 
 
 @nb.njit(cache=True)
-def _unpad(cg, parent, nx, nz, shift, start, goal, found):
-    """(path (k, 2) int64 start first, expanded (nx, nz) bool) from the padded arrays."""
-    W = np.int64(1) << shift
-    mask = W - 1
-    expanded = np.empty((nx, nz), dtype=np.bool_)
-    for i in range(nx):
-        base = 2 * ((i + 1) * W)
-        for j in range(nz):
-            expanded[i, j] = cg[base + 2 * j + 1] == -np.inf
-    if not found:
-        return np.empty((0, 2), dtype=np.int64), expanded
+def _walk_back(parent, shift, start, goal):
+    """(k, 2) int64 cells from start to goal along ``parent`` (padded node indices)."""
+    mask = (np.int64(1) << shift) - 1
     k = 1
-    p = goal
+    p = np.int64(goal)
     while p != start:
         p = np.int64(parent[p])
         k += 1
     path = np.empty((k, 2), dtype=np.int64)
-    p = goal
+    p = np.int64(goal)
     for m in range(k - 1, -1, -1):
         path[m, 0] = (p >> shift) - 1
         path[m, 1] = p & mask
         if m > 0:
             p = np.int64(parent[p])
-    return path, expanded
+    return path
 
 
 def _shift_for(nz: int) -> int:
@@ -319,22 +342,26 @@ def astar(
     nx, nz = costs.shape
     conn8 = connectivity == 8
     shift = _shift_for(nz)
-    cg, bad, hmin = _layout(costs, shift, s[0], s[1], t[0], t[1])
+    n = (nx + 2) << shift
+    cg, parent, heap = _buffers(n, 8 if conn8 else 4)
+    bad, hmin = _layout(costs, shift, s[0], s[1], t[0], t[1], cg)
     if bad:
         raise ValueError("costs must be >= 0 or inf (blocked); found NaN or a negative value")
     slack = _slack(hmin, float(costs[t]), conn8)
     ps = ((s[0] + 1) << shift) + s[1]
     pt = ((t[0] + 1) << shift) + t[1]
+    closed = np.zeros(n, dtype=np.bool_)
     t0 = time.perf_counter()
-    found, cost, expansions, parent = _astar_kernel(
-        cg, nx, shift, ps, pt, conn8, float(heuristic_weight), hmin, slack
+    found, cost, expansions = _astar_kernel(
+        cg, parent, heap, closed, shift, ps, pt, conn8, float(heuristic_weight), hmin, slack
     )
     duration = time.perf_counter() - t0
-    path, expanded = _unpad(cg, parent, nx, nz, shift, ps, pt, found)
     if not found:
         raise NoPathError(
             f"no path from {s} to {t}: the goal is walled off ({expansions} cells reachable from the start)"
         )
+    path = _walk_back(parent, shift, ps, pt)
+    expanded = closed.reshape(nx + 2, -1)[1 : nx + 1, :nz]
     return SearchResult(path, float(cost), int(expansions), duration, expanded)
 
 
