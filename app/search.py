@@ -111,8 +111,9 @@ def _sift_up(heap, pos, f, key):
 
 
 @nb.njit(cache=True)
-def _layout(costs, shift, si, sj, gi, gj, cg):
-    """Write (nx, nz) costs into ``cg`` as the padded interleaved (cost, g = inf) array.
+def _layout(costs, shift, si, sj, gi, gj, cg, gblk):
+    """Write (nx, nz) costs into ``cg`` as the padded interleaved (cost, g) array: g = inf
+    on free cells, ``gblk`` on blocked and border cells.
 
     Returns (bad, hmin): True if a cost is NaN or negative, and the smallest cost of a
     free cell other than the start and the goal (0 if there is none). One pass.
@@ -120,24 +121,27 @@ def _layout(costs, shift, si, sj, gi, gj, cg):
     nx, nz = costs.shape
     W = np.int64(1) << shift
     inf = np.inf
-    for p in range(2 * W):
-        cg[p] = inf
-    for p in range(2 * (nx + 1) * W, 2 * (nx + 2) * W):
-        cg[p] = inf
+    for p in range(W):
+        cg[2 * p] = inf
+        cg[2 * p + 1] = gblk
+    for p in range((nx + 1) * W, (nx + 2) * W):
+        cg[2 * p] = inf
+        cg[2 * p + 1] = gblk
     bad = False
     m = inf
     for i in range(nx):
-        base = 2 * (i + 1) * W
+        base = (i + 1) * W
         for j in range(nz):
             c = costs[i, j]
             if not (c >= 0.0):
                 bad = True
             if c < m and not ((i == si and j == sj) or (i == gi and j == gj)):
                 m = c
-            cg[base + 2 * j] = c
-            cg[base + 2 * j + 1] = inf
-        for p in range(base + 2 * nz, base + 2 * W):
-            cg[p] = inf
+            cg[2 * (base + j)] = c
+            cg[2 * (base + j) + 1] = inf if c < inf else gblk
+        for p in range(base + nz, base + W):
+            cg[2 * p] = inf
+            cg[2 * p + 1] = gblk
     return bad, (m if m < inf else 0.0)
 
 
@@ -344,7 +348,7 @@ def astar(
     shift = _shift_for(nz)
     n = (nx + 2) << shift
     cg, parent, heap = _buffers(n, 8 if conn8 else 4)
-    bad, hmin = _layout(costs, shift, s[0], s[1], t[0], t[1], cg)
+    bad, hmin = _layout(costs, shift, s[0], s[1], t[0], t[1], cg, np.inf)
     if bad:
         raise ValueError("costs must be >= 0 or inf (blocked); found NaN or a negative value")
     slack = _slack(hmin, float(costs[t]), conn8)
@@ -365,6 +369,158 @@ def astar(
     return SearchResult(path, float(cost), int(expansions), duration, expanded)
 
 
+@nb.njit(cache=True)
+def _ctg_kernel(cg, succ, heap, shift, goal, conn8):
+    """Dijkstra from ``goal`` over reversed edges on the padded layout (g = -inf on
+    blocked cells, so the one test ``d(u) + c(u) < g(v)`` rejects them too). Fills g
+    with the exact cost-to-go and ``succ`` with each cell's next cell towards the goal.
+    Returns the number of cells settled."""
+    zero = np.uint64(0)
+    one = np.uint64(1)
+    two = np.uint64(2)
+    sh = np.uint64(shift)
+    W = one << sh
+    low = np.uint64(0xFFFFFFFF)
+    goal = np.uint64(goal)
+    cg[two * goal + one] = 0.0
+    heap[0] = 0.0
+    heap[1] = float(np.int64(goal))
+    size = one
+    orth = (W, zero - W, one, zero - one)
+    diag = ((W, one), (W, zero - one), (zero - W, one), (zero - W, zero - one))
+    settled = 0
+    while size > zero:
+        du = heap[0]
+        u = np.uint64(np.int64(heap[1])) & low
+        size -= one
+        if size > zero:
+            _sift_down(heap, size)
+        if du > cg[two * u + one]:
+            continue  # stale: u was settled with a smaller distance
+        settled += 1
+        # entering u from a neighbour v costs c(u) (times sqrt 2 on a diagonal)
+        nd = du + cg[two * u]
+        for a in orth:
+            v = u + a
+            if nd < cg[two * v + one]:
+                cg[two * v + one] = nd
+                succ[v] = np.uint32(u)
+                _sift_up(heap, size, nd, float(np.int64(v)))
+                size += one
+        if conn8:
+            ndd = du + cg[two * u] * 1.4142135623730951
+            for a, b in diag:
+                if cg[two * (u + a)] == np.inf or cg[two * (u + b)] == np.inf:
+                    continue
+                v = u + a + b
+                if ndd < cg[two * v + one]:
+                    cg[two * v + one] = ndd
+                    succ[v] = np.uint32(u)
+                    _sift_up(heap, size, ndd, float(np.int64(v)))
+                    size += one
+    return settled
+
+
+@nb.njit(cache=True)
+def _unpad_g(cg, nx, nz, shift):
+    """(nx, nz) float64 g from the padded layout, inf where g is -inf (blocked)."""
+    W = np.int64(1) << shift
+    out = np.empty((nx, nz))
+    for i in range(nx):
+        base = (i + 1) * W
+        for j in range(nz):
+            g = cg[2 * (base + j) + 1]
+            out[i, j] = g if g > -np.inf else np.inf
+    return out
+
+
+@nb.njit(cache=True)
+def _descend(succ, shift, start, goal, nmax):
+    """(k, 2) cells from start to goal along ``succ``; (0, 2) if longer than nmax."""
+    mask = (np.int64(1) << shift) - 1
+    k = 1
+    p = np.int64(start)
+    while p != goal:
+        p = np.int64(succ[p])
+        k += 1
+        if k > nmax:
+            return np.empty((0, 2), dtype=np.int64)
+    path = np.empty((k, 2), dtype=np.int64)
+    p = np.int64(start)
+    for m in range(k):
+        path[m, 0] = (p >> shift) - 1
+        path[m, 1] = p & mask
+        if m < k - 1:
+            p = np.int64(succ[p])
+    return path
+
+
+@dataclass(frozen=True)
+class CostToGo:
+    """Exact cost-to-go of every cell for one goal, cost array and connectivity."""
+
+    goal: tuple[int, int]
+    connectivity: int
+    cost: np.ndarray
+    """(nx, nz) float64: cheapest cost from each cell to the goal under :func:`astar`'s
+    rules (the cell itself excluded, the goal included); inf if blocked or cut off."""
+    successor: np.ndarray
+    """(padded cells,) uint32: each reached cell's next cell towards the goal, as a
+    padded node index ``(i + 1) << shift | j`` (read it through :func:`descend`)."""
+    shift: int
+    """log2 of the padded row stride of ``successor``."""
+    settled: int
+    """Cells whose cost-to-go was settled (= reachable free cells)."""
+    duration_s: float
+    """Wall time of the reverse Dijkstra."""
+
+
+def cost_to_go(costs: np.ndarray, goal: tuple[int, int], connectivity: int = 4) -> CostToGo:
+    """One reverse Dijkstra from ``goal``: the exact optimal cost from every cell.
+
+    Afterwards every start query for the same goal, costs and connectivity is a walk
+    down the tree (:func:`descend`) in O(path length), and ``.cost[start]`` is the
+    optimal path cost (summed from the goal backwards: equal to :func:`astar`'s cost up
+    to float64 rounding of a differently ordered sum). Raises NoPathError if the goal
+    is blocked, ValueError on malformed input.
+    """
+    costs, (t,) = _check(costs, {"goal": goal}, connectivity)
+    nx, nz = costs.shape
+    conn8 = connectivity == 8
+    shift = _shift_for(nz)
+    n = (nx + 2) << shift
+    cg = np.empty(2 * n)
+    succ = np.empty(n, dtype=np.uint32)
+    heap = _buffers(n, 8 if conn8 else 4)[2]
+    bad, _ = _layout(costs, shift, -1, -1, -1, -1, cg, -np.inf)
+    if bad:
+        raise ValueError("costs must be >= 0 or inf (blocked); found NaN or a negative value")
+    pt = ((t[0] + 1) << shift) + t[1]
+    t0 = time.perf_counter()
+    settled = _ctg_kernel(cg, succ, heap, shift, pt, conn8)
+    duration = time.perf_counter() - t0
+    return CostToGo(
+        t, connectivity, _unpad_g(cg, nx, nz, shift), succ, shift, int(settled), duration
+    )
+
+
+def descend(ctg: CostToGo, start: tuple[int, int]) -> np.ndarray:
+    """(k, 2) int64 cells of an optimal path from ``start`` to ``ctg.goal``, start first,
+    by following the cost-to-go tree: O(path length). Its cost is ``ctg.cost[start]``.
+
+    Raises NoPathError if the start is blocked or cannot reach the goal.
+    """
+    nx, nz = ctg.cost.shape
+    s = (int(start[0]), int(start[1]))
+    if not (0 <= s[0] < nx and 0 <= s[1] < nz):
+        raise ValueError(f"start {s} is outside the {nx}x{nz} grid")
+    if not np.isfinite(ctg.cost[s]):
+        raise NoPathError(f"no path from {s} to {ctg.goal}: the start is blocked or walled off")
+    ps = ((s[0] + 1) << ctg.shift) + s[1]
+    pt = ((ctg.goal[0] + 1) << ctg.shift) + ctg.goal[1]
+    return _descend(ctg.successor, ctg.shift, ps, pt, nx * nz)
+
+
 def path_cost(costs: np.ndarray, path: np.ndarray) -> float:
     """The cost of a given path under the same rules as :func:`astar` (for checks)."""
     total = 0.0
@@ -375,6 +531,7 @@ def path_cost(costs: np.ndarray, path: np.ndarray) -> float:
 
 
 def warm_up() -> None:
-    """Compile (or load from numba's cache) the kernel so the first real search is fast."""
-    astar(np.ones((3, 3)), (0, 0), (2, 2))
-    astar(np.ones((3, 3)), (0, 0), (2, 2), connectivity=8)
+    """Compile (or load from numba's cache) the kernels so the first real search is fast."""
+    for conn in (4, 8):
+        astar(np.ones((3, 3)), (0, 0), (2, 2), connectivity=conn)
+        descend(cost_to_go(np.ones((3, 3)), (2, 2), connectivity=conn), (0, 0))
