@@ -136,6 +136,25 @@ def _cmd_experiments(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_serve(args: argparse.Namespace) -> int:
+    if not 0 <= args.port <= 65535:
+        raise SceneError("--port", f"must be an integer from 0 to 65535, got {args.port}")
+    from app.scene import load_scene
+    from app.ui.app import serve
+
+    path = _scene_arg(args.scene)
+    load_scene(path)  # fail fast, in one line, before the server starts
+    serve(path, host=args.host, port=args.port, urdf_path=args.urdf)
+    return 0
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from app.bench import main as bench_main
+
+    rest = args.bench_args
+    return bench_main(rest[1:] if rest[:1] == ["--"] else rest)
+
+
 def _cmd_scenes(args: argparse.Namespace) -> int:
     from app.scene import builtin_scenes
 
@@ -183,6 +202,27 @@ def build_parser() -> argparse.ArgumentParser:
     )
     pe.set_defaults(func=_cmd_experiments)
 
+    pv = sub.add_parser("serve", help="open the browser app (the default command)")
+    pv.add_argument(
+        "scene", nargs="?", help="scene YAML file or built-in scene name (default: product_box)"
+    )
+    pv.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="interface to listen on (default 127.0.0.1; anything else is reachable from the network)",
+    )
+    pv.add_argument(
+        "--port", type=int, default=8080, help="port (default 8080; a busy port moves up)"
+    )
+    pv.add_argument("--urdf", metavar="PATH", help="robot URDF (default: the built-in one)")
+    pv.set_defaults(func=_cmd_serve)
+
+    pb = sub.add_parser(
+        "bench", help="speed against peer libraries (pip install '.[bench]')", add_help=False
+    )
+    pb.add_argument("bench_args", nargs=argparse.REMAINDER)
+    pb.set_defaults(func=_cmd_bench)
+
     ps = sub.add_parser("scenes", help="list the built-in scenes")
     ps.set_defaults(func=_cmd_scenes)
     return ap
@@ -190,10 +230,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     ap = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv:
+        argv = ["serve"]  # bare `narrowspace` opens the app on the built-in scene
+    if argv[0] == "bench":  # its own flags, parsed by app.bench
+        argv = ["bench", "--", *argv[1:]]
     args = ap.parse_args(argv)
-    if args.command is None:
-        ap.print_help()
-        return 0
     try:
         return int(args.func(args))
     except NarrowspaceError as e:
