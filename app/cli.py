@@ -57,7 +57,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         if args.csv:
             trajmod.write_csv(args.csv, p.trajectory)
             outputs.append(args.csv)
-    con = Console(highlight=False)
+    con = Console(highlight=False, soft_wrap=True)
     c = "-" if p.C_used is None else f"{p.C_used:.6g}"
     con.print(f"[bold]{scene.name}[/bold]  ({scene.source})")
     con.print(
@@ -118,7 +118,7 @@ def _cmd_experiments(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise NarrowspaceError(f"--out: {out} exists and is not a directory")
     planner = Planner()
-    con = Console(highlight=False)
+    con = Console(highlight=False, soft_wrap=True)
     with Progress(console=con, transient=True) as bar:
         t1 = bar.add_task("Table 1 ", total=len(ex.METHODS) * args.repeats)
         rows = ex.table1(scene, args.repeats, lambda k, n: bar.update(t1, completed=k), planner)

@@ -177,6 +177,7 @@ class NarrowspaceApp:
         with server.atomic():
             self.view = SceneView(server, self.scene, urdf=self._urdf)
             self.view.build()
+            self._show_rest_pose()
             self.handles = controls.build(
                 server, self.scene, list(self.scene_paths), self.scene_name
             )
@@ -538,6 +539,7 @@ class NarrowspaceApp:
                 self.view.remove()
                 self.view = SceneView(self.server, scene, urdf=self._urdf)
                 self.view.build()
+                self._show_rest_pose()
                 h.weights.folder.remove()
                 h.weights = controls.build_weights(self.server.gui, scene)
                 self._wire_weights()
@@ -627,11 +629,7 @@ class NarrowspaceApp:
             if scene.search.arm_constraints and self.robot_ok:
                 fm = self.planner.feasibility(scene)
                 if not bool(np.asarray(fm.feasible)[cell]):
-                    why = "the carry arm cannot reach it without collision"
-                    reason = getattr(fm, "reason", None)
-                    if callable(reason):
-                        with contextlib.suppress(Exception):
-                            why = str(reason(cell))
+                    why = _infeasible_reason(fm, cell)
                     self.notify(client, title, f"cell {cell} is arm-infeasible: {why}")
                     return False
             xz = g.centres_of(np.array([cell]))[0]
@@ -701,6 +699,16 @@ class NarrowspaceApp:
         if traj is not None:
             self._show_pose(0.0)
 
+    def _show_rest_pose(self) -> None:
+        """Carry arm at zero, weld arm parked, until the first trajectory arrives."""
+        view = self.view
+        if view is None or view.urdf_vis is None or not self.robot_ok:
+            return
+        robot = self.planner.robot
+        names = view.urdf_vis.get_actuated_joint_names()
+        if tuple(getattr(robot, "urdf_joint_order", ())) == tuple(names):
+            view.set_robot_cfg(robot.full_cfg(np.zeros(4)))
+
     def toggle_play(self) -> None:
         with self._lock:
             if self._traj is None:
@@ -735,11 +743,15 @@ class NarrowspaceApp:
             [np.interp(t, times, traj.positions[:, k]) for k in range(len(traj.joint_names))]
         )
         names = view.urdf_vis.get_actuated_joint_names()
-        cfg = np.zeros(len(names))
-        index = {n: i for i, n in enumerate(names)}
-        for k, n in enumerate(traj.joint_names):
-            if n in index:
-                cfg[index[n]] = q[k]
+        robot = self.planner.robot
+        if tuple(getattr(robot, "urdf_joint_order", ())) == tuple(names):
+            cfg = robot.full_cfg(q)  # weld arm parked
+        else:
+            cfg = np.zeros(len(names))
+            index = {n: i for i, n in enumerate(names)}
+            for k, n in enumerate(traj.joint_names):
+                if n in index:
+                    cfg[index[n]] = q[k]
         view.set_robot_cfg(cfg)
 
     def _play_loop(self) -> None:
@@ -773,6 +785,28 @@ class NarrowspaceApp:
                     if frame % SLIDER_EVERY == 0 or not self._playing:
                         with self._programmatic():
                             h.time_s.value = round(self._play_t, 2)
+
+
+def _infeasible_reason(fm: Any, cell: tuple[int, int]) -> str:
+    """Why the carry arm cannot put the cup on a cell, from an app.collision map."""
+    i, j = cell
+    with contextlib.suppress(Exception):  # a diagnostic must never hide the refusal
+        from app.kinematics import IK_REASONS
+
+        valid = np.asarray(fm.ik_valid)[:, i, j]
+        if not valid.any():
+            codes = {int(c) for c in np.asarray(fm.ik_reason)[:, i, j]}
+            return (
+                "the cup cannot reach it level ("
+                + ", ".join(IK_REASONS[c] for c in sorted(codes) if 0 < c < len(IK_REASONS))
+                + ")"
+            )
+        clr = np.nanmax(np.asarray(fm.clearance_m)[:, i, j])
+        return (
+            f"the arm would come within {clr * 1000:.0f} mm of an obstacle "
+            f"(needs > {float(fm.margin_m) * 1000:.0f} mm)"
+        )
+    return "the carry arm cannot reach it without collision"
 
 
 def _set(d: dict[str, Any], section: str, key: str, value: Any) -> None:

@@ -63,16 +63,18 @@ little of the plane."""
 
 
 def camera_pose(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
-    """Default camera (position, look_at): in front of the working plane, slightly above.
+    """Default camera (position, look_at): in front of the working plane (at -y), a
+    little to the right and above, so the rail along y does not run into the lens.
 
-    The distance fits the plane into the 30 degree vertical field of view.
+    The distance fits the plane into the vertical field of view with some margin.
     """
     (x0, x1), (z0, z1) = scene.grid.x_range, scene.grid.z_range
     cx, cz = (x0 + x1) / 2, (z0 + z1) / 2
-    span = max(x1 - x0, (z1 - z0) * 1.3)
+    span = max(x1 - x0, (z1 - z0) * 1.4) * 1.25
     dist = 0.5 * span / math.tan(CAMERA_FOV_RAD / 2) + 0.35
     look_at = np.array([cx, scene.rail_m, cz])
-    position = np.array([cx, scene.rail_m - dist, cz + 0.12 * dist])
+    direction = np.array([0.3, -1.0, 0.3])
+    position = look_at + dist * direction / np.linalg.norm(direction)
     return position, look_at
 
 
@@ -310,7 +312,7 @@ class SceneView:
         lift = LIFT_PATH_M if name == "path" else LIFT_PATH_M * 0.7
         segs = _polyline_segments(np.asarray(xz, dtype=np.float64), self.scene.rail_m - lift)
         g = self.scene.grid
-        thickness = max(0.004, 0.15 * min(g.dx, g.dz))
+        thickness = max(0.006, 0.2 * min(g.dx, g.dz))
         if name == "pinned":
             thickness *= 0.8
         if node is not None:

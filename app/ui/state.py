@@ -118,6 +118,9 @@ class PlanWorker:
             plan = self._plan_fn(scene)
         except NarrowspaceError as e:
             error = str(e)
+        except Exception as e:  # a bug must show in the UI, not only in the log
+            logger.exception("planning worker: request %d crashed", request_id)
+            error = f"internal error: {type(e).__name__}: {e}"
         with self._cond:
             if self._pending is not None or self._stopped:
                 # A newer request is waiting: its result supersedes this one.
