@@ -9,6 +9,7 @@ weight slider redoes only the cost field, the search and the trajectory.
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 import time
 from collections import OrderedDict
@@ -21,7 +22,7 @@ from app import cost as costmod
 from app.errors import IkError, NarrowspaceError, NoPathError, SceneError
 from app.grid import Grid, rasterize
 from app.scene import Scene
-from app.search import SearchResult, astar
+from app.search import CostToGo, SearchResult, astar, cost_to_go, descend, path_cost
 
 # The robot modules are imported lazily: the paper's experiments (arm_constraints off)
 # must not pay for loading a URDF.
@@ -67,6 +68,10 @@ class Plan:
     """Why there is no trajectory (arm constraints off and the path is not arm-feasible)."""
     plan_time_s: float
     """Wall time of the whole plan() call, including cached steps' lookups."""
+    expansions_pending: bool = False
+    """True when the path came from a cached cost-to-go (a start-only change): the path
+    and its cost are exact, but ``search.expansions`` / ``search.expanded`` are not the
+    A* metrics yet. :meth:`Planner.complete` runs A* to fill them in."""
 
     @property
     def grid(self) -> Grid:
@@ -113,7 +118,7 @@ class Plan:
             "path_cells": self.search.path.tolist(),
             "path_cost": self.search.cost,
             "path_length_m": self.path_length_m,
-            "expansions": self.search.expansions,
+            "expansions": None if self.expansions_pending else self.search.expansions,
             "search_time_s": self.search.duration_s,
             "min_clearance_cells": self.min_clearance_cells,
             "min_clearance_m": None if traj is None else float(traj.min_clearance_m),
@@ -148,6 +153,8 @@ class Planner:
         self._lock = threading.Lock()
         self._geoms: OrderedDict[Any, Geometry] = OrderedDict()
         self._feas: OrderedDict[Any, Any] = OrderedDict()
+        self._ctg: OrderedDict[Any, CostToGo] = OrderedDict()
+        self._last_field_key: Any = None
         self._size = cache_size
 
     @property
@@ -194,10 +201,13 @@ class Planner:
             lambda: feasibility_map(robot, scene.grid.centres(), scene.rects_m, scene.rail_m),
         )
 
-    def plan(self, scene: Scene, with_trajectory: bool = True) -> Plan:
+    def plan(self, scene: Scene, with_trajectory: bool = True, reuse: bool = False) -> Plan:
         """Plan one scene. Raises SceneError (bad start/goal), NoPathError.
 
         ``with_trajectory=False`` stops after the search (the paper's experiments).
+        ``reuse=True`` (the browser app): when only the start changed since the last call
+        for the same cost field and goal, follow a goal-rooted cost-to-go instead of
+        searching (O(path length)); the result then has ``expansions_pending`` set.
         """
         t0 = time.perf_counter()
         geom = self.geometry(scene)
@@ -220,13 +230,10 @@ class Planner:
                     )
             blocked |= ~feasible
         costs = np.where(blocked, np.inf, field.G)
-        try:
-            result = astar(
-                costs, start, goal, scene.search.connectivity, scene.search.heuristic_weight
-            )
-        except NoPathError as e:
-            why = " with the arm's feasibility map" if scene.search.arm_constraints else ""
-            raise NoPathError(f"{e}{why}") from None
+        result = self._reuse(scene, costs, start, goal) if reuse else None
+        pending = result is not None
+        if result is None:
+            result = self._search(scene, costs, start, goal)
         xz = grid.centres_of(result.path)
         length = float(np.linalg.norm(np.diff(xz, axis=0), axis=1).sum())
         clearance = float(geom.dmin_nearest[result.path[:, 0], result.path[:, 1]].min())
@@ -236,21 +243,63 @@ class Planner:
             else (None, "not requested")
         )
         return Plan(
-            scene,
-            geom,
-            field.G,
-            field.C_used,
-            feasible,
-            blocked,
-            start,
-            goal,
-            result,
-            length,
-            clearance,
-            traj,
-            traj_err,
-            time.perf_counter() - t0,
-        )
+            scene, geom, field.G, field.C_used, feasible, blocked, start, goal, result,
+            length, clearance, traj, traj_err, time.perf_counter() - t0, pending,
+        )  # fmt: skip
+
+    def complete(self, p: Plan) -> Plan:
+        """Fill in the A* metrics of a plan made from a cached cost-to-go (no-op otherwise).
+
+        The path is kept: it is optimal either way, and the one already shown.
+        """
+        if not p.expansions_pending:
+            return p
+        costs = np.where(p.blocked, np.inf, p.cost_field)
+        r = self._search(p.scene, costs, p.start_cell, p.goal_cell)
+        search = SearchResult(p.search.path, p.search.cost, r.expansions, r.duration_s, r.expanded)
+        return dataclasses.replace(p, search=search, expansions_pending=False)
+
+    def _search(
+        self, scene: Scene, costs: np.ndarray, start: tuple[int, int], goal: tuple[int, int]
+    ) -> SearchResult:
+        try:
+            return astar(
+                costs, start, goal, scene.search.connectivity, scene.search.heuristic_weight
+            )
+        except NoPathError as e:
+            why = " with the arm's feasibility map" if scene.search.arm_constraints else ""
+            raise NoPathError(f"{e}{why}") from None
+
+    def _reuse(
+        self, scene: Scene, costs: np.ndarray, start: tuple[int, int], goal: tuple[int, int]
+    ) -> SearchResult | None:
+        """A path from a cached cost-to-go, or None when there is none for this field.
+
+        The cost-to-go is built on the second start for the same field, so dragging a
+        weight slider (a new field each time) never pays for a reverse Dijkstra. The
+        empirical field depends on the start (G = 0 there), and epsilon > 1 asks for
+        weighted A*'s own path: both always search.
+        """
+        if scene.cost.method == "empirical" or scene.search.heuristic_weight != 1.0:
+            return None
+        conn = scene.search.connectivity
+        key = (
+            scene.origin_m, scene.size_m, scene.shape, tuple(o.rect_m for o in scene.obstacles),
+            scene.rail_m, scene.search.arm_constraints, scene.cost.method, scene.cost.combine,
+            scene.cost.C, tuple(o.weight for o in scene.obstacles), goal, conn,
+        )  # fmt: skip
+        with self._lock:
+            ctg = self._ctg.get(key)
+            second = ctg is None and key == self._last_field_key
+            self._last_field_key = key
+        if ctg is None and second:
+            ctg = self._cached(self._ctg, key, lambda: cost_to_go(costs, goal, conn))
+        if ctg is None:
+            return None
+        t0 = time.perf_counter()
+        path = descend(ctg, start)
+        cost = path_cost(costs, path)
+        return SearchResult(path, cost, 0, time.perf_counter() - t0, np.zeros(costs.shape, bool))
 
     def _trajectory(self, scene: Scene, xz: np.ndarray, must: bool) -> tuple[Any, str | None]:
         from app.trajectory import build_trajectory

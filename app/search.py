@@ -522,12 +522,18 @@ def descend(ctg: CostToGo, start: tuple[int, int]) -> np.ndarray:
 
 
 def path_cost(costs: np.ndarray, path: np.ndarray) -> float:
-    """The cost of a given path under the same rules as :func:`astar` (for checks)."""
-    total = 0.0
-    for a, b in zip(path[:-1], path[1:], strict=True):
-        step = _SQRT2 if abs(int(a[0]) - int(b[0])) + abs(int(a[1]) - int(b[1])) == 2 else 1.0
-        total += step * float(costs[int(b[0]), int(b[1])])
-    return total
+    """The cost of a given path under the same rules as :func:`astar`.
+
+    Summed in path order (``cumsum`` is sequential, unlike ``sum``), so it equals the
+    cost A* accumulates along the same path to the last bit.
+    """
+    path = np.asarray(path, dtype=np.int64).reshape(-1, 2)
+    if len(path) < 2:
+        return 0.0
+    diag = np.abs(np.diff(path, axis=0)).sum(axis=1) == 2
+    steps = np.asarray(costs, dtype=np.float64)[path[1:, 0], path[1:, 1]]
+    steps = np.where(diag, steps * _SQRT2, steps)
+    return float(np.cumsum(steps)[-1])
 
 
 def warm_up() -> None:

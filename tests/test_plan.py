@@ -59,3 +59,36 @@ def test_a_walled_off_goal_raises_no_path():
     s = paper_only(**{"obstacles[3].rect": "[0.3,0.55,1.05,1.0]"})
     with pytest.raises(NoPathError, match="no path"):
         plan(s, with_trajectory=False)
+
+
+def test_start_only_changes_follow_a_cached_cost_to_go_and_stay_optimal():
+    planner = Planner()
+    starts = ["[0.10, 0.30]", "[0.20, 0.50]", "[0.12, 0.80]", "[0.25, 0.15]"]
+    plans = [
+        planner.plan(paper_only(start=s, grid="[40,40]"), with_trajectory=False, reuse=True)
+        for s in starts
+    ]
+    # a new field searches; the second start for it builds the cost-to-go and follows it
+    assert [p.expansions_pending for p in plans] == [False, True, True, True]
+    for p in plans:
+        fresh = plan(p.scene, with_trajectory=False)
+        assert p.path_cost == pytest.approx(fresh.path_cost, rel=1e-12)
+        assert tuple(p.path_cells[0]) == p.start_cell and tuple(p.path_cells[-1]) == p.goal_cell
+        assert path_cost(p.cost_field, p.path_cells) == p.path_cost
+        done = planner.complete(p)
+        assert not done.expansions_pending and done.expansions == fresh.expansions
+        np.testing.assert_array_equal(done.path_cells, p.path_cells)
+    assert plans[2].info()["expansions"] is None
+
+
+def test_weight_change_never_reuses_a_stale_cost_to_go():
+    planner = Planner()
+    for s in ("[0.10, 0.30]", "[0.20, 0.50]"):
+        planner.plan(paper_only(start=s), with_trajectory=False, reuse=True)
+    p = planner.plan(
+        paper_only(start="[0.12, 0.80]", **{"obstacles[0].weight": 0.5}),
+        with_trajectory=False,
+        reuse=True,
+    )
+    assert not p.expansions_pending
+    assert p.path_cost == pytest.approx(plan(p.scene, with_trajectory=False).path_cost, rel=1e-12)
