@@ -1,0 +1,501 @@
+"""Whole-arm collision checking in the working plane.
+
+Each carry-arm collision element of the URDF becomes a planar capsule (a segment with a
+radius): a URDF cylinder is replaced by the capsule around its axis (a superset of
+the cylinder; the URDF caps its cylinders with spheres, so they are equal there), a
+sphere by a zero-length capsule. Obstacles are rectangles ``[xmin, zmin, xmax, zmax]``
+extruded along y, so the planar cross-section is exact for an arm plane inside their
+depth.
+
+Signed clearance of a capsule against a rectangle is ``min over the capsule's segment
+of the rectangle's signed distance field - radius``: positive = gap in metres, negative
+= penetration (depth of the deepest segment point plus the radius).
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from app.errors import RobotError
+from app.kinematics import BRANCHES, IK_REASONS, CarryArm, ik
+
+_DEG = math.pi / 180.0
+MAX_CUP_STEP_M = 0.005
+"""Densification of swept checks: at most this much cup travel between two checks."""
+MAX_JOINT_STEP_RAD = 1.0 * _DEG
+"""... and at most this much motion of any revolute joint."""
+
+
+@dataclass(frozen=True)
+class ArmCapsules:
+    """Planar collision capsules of the carry arm, each fixed to one moving frame."""
+
+    link_names: tuple[str, ...]
+    """(m,) URDF link each capsule belongs to."""
+    frame_index: np.ndarray
+    """(m,) int: 0 = carriage (static in the plane), 1 = upper arm, 2 = forearm,
+    3 = wrist link (cup capsules are expressed in the wrist frame)."""
+    a_local_m: np.ndarray
+    """(m, 2) first segment end in the frame's planar coordinates (x, z)."""
+    b_local_m: np.ndarray
+    """(m, 2) second segment end."""
+    radius_m: np.ndarray
+    """(m,) capsule radii."""
+    is_cup: np.ndarray
+    """(m,) bool: capsule belongs to the cup link (the end effector itself)."""
+
+
+@dataclass(frozen=True)
+class FeasibilityMap:
+    """Per-cell IK validity and whole-arm clearance for both elbow branches."""
+
+    branches: tuple[str, ...]
+    """("up", "down"): index of the first axis of the per-branch arrays."""
+    q: np.ndarray
+    """(2, nx, nz, 4) joint solution per branch (NaN where out of reach)."""
+    ik_valid: np.ndarray
+    """(2, nx, nz) bool: reachable with the cup level and inside all joint limits."""
+    ik_reason: np.ndarray
+    """(2, nx, nz) int8 IK reason code (see app.kinematics.IK_REASONS)."""
+    clearance_m: np.ndarray
+    """(2, nx, nz) whole-arm signed clearance (cup included); NaN where IK invalid."""
+    feasible_branch: np.ndarray
+    """(2, nx, nz) bool: IK valid and clearance > margin (>= margin if margin > 0)."""
+    feasible: np.ndarray
+    """(nx, nz) bool: some branch is feasible."""
+    best_branch: np.ndarray
+    """(nx, nz) int8: feasible branch with the larger clearance, -1 if none."""
+    margin_m: float
+    """Clearance the map required."""
+    rail_m: float
+    """Plane y the map was computed for."""
+
+    def reason(self, cell: tuple[int, int]) -> str:
+        """Why a cell is (in)feasible, one line per branch, e.g. for a notification."""
+        i, j = cell
+        parts = []
+        for b, name in enumerate(self.branches):
+            code = int(self.ik_reason[b, i, j])
+            if code != 0:
+                parts.append(f"elbow {name}: {IK_REASONS[code]}")
+            else:
+                c = float(self.clearance_m[b, i, j])
+                word = "clear" if self.feasible_branch[b, i, j] else "arm would hit an obstacle"
+                parts.append(f"elbow {name}: {word} (clearance {c * 1000:.1f} mm)")
+        return "; ".join(parts)
+
+
+@dataclass(frozen=True)
+class SweptClearance:
+    """Minimum whole-arm clearance along a densified joint path."""
+
+    min_clearance_m: float
+    """Smallest signed clearance over all checks (metres)."""
+    at_param: float
+    """Where: waypoint index plus fraction towards the next waypoint."""
+    q_at: np.ndarray
+    """(4,) configuration of that check."""
+    n_checks: int
+    """How many configurations were checked."""
+
+
+def _planar_pose(T: np.ndarray) -> tuple[float, float, float]:
+    # Ry(beta) is a planar rotation by -beta (see app.kinematics).
+    return float(T[0, 3]), float(T[2, 3]), -math.atan2(T[0, 2], T[0, 0])
+
+
+@functools.lru_cache(maxsize=8)
+def _capsules_cached(urdf_path: str) -> ArmCapsules:
+    import yourdfpy
+
+    logger = logging.getLogger("yourdfpy")
+    old = logger.level
+    logger.setLevel(logging.ERROR)
+    try:
+        urdf = yourdfpy.URDF.load(urdf_path, load_meshes=False, build_scene_graph=False)
+    except Exception as exc:  # noqa: BLE001 - any parser failure is a broken file
+        raise RobotError(f"{urdf_path}: cannot parse URDF ({exc})") from exc
+    finally:
+        logger.setLevel(old)
+    jm = urdf.joint_map
+    frames = [
+        jm["carry_rail"].child,
+        jm["carry_shoulder"].child,
+        jm["carry_elbow"].child,
+        jm["carry_wrist"].child,
+    ]
+    cup = jm["carry_cup_joint"]
+    # Links and the transform from the link into the planar frame it moves with.
+    owners = [(name, k, np.eye(4)) for k, name in enumerate(frames)]
+    owners.append((cup.child, 3, cup.origin if cup.origin is not None else np.eye(4)))
+    names, idx, a_l, b_l, rad, is_cup = [], [], [], [], [], []
+    for name, k, T_frame_link in owners:
+        link = urdf.link_map[name]
+        caps: list[tuple[np.ndarray, np.ndarray, float]] = []
+        spheres: list[tuple[np.ndarray, float]] = []
+        for col in link.collisions:
+            T = T_frame_link @ (col.origin if col.origin is not None else np.eye(4))
+            g = col.geometry
+            if g.cylinder is not None:
+                h = 0.5 * float(g.cylinder.length)
+                a = (T @ np.array([0.0, 0.0, -h, 1.0]))[[0, 2]]
+                b = (T @ np.array([0.0, 0.0, h, 1.0]))[[0, 2]]
+                caps.append((a, b, float(g.cylinder.radius)))
+            elif g.sphere is not None:
+                spheres.append((T[[0, 2], 3], float(g.sphere.radius)))
+            elif g.box is not None:
+                # A box becomes the capsule along its longest planar side, wide enough
+                # to contain the box's planar section (conservative).
+                sx, _, sz = (0.5 * float(v) for v in g.box.size)
+                ax_ = np.array([sx, 0, 0, 0.0]) if sx >= sz else np.array([0, 0, sz, 0.0])
+                r = min(sx, sz) * math.sqrt(2.0)
+                half = ax_ * (1.0 - min(sx, sz) / max(sx, sz))
+                c = T[:, 3]
+                caps.append(((c - T @ half)[[0, 2]], (c + T @ half)[[0, 2]], r))
+        for c, r in spheres:
+            covered = any(_point_seg_dist(c, a, b) + r <= rr + 1e-9 for a, b, rr in caps)
+            if not covered:
+                caps.append((c, c, r))
+        for a, b, r in caps:
+            names.append(name)
+            idx.append(k)
+            a_l.append(a)
+            b_l.append(b)
+            rad.append(r)
+            is_cup.append(name == cup.child)
+    if not names:
+        raise RobotError(f"{urdf_path}: the carry arm links have no collision geometry")
+    return ArmCapsules(
+        link_names=tuple(names),
+        frame_index=np.array(idx, dtype=np.int64),
+        a_local_m=np.array(a_l, dtype=float),
+        b_local_m=np.array(b_l, dtype=float),
+        radius_m=np.array(rad, dtype=float),
+        is_cup=np.array(is_cup, dtype=bool),
+    )
+
+
+def _point_seg_dist(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    d = b - a
+    t = 0.0 if float(d @ d) == 0.0 else float(np.clip((p - a) @ d / (d @ d), 0.0, 1.0))
+    return float(np.linalg.norm(p - (a + t * d)))
+
+
+def arm_capsules(arm: CarryArm) -> ArmCapsules:
+    """Planar capsules of the carry arm, read from the URDF's collision geometry."""
+    return _capsules_cached(arm.urdf_path)
+
+
+def _chain_params(arm: CarryArm) -> np.ndarray:
+    """(16,) flat planar-chain parameters for the compiled kernel."""
+    cx, cz, cth = _planar_pose(arm.T_base_rail0)
+    return np.array(
+        [
+            cx,
+            cz,
+            cth,
+            arm.shoulder_xz_m[0],
+            arm.shoulder_xz_m[1],
+            arm.origin_theta_rad[0],
+            arm.origin_xz_m[1][0],
+            arm.origin_xz_m[1][1],
+            arm.origin_theta_rad[1],
+            arm.origin_xz_m[2][0],
+            arm.origin_xz_m[2][1],
+            arm.origin_theta_rad[2],
+            arm.axis_sign[0],
+            arm.axis_sign[1],
+            arm.axis_sign[2],
+            0.0,
+        ]
+    )
+
+
+@numba.njit(cache=True, inline="always")
+def _box_sdf(px: float, pz: float, cx: float, cz: float, hx: float, hz: float) -> float:
+    qx = abs(px - cx) - hx
+    qz = abs(pz - cz) - hz
+    ox = max(qx, 0.0)
+    oz = max(qz, 0.0)
+    return math.sqrt(ox * ox + oz * oz) + min(max(qx, qz), 0.0)
+
+
+@numba.njit(cache=True)
+def _seg_rect_sdf(ax: float, az: float, bx: float, bz: float, rect: np.ndarray) -> float:
+    """Exact min over the segment of the rectangle's signed distance field.
+
+    The SDF of a convex set is convex, and piecewise linear or corner-distance along a
+    line, so its minimum is at an end, a corner projection, or a crossing of a region
+    boundary (edge lines, centre lines, the 45-degree lines through the corners).
+    """
+    xmin, zmin, xmax, zmax = rect[0], rect[1], rect[2], rect[3]
+    cx = 0.5 * (xmin + xmax)
+    cz = 0.5 * (zmin + zmax)
+    hx = 0.5 * (xmax - xmin)
+    hz = 0.5 * (zmax - zmin)
+    dx = bx - ax
+    dz = bz - az
+    best = min(_box_sdf(ax, az, cx, cz, hx, hz), _box_sdf(bx, bz, cx, cz, hx, hz))
+    dd = dx * dx + dz * dz
+    if dd == 0.0:
+        return best
+    ts = np.empty(16)
+    n = 0
+    for px in (xmin, xmax):
+        for pz in (zmin, zmax):
+            ts[n] = ((px - ax) * dx + (pz - az) * dz) / dd
+            n += 1
+    if dx != 0.0:
+        for v in (xmin, xmax, cx):
+            ts[n] = (v - ax) / dx
+            n += 1
+    if dz != 0.0:
+        for v in (zmin, zmax, cz):
+            ts[n] = (v - az) / dz
+            n += 1
+    for sx in (-1.0, 1.0):
+        for sz in (-1.0, 1.0):
+            m = sx * sz
+            den = dx - m * dz
+            if den != 0.0:
+                ts[n] = ((cx + sx * hx - ax) - m * (cz + sz * hz - az)) / den
+                n += 1
+    for k in range(n):
+        t = ts[k]
+        if 0.0 < t < 1.0:
+            s = _box_sdf(ax + t * dx, az + t * dz, cx, cz, hx, hz)
+            if s < best:
+                best = s
+    return best
+
+
+@numba.njit(cache=True)
+def _one_clearance(
+    q: np.ndarray,
+    chain: np.ndarray,
+    fidx: np.ndarray,
+    a_l: np.ndarray,
+    b_l: np.ndarray,
+    rad: np.ndarray,
+    use: np.ndarray,
+    rects: np.ndarray,
+) -> float:
+    """Whole-arm signed clearance of one configuration q (4,)."""
+    if not (q[1] == q[1] and q[2] == q[2] and q[3] == q[3]):
+        return np.nan
+    fx = np.empty(4)
+    fz = np.empty(4)
+    ft = np.empty(4)
+    fx[0], fz[0], ft[0] = chain[0], chain[1], chain[2]
+    fx[1], fz[1] = chain[3], chain[4]
+    ft[1] = chain[5] + chain[12] * q[1]
+    c, s = math.cos(ft[1]), math.sin(ft[1])
+    fx[2] = fx[1] + c * chain[6] - s * chain[7]
+    fz[2] = fz[1] + s * chain[6] + c * chain[7]
+    ft[2] = ft[1] + chain[8] + chain[13] * q[2]
+    c, s = math.cos(ft[2]), math.sin(ft[2])
+    fx[3] = fx[2] + c * chain[9] - s * chain[10]
+    fz[3] = fz[2] + s * chain[9] + c * chain[10]
+    ft[3] = ft[2] + chain[11] + chain[14] * q[3]
+    best = np.inf
+    for k in range(fidx.shape[0]):
+        if not use[k]:
+            continue
+        f = fidx[k]
+        c, s = math.cos(ft[f]), math.sin(ft[f])
+        ax = fx[f] + c * a_l[k, 0] - s * a_l[k, 1]
+        az = fz[f] + s * a_l[k, 0] + c * a_l[k, 1]
+        bx = fx[f] + c * b_l[k, 0] - s * b_l[k, 1]
+        bz = fz[f] + s * b_l[k, 0] + c * b_l[k, 1]
+        half = 0.5 * math.sqrt((bx - ax) ** 2 + (bz - az) ** 2)
+        mx = 0.5 * (ax + bx)
+        mz = 0.5 * (az + bz)
+        for r in range(rects.shape[0]):
+            rc = rects[r]
+            # The SDF is 1-Lipschitz: the midpoint value minus half the length bounds
+            # the segment's minimum from below, which skips most exact evaluations.
+            lb = (
+                _box_sdf(
+                    mx,
+                    mz,
+                    0.5 * (rc[0] + rc[2]),
+                    0.5 * (rc[1] + rc[3]),
+                    0.5 * (rc[2] - rc[0]),
+                    0.5 * (rc[3] - rc[1]),
+                )
+                - half
+                - rad[k]
+            )
+            if lb >= best:
+                continue
+            v = _seg_rect_sdf(ax, az, bx, bz, rc) - rad[k]
+            if v < best:
+                best = v
+    return best
+
+
+@numba.njit(cache=True, parallel=True)
+def _clearance_many(q, chain, fidx, a_l, b_l, rad, use, rects):  # noqa: ANN001, ANN202
+    out = np.empty(q.shape[0])
+    for i in numba.prange(q.shape[0]):
+        out[i] = _one_clearance(q[i], chain, fidx, a_l, b_l, rad, use, rects)
+    return out
+
+
+def _check_rects(rects: np.ndarray) -> np.ndarray:
+    r = np.ascontiguousarray(np.asarray(rects, dtype=float).reshape(-1, 4))
+    if np.any(r[:, 2] < r[:, 0]) or np.any(r[:, 3] < r[:, 1]):
+        raise ValueError("rects must be [xmin, zmin, xmax, zmax] with min <= max")
+    return r
+
+
+def clearance(
+    arm: CarryArm, q: np.ndarray, rects: np.ndarray, *, include_cup: bool = True
+) -> np.ndarray:
+    """Whole-arm signed clearance in metres (negative = penetration).
+
+    q: (..., 4) configurations; rects: (r, 4) obstacle rectangles [xmin, zmin, xmax, zmax].
+    Returns (...,) the minimum over every capsule and rectangle (+inf if r = 0, NaN for a
+    NaN configuration). ``include_cup=False`` leaves out the cup's own capsules.
+    """
+    q = np.asarray(q, dtype=float)
+    if q.shape[-1] != 4:
+        raise ValueError(f"q must have shape (..., 4), got {q.shape}")
+    caps = arm_capsules(arm)
+    use = np.ones(len(caps.link_names), dtype=bool) if include_cup else ~caps.is_cup
+    flat = np.ascontiguousarray(q.reshape(-1, 4))
+    out = _clearance_many(
+        flat,
+        _chain_params(arm),
+        caps.frame_index,
+        caps.a_local_m,
+        caps.b_local_m,
+        caps.radius_m,
+        use,
+        _check_rects(rects),
+    )
+    return out.reshape(q.shape[:-1])
+
+
+def in_collision(
+    arm: CarryArm, q: np.ndarray, rects: np.ndarray, margin_m: float = 0.0
+) -> np.ndarray:
+    """(...,) bool: clearance <= margin_m (touching counts as collision)."""
+    c = clearance(arm, q, rects)
+    return ~(c > margin_m)
+
+
+def capsules_world(arm: CarryArm, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """World planar capsules for q (..., 4): ends a, b (..., m, 2) and radii (m,)."""
+    from app.kinematics import fk_planar
+
+    q = np.asarray(q, dtype=float)
+    caps = arm_capsules(arm)
+    cx, cz, cth = _planar_pose(arm.T_base_rail0)
+    poses = fk_planar(arm, q)[..., :3, :]  # upper, forearm, wrist frames
+    carriage = np.broadcast_to(np.array([cx, cz, cth]), (*q.shape[:-1], 1, 3))
+    frames = np.concatenate([carriage, poses], axis=-2)[..., caps.frame_index, :]
+    c, s = np.cos(frames[..., 2]), np.sin(frames[..., 2])
+
+    def tf(p: np.ndarray) -> np.ndarray:
+        x = frames[..., 0] + c * p[:, 0] - s * p[:, 1]
+        z = frames[..., 1] + s * p[:, 0] + c * p[:, 1]
+        return np.stack([x, z], axis=-1)
+
+    return tf(caps.a_local_m), tf(caps.b_local_m), caps.radius_m
+
+
+def feasibility_map(
+    arm: CarryArm,
+    cell_centres_xz: np.ndarray,
+    rects: np.ndarray,
+    rail_m: float,
+    margin_m: float = 0.0,
+) -> FeasibilityMap:
+    """IK validity and whole-arm clearance of every cell centre, both branches.
+
+    cell_centres_xz: (nx, nz, 2) cup positions in metres; rects: (r, 4).
+    Obstacle cells come out infeasible (the cup sits in the obstacle); the planner blocks
+    them anyway. Free cells next to an obstacle can be infeasible because the cup and
+    tool have a size.
+    """
+    cc = np.asarray(cell_centres_xz, dtype=float)
+    if cc.ndim != 3 or cc.shape[-1] != 2:
+        raise ValueError(f"cell_centres_xz must have shape (nx, nz, 2), got {cc.shape}")
+    sol = ik(arm, cc, rail_m)
+    q = sol.q
+    # Only configurations that pass IK are worth a collision check.
+    cl = np.full(sol.valid.shape, np.nan)
+    cl[sol.valid] = clearance(arm, q[sol.valid], rects)
+    with np.errstate(invalid="ignore"):
+        ok_cl = (cl >= margin_m) if margin_m > 0.0 else (cl > margin_m)
+    feas_b = sol.valid & ok_cl
+    feasible = np.asarray(feas_b.any(axis=0))
+    score = np.where(feas_b, cl, -np.inf)
+    best = np.where(feasible, np.argmax(score, axis=0), -1).astype(np.int8)
+    return FeasibilityMap(
+        branches=BRANCHES,
+        q=q,
+        ik_valid=sol.valid,
+        ik_reason=sol.reason,
+        clearance_m=cl,
+        feasible_branch=feas_b,
+        feasible=feasible,
+        best_branch=best,
+        margin_m=float(margin_m),
+        rail_m=float(rail_m),
+    )
+
+
+def _lever_arms(arm: CarryArm) -> np.ndarray:
+    """(3,) upper bound of the cup's distance from the shoulder, elbow and wrist axes."""
+    c = float(np.linalg.norm(arm.cup_offset_xz_m))
+    return np.array([arm.upper_arm_m + arm.forearm_m + c, arm.forearm_m + c, c])
+
+
+def densify(arm: CarryArm, q_path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Linear joint-space densification of a path.
+
+    q_path: (k, 4). Returns (q_dense (n, 4), param (n,)) where param is waypoint index
+    plus fraction. Between checks no revolute joint moves more than 1 degree and the cup
+    moves at most 5 mm (bounded by joint motion times the lever arm of each joint).
+    """
+    qp = np.asarray(q_path, dtype=float)
+    if qp.ndim != 2 or qp.shape[1] != 4 or len(qp) == 0:
+        raise ValueError(f"q_path must have shape (k, 4) with k >= 1, got {qp.shape}")
+    if len(qp) == 1:
+        return qp.copy(), np.zeros(1)
+    dq = np.abs(np.diff(qp, axis=0))
+    n_joint = np.ceil(dq[:, 1:].max(axis=1) / MAX_JOINT_STEP_RAD)
+    cup_bound = dq[:, 1:] @ _lever_arms(arm) + dq[:, 0]
+    n_cup = np.ceil(cup_bound / MAX_CUP_STEP_M)
+    n = np.maximum(np.maximum(n_joint, n_cup), 1).astype(int)
+    parts, params = [], []
+    for i, ni in enumerate(n):
+        t = np.arange(ni) / ni
+        parts.append(qp[i] + t[:, None] * (qp[i + 1] - qp[i]))
+        params.append(i + t)
+    parts.append(qp[-1:])
+    params.append(np.array([len(qp) - 1.0]))
+    return np.concatenate(parts), np.concatenate(params)
+
+
+def swept_clearance(arm: CarryArm, q_path: np.ndarray, rects: np.ndarray) -> SweptClearance:
+    """Minimum whole-arm clearance along a joint path, densified (see ``densify``)."""
+    qd, param = densify(arm, q_path)
+    cl = clearance(arm, qd, rects)
+    if np.any(np.isnan(cl)):
+        raise ValueError("q_path contains NaN configurations")
+    i = int(np.argmin(cl))
+    return SweptClearance(
+        min_clearance_m=float(cl[i]),
+        at_param=float(param[i]),
+        q_at=qd[i].copy(),
+        n_checks=len(qd),
+    )

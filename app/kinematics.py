@@ -1,0 +1,434 @@
+"""Carry-arm kinematics: FK and closed-form IK, everything read from the URDF.
+
+The carry arm is a prismatic rail joint (along world y) followed by three revolute
+joints (shoulder, elbow, wrist) whose axes are parallel to the rail, so the arm moves
+in the x-z plane at y = rail position. Link offsets, joint axes and limits are read
+from the URDF through yourdfpy; nothing here repeats a dimension of the robot.
+
+Planar convention used internally: a pose in the working plane is (x, z, theta) with
+theta measured counter-clockwise from +x towards +z. A rotation ``Ry(beta)`` about
+world +y turns +x towards -z, i.e. it is a planar rotation by ``-beta``.
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+import logging
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from app.errors import IkError, RobotError
+
+CARRY_JOINTS: tuple[str, str, str, str] = (
+    "carry_rail",
+    "carry_shoulder",
+    "carry_elbow",
+    "carry_wrist",
+)
+CUP_LINK = "carry_cup"
+WELD_JOINTS: tuple[str, str, str, str] = ("weld_rail", "weld_shoulder", "weld_elbow", "weld_wrist")
+# Where the weld arm waits while the carry arm works: far along the rail and folded up,
+# so it never enters the carry arm's working plane.
+WELD_PARK_Q: tuple[float, float, float, float] = (0.8, 1.4, -2.6, 1.0)
+
+BRANCHES: tuple[str, str] = ("up", "down")
+"""Elbow branches: "up" = elbow above the shoulder-wrist line, "down" = below it."""
+
+IK_OK = 0
+IK_OUT_OF_REACH = 1
+IK_RAIL_LIMIT = 2
+IK_SHOULDER_LIMIT = 3
+IK_ELBOW_LIMIT = 4
+IK_WRIST_LIMIT = 5
+IK_REASONS: tuple[str, ...] = (
+    "ok",
+    "out of reach",
+    "rail joint limit",
+    "shoulder joint limit",
+    "elbow joint limit",
+    "wrist joint limit",
+)
+"""Human-readable text for each IK reason code (index = code)."""
+
+_AXIS_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class CarryArm:
+    """The carry arm as read from one URDF file. All lengths in metres, angles in rad."""
+
+    urdf_path: str
+    """The URDF this was read from (absolute path)."""
+    joint_names: tuple[str, ...]
+    """(4,) rail, shoulder, elbow, wrist, in chain order."""
+    link_names: tuple[str, ...]
+    """(5,) child links of the 4 joints, then the cup tool frame."""
+    lower: np.ndarray
+    """(4,) lower position limits (m for the rail, rad for the others)."""
+    upper: np.ndarray
+    """(4,) upper position limits."""
+    velocity: np.ndarray
+    """(4,) velocity limits (m/s, rad/s)."""
+    effort: np.ndarray
+    """(4,) effort limits (N, N m)."""
+    T_base_rail0: np.ndarray
+    """(4, 4) rail joint frame in the base (= world) frame at zero rail travel."""
+    rail_axis: np.ndarray
+    """(3,) unit rail axis in the rail joint frame."""
+    T_joint_origins: np.ndarray
+    """(4, 4, 4) origin transform of shoulder, elbow, wrist, cup joint (parent -> child)."""
+    rot_axes: np.ndarray
+    """(3, 3) unit axes of shoulder, elbow, wrist in their joint frames."""
+    axis_sign: np.ndarray
+    """(3,) +1 if a revolute joint turns its link counter-clockwise in the x-z plane."""
+    origin_xz_m: np.ndarray
+    """(4, 2) planar translation of the shoulder, elbow, wrist, cup joint origins."""
+    origin_theta_rad: np.ndarray
+    """(4,) planar rotation of those joint origins."""
+    plane_y_offset_m: float
+    """World y of the working plane at zero rail travel."""
+    rail_sign: float
+    """World-y direction of positive rail travel (+1 or -1)."""
+    shoulder_xz_m: np.ndarray
+    """(2,) shoulder axis position in the world x-z plane (does not move with the rail)."""
+    upper_arm_m: float
+    """Shoulder-to-elbow distance."""
+    forearm_m: float
+    """Elbow-to-wrist distance."""
+    cup_offset_xz_m: np.ndarray
+    """(2,) wrist-axis-to-cup-face vector in the world plane when the cup is level."""
+    theta_wrist_level_rad: float
+    """Planar angle of the wrist link frame at which the cup faces straight down."""
+    urdf_joint_order: tuple[str, ...]
+    """Actuated joint names in yourdfpy's order (for full-robot configurations)."""
+
+    def full_cfg(self, q_carry: np.ndarray) -> np.ndarray:
+        """(len(urdf_joint_order),) whole-robot configuration: carry joints from
+        ``q_carry`` (4,), the weld arm parked, any other joint at 0."""
+        q_carry = np.asarray(q_carry, dtype=float).reshape(4)
+        values = dict(zip(self.joint_names, q_carry, strict=True))
+        values.update(zip(WELD_JOINTS, WELD_PARK_Q, strict=True))
+        return np.array([values.get(n, 0.0) for n in self.urdf_joint_order])
+
+
+@dataclass(frozen=True)
+class IkSolution:
+    """Closed-form IK of many cup positions, both elbow branches.
+
+    Leading shape ``S`` is the shape of the query points (``xz_m`` was ``S + (2,)``).
+    """
+
+    branches: tuple[str, ...]
+    """("up", "down"): index 0 / 1 of the first axis below."""
+    q: np.ndarray
+    """(2, *S, 4) joint values (rail m, shoulder, elbow, wrist rad); NaN where unreachable."""
+    valid: np.ndarray
+    """(2, *S) bool: reachable and inside every joint limit."""
+    reason: np.ndarray
+    """(2, *S) int8 reason code, index into IK_REASONS (0 = ok)."""
+
+
+def default_urdf_path() -> str:
+    """Absolute path of the built-in URDF (package data ``app.robot``)."""
+    try:
+        res = importlib.resources.files("app.robot") / "narrowspace_robot.urdf"
+        if res.is_file():
+            return str(res)
+    except ModuleNotFoundError:
+        # Running from a source checkout that is not installed: app.robot only exists
+        # through the package-dir mapping in pyproject.toml, so use the repo folder.
+        pass
+    return str(Path(__file__).resolve().parent.parent / "robot" / "narrowspace_robot.urdf")
+
+
+def _planar(T: np.ndarray, where: str, path: str) -> tuple[np.ndarray, float]:
+    """(x, z) translation and planar angle of a transform that rotates only about y."""
+    R = T[:3, :3]
+    if abs(R[1, 1] - 1.0) > 1e-9:
+        raise RobotError(f"{path}: {where} rotates out of the x-z plane (only y rotations allowed)")
+    # Ry(beta) = [[c, 0, s], [0, 1, 0], [-s, 0, c]] is a planar rotation by -beta.
+    beta = math.atan2(R[0, 2], R[0, 0])
+    return np.array([T[0, 3], T[2, 3]]), -beta
+
+
+def load_robot(urdf_path: str | None = None) -> CarryArm:
+    """Read the carry arm from a URDF (None = the built-in one).
+
+    Raises RobotError (one line naming the file) if the file is missing or broken or the
+    carry-arm chain is not a rail along y followed by three revolute joints about y.
+    """
+    import yourdfpy  # local import: loading the URDF is the only use
+
+    path = str(Path(urdf_path).resolve()) if urdf_path is not None else default_urdf_path()
+    if not Path(path).is_file():
+        raise RobotError(f"{path}: URDF file not found")
+    try:
+        # yourdfpy logs problems instead of raising; keep them quiet here, the checks
+        # below turn what matters into RobotError.
+        logger = logging.getLogger("yourdfpy")
+        old = logger.level
+        logger.setLevel(logging.ERROR)
+        try:
+            urdf = yourdfpy.URDF.load(path, load_meshes=False, build_scene_graph=True)
+        finally:
+            logger.setLevel(old)
+    except Exception as exc:  # noqa: BLE001 - any parser failure is a broken file
+        raise RobotError(f"{path}: cannot parse URDF ({type(exc).__name__}: {exc})") from exc
+    return _arm_from_urdf(urdf, path)
+
+
+def _arm_from_urdf(urdf, path: str) -> CarryArm:  # noqa: ANN001 - yourdfpy.URDF
+    joints = urdf.joint_map
+    missing = [n for n in (*CARRY_JOINTS, "carry_cup_joint") if n not in joints]
+    if missing:
+        raise RobotError(f"{path}: missing joint(s) {', '.join(missing)}")
+    rail, *revs = (joints[n] for n in CARRY_JOINTS)
+    cup_joint = joints["carry_cup_joint"]
+    if rail.type != "prismatic":
+        raise RobotError(f"{path}: carry_rail must be prismatic, is {rail.type}")
+    for j in revs:
+        if j.type not in ("revolute", "continuous"):
+            raise RobotError(f"{path}: {j.name} must be revolute, is {j.type}")
+    chain = [rail, *revs, cup_joint]
+    for parent, child in zip(chain[:-1], chain[1:], strict=True):
+        if child.parent != parent.child:
+            raise RobotError(f"{path}: {child.name} does not follow {parent.name} in the chain")
+    if cup_joint.child != CUP_LINK or cup_joint.type != "fixed":
+        raise RobotError(f"{path}: carry_cup_joint must be fixed with child link {CUP_LINK}")
+
+    lower, upper, vel, eff = [], [], [], []
+    for j in (rail, *revs):
+        lim = j.limit
+        if lim is None or lim.lower is None or lim.upper is None or not lim.velocity:
+            raise RobotError(f"{path}: {j.name} lacks position/velocity limits")
+        if not lim.lower < lim.upper:
+            raise RobotError(f"{path}: {j.name} has lower limit >= upper limit")
+        lower.append(float(lim.lower))
+        upper.append(float(lim.upper))
+        vel.append(float(lim.velocity))
+        eff.append(float(lim.effort or 0.0))
+
+    # Rail joint frame in the base frame: the base-to-parent transform times the origin.
+    T_base_parent = urdf.get_transform(rail.parent)
+    T_rail0 = T_base_parent @ (rail.origin if rail.origin is not None else np.eye(4))
+    rail_axis = np.asarray(rail.axis, dtype=float)
+    rail_axis = rail_axis / np.linalg.norm(rail_axis)
+    rail_world = T_rail0[:3, :3] @ rail_axis
+    if abs(abs(rail_world[1]) - 1.0) > _AXIS_TOL:
+        raise RobotError(f"{path}: carry_rail axis is not along world y")
+
+    T_origins = np.stack([j.origin if j.origin is not None else np.eye(4) for j in chain[1:]])
+    axes = np.stack([np.asarray(j.axis, dtype=float) / np.linalg.norm(j.axis) for j in revs])
+    signs = []
+    for j, a in zip(revs, axes, strict=True):
+        if abs(abs(a[1]) - 1.0) > _AXIS_TOL:
+            raise RobotError(f"{path}: {j.name} axis is not parallel to the rail (y)")
+        # Rotation by q about (0, a_y, 0) is Ry(a_y q), a planar rotation by -a_y q.
+        signs.append(-float(np.sign(a[1])))
+
+    xz0, th0 = _planar(T_rail0, "carry_rail origin", path)
+    origin_xz, origin_th = [], []
+    for j, T in zip(chain[1:4], T_origins[:3], strict=True):
+        xz, th = _planar(T, f"{j.name} origin", path)
+        origin_xz.append(xz)
+        origin_th.append(th)
+    # The cup frame may be flipped (it faces down); only its offset is planar.
+    origin_xz.append(T_origins[3][[0, 2], 3])
+    origin_th.append(0.0)
+    origin_xz_a = np.array(origin_xz)
+    origin_th_a = np.array(origin_th)
+    # The rail frame's own planar pose is folded into the shoulder origin.
+    shoulder_xz = xz0 + _rot(th0) @ origin_xz_a[0]
+    y_offset = float(T_rail0[1, 3] + sum(T[1, 3] for T in T_origins))
+
+    # Cup frame orientation relative to the wrist frame decides which wrist angle is
+    # "level": the cup's approach axis (its +z) must point along world -z.
+    v = T_origins[3][:3, 2]
+    if abs(v[1]) > 1e-9:
+        raise RobotError(f"{path}: carry_cup z axis is not in the x-z plane")
+    theta_level = -math.pi / 2 - math.atan2(v[2], v[0])
+    cup_offset = _rot(theta_level) @ origin_xz_a[3]
+
+    return CarryArm(
+        urdf_path=path,
+        joint_names=CARRY_JOINTS,
+        link_names=(*(j.child for j in (rail, *revs)), CUP_LINK),
+        lower=np.array(lower),
+        upper=np.array(upper),
+        velocity=np.array(vel),
+        effort=np.array(eff),
+        T_base_rail0=T_rail0,
+        rail_axis=rail_axis,
+        T_joint_origins=T_origins,
+        rot_axes=axes,
+        axis_sign=np.array(signs),
+        origin_xz_m=origin_xz_a,
+        origin_theta_rad=origin_th_a + np.array([th0, 0.0, 0.0, 0.0]),
+        plane_y_offset_m=y_offset,
+        rail_sign=float(np.sign(rail_world[1])),
+        shoulder_xz_m=shoulder_xz,
+        upper_arm_m=float(np.linalg.norm(origin_xz_a[1])),
+        forearm_m=float(np.linalg.norm(origin_xz_a[2])),
+        cup_offset_xz_m=cup_offset,
+        theta_wrist_level_rad=theta_level,
+        urdf_joint_order=tuple(urdf.actuated_joint_names),
+    )
+
+
+def _rot(theta: float) -> np.ndarray:
+    c, s = math.cos(theta), math.sin(theta)
+    return np.array([[c, -s], [s, c]])
+
+
+def _axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """(..., 4, 4) homogeneous rotations about a unit ``axis`` (3,) by ``angle`` (...)."""
+    x, y, z = axis
+    c, s = np.cos(angle), np.sin(angle)
+    C = 1.0 - c
+    T = np.zeros((*np.shape(angle), 4, 4))
+    T[..., 0, 0] = c + x * x * C
+    T[..., 0, 1] = x * y * C - z * s
+    T[..., 0, 2] = x * z * C + y * s
+    T[..., 1, 0] = y * x * C + z * s
+    T[..., 1, 1] = c + y * y * C
+    T[..., 1, 2] = y * z * C - x * s
+    T[..., 2, 0] = z * x * C - y * s
+    T[..., 2, 1] = z * y * C + x * s
+    T[..., 2, 2] = c + z * z * C
+    T[..., 3, 3] = 1.0
+    return T
+
+
+def fk(arm: CarryArm, q: np.ndarray) -> dict[str, np.ndarray]:
+    """World (= base) poses of the carry-arm links.
+
+    q: (..., 4) rail m, shoulder, elbow, wrist rad.
+    Returns {link name: (..., 4, 4)} for the carriage, upper arm, forearm, wrist and cup.
+    """
+    q = np.asarray(q, dtype=float)
+    if q.shape[-1] != 4:
+        raise ValueError(f"q must have shape (..., 4), got {q.shape}")
+    lead = q.shape[:-1]
+    T = np.broadcast_to(arm.T_base_rail0, (*lead, 4, 4)).copy()
+    T[..., :3, 3] += np.einsum("ij,j->i", arm.T_base_rail0[:3, :3], arm.rail_axis) * q[..., :1]
+    out = {arm.link_names[0]: T}
+    for k in range(3):
+        T = T @ arm.T_joint_origins[k] @ _axis_angle(arm.rot_axes[k], q[..., k + 1])
+        out[arm.link_names[k + 1]] = T
+    out[arm.link_names[4]] = T @ arm.T_joint_origins[3]
+    return out
+
+
+def fk_planar(arm: CarryArm, q: np.ndarray) -> np.ndarray:
+    """Planar poses (x, z, theta) of shoulder, elbow, wrist and cup frames.
+
+    q: (..., 4). Returns (..., 4, 3): rows = upper-arm, forearm, wrist-link, cup frames.
+    The cup row's theta is the wrist link's planar angle (the cup frame itself is
+    flipped about x to face down, which the plane cannot express).
+    """
+    q = np.asarray(q, dtype=float)
+    th = arm.origin_theta_rad[0] + arm.axis_sign[0] * q[..., 1]
+    p = np.broadcast_to(arm.shoulder_xz_m, (*q.shape[:-1], 2)).astype(float)
+    poses = [np.concatenate([p, th[..., None]], axis=-1)]
+    for k in (1, 2, 3):
+        t = arm.origin_xz_m[k]
+        c, s = np.cos(th), np.sin(th)
+        p = p + np.stack([c * t[0] - s * t[1], s * t[0] + c * t[1]], axis=-1)
+        if k < 3:
+            th = th + arm.origin_theta_rad[k] + arm.axis_sign[k] * q[..., k + 1]
+        poses.append(np.concatenate([p, th[..., None]], axis=-1))
+    return np.stack(poses, axis=-2)
+
+
+def cup_xyz(arm: CarryArm, q: np.ndarray) -> np.ndarray:
+    """(..., 3) world cup-face position for q (..., 4)."""
+    q = np.asarray(q, dtype=float)
+    xz = fk_planar(arm, q)[..., 3, :2]
+    y = arm.plane_y_offset_m + arm.rail_sign * q[..., 0]
+    return np.stack([xz[..., 0], y, xz[..., 1]], axis=-1)
+
+
+def rail_for_plane(arm: CarryArm, rail_m: float) -> float:
+    """Rail joint value that puts the working plane at world y = ``rail_m``."""
+    return (rail_m - arm.plane_y_offset_m) * arm.rail_sign
+
+
+def _wrap_into(q: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """Shift angles by multiples of 2 pi into [lo, hi] where possible (nearest the middle)."""
+    mid = 0.5 * (lo + hi)
+    return q - 2 * np.pi * np.round((q - mid) / (2 * np.pi))
+
+
+def ik(arm: CarryArm, xz_m: np.ndarray, rail_m: float) -> IkSolution:
+    """Closed-form IK with the cup level, both elbow branches, vectorized.
+
+    xz_m: (*S, 2) world cup-face positions in the plane y = ``rail_m``.
+    """
+    xz = np.asarray(xz_m, dtype=float)
+    if xz.shape[-1] != 2:
+        raise ValueError(f"xz_m must have shape (..., 2), got {xz.shape}")
+    shape = xz.shape[:-1]
+    L1, L2 = arm.upper_arm_m, arm.forearm_m
+    a1 = math.atan2(arm.origin_xz_m[1][1], arm.origin_xz_m[1][0])
+    a2 = math.atan2(arm.origin_xz_m[2][1], arm.origin_xz_m[2][0])
+    w = xz - arm.cup_offset_xz_m - arm.shoulder_xz_m
+    d2 = np.sum(w * w, axis=-1)
+    cos_g = (d2 - L1 * L1 - L2 * L2) / (2 * L1 * L2)
+    reach = np.abs(cos_g) <= 1.0 + 1e-12
+    g_abs = np.arccos(np.clip(cos_g, -1.0, 1.0))
+    base = np.arctan2(w[..., 1], w[..., 0])
+    q_rail = rail_for_plane(arm, rail_m)
+
+    qs, valids, reasons = [], [], []
+    for g in (-g_abs, g_abs):  # "up" bends clockwise (elbow above the line), "down" ccw
+        psi1 = base - np.arctan2(L2 * np.sin(g), L1 + L2 * np.cos(g))
+        th_u = psi1 - a1
+        th_f = psi1 + g - a2
+        q1 = (th_u - arm.origin_theta_rad[0]) / arm.axis_sign[0]
+        q2 = (th_f - th_u - arm.origin_theta_rad[1]) / arm.axis_sign[1]
+        q3 = (arm.theta_wrist_level_rad - th_f - arm.origin_theta_rad[2]) / arm.axis_sign[2]
+        q = np.stack([np.full(shape, q_rail), q1, q2, q3], axis=-1)
+        for k in (1, 2, 3):
+            q[..., k] = _wrap_into(q[..., k], arm.lower[k], arm.upper[k])
+        reason = np.where(reach, IK_OK, IK_OUT_OF_REACH).astype(np.int8)
+        tol = 1e-12
+        for k, code in enumerate(
+            (IK_RAIL_LIMIT, IK_SHOULDER_LIMIT, IK_ELBOW_LIMIT, IK_WRIST_LIMIT)
+        ):
+            bad = (q[..., k] < arm.lower[k] - tol) | (q[..., k] > arm.upper[k] + tol)
+            reason = np.where((reason == IK_OK) & bad, code, reason).astype(np.int8)
+        q[~reach] = np.nan
+        qs.append(q)
+        valids.append(reason == IK_OK)
+        reasons.append(reason)
+    return IkSolution(
+        branches=BRANCHES, q=np.stack(qs), valid=np.stack(valids), reason=np.stack(reasons)
+    )
+
+
+def ik_one(
+    arm: CarryArm, xz_m: tuple[float, float] | np.ndarray, rail_m: float, branch: str = "up"
+) -> np.ndarray:
+    """(4,) joint values for one cup position on one branch; raises IkError with why."""
+    if branch not in BRANCHES:
+        raise ValueError(f"branch must be one of {BRANCHES}, got {branch!r}")
+    p = np.asarray(xz_m, dtype=float).reshape(2)
+    sol = ik(arm, p, rail_m)
+    b = BRANCHES.index(branch)
+    code = int(sol.reason[b])
+    if code != IK_OK:
+        detail = ""
+        if code >= IK_RAIL_LIMIT:
+            k = code - IK_RAIL_LIMIT
+            detail = (
+                f" ({arm.joint_names[k]} would be {sol.q[b, k]:.3f}, limits "
+                f"[{arm.lower[k]:.3f}, {arm.upper[k]:.3f}])"
+            )
+        raise IkError(
+            f"cup position x={p[0]:.3f} m, z={p[1]:.3f} m, rail={rail_m:.3f} m, elbow "
+            f"{branch}: {IK_REASONS[code]}{detail}"
+        )
+    return sol.q[b].copy()

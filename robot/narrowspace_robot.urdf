@@ -1,0 +1,287 @@
+<?xml version="1.0"?>
+<!-- narrowspace dual-arm "compact cylindrical coordinates" robot.
+     One rail along world y (the base frame = world frame); two carriages on it, each
+     with a 4-DOF arm: prismatic rail joint + shoulder, elbow, wrist about axes parallel
+     to the rail (axis 0 -1 0: positive angles turn counter-clockwise in the x-z plane
+     seen with x to the right and z up). The carry arm ends in a suction cup; its tool
+     frame carry_cup sits at the cup face with +z pointing down (approach direction).
+     Dimensions are chosen so that the carry arm can thread the product box's gap
+     under the ceiling on the elbow-up branch; see app/kinematics.py for how they are read.
+     Visual meshes are written by robot/make_meshes.py from the numbers in this file. -->
+<robot name="narrowspace_robot">
+  <material name="frame"><color rgba="0.35 0.37 0.40 1"/></material>
+  <material name="carry"><color rgba="0.95 0.55 0.10 1"/></material>
+  <material name="weld"><color rgba="0.20 0.45 0.85 1"/></material>
+  <material name="rubber"><color rgba="0.10 0.10 0.10 1"/></material>
+
+  <link name="base_link">
+    <visual>
+      <geometry><mesh filename="meshes/base.stl"/></geometry>
+      <material name="frame"/>
+    </visual>
+    <collision name="rail_beam">
+      <origin xyz="0.04 0.3 -0.1" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.04" length="3.0"/></geometry>
+    </collision>
+    <inertial>
+      <origin xyz="0 0 0"/>
+      <mass value="40.0"/>
+      <inertia ixx="5.0" ixy="0" ixz="0" iyy="5.0" iyz="0" izz="5.0"/>
+    </inertial>
+  </link>
+
+  <!-- ===================== carry arm ===================== -->
+  <link name="carry_carriage">
+    <visual>
+      <geometry><mesh filename="meshes/carriage.stl"/></geometry>
+      <material name="frame"/>
+    </visual>
+    <collision name="carriage_collar">
+      <origin xyz="0 0 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.07" length="0.10"/></geometry>
+    </collision>
+    <inertial>
+      <origin xyz="0 0 0"/>
+      <mass value="6.0"/>
+      <inertia ixx="0.03" ixy="0" ixz="0" iyy="0.03" iyz="0" izz="0.03"/>
+    </inertial>
+  </link>
+  <joint name="carry_rail" type="prismatic">
+    <parent link="base_link"/>
+    <child link="carry_carriage"/>
+    <origin xyz="0.04 0.0 -0.1" rpy="0 0 0"/>
+    <axis xyz="0 1 0"/>
+    <limit lower="-0.6" upper="0.6" velocity="0.5" effort="800"/>
+  </joint>
+  <link name="carry_upper_arm">
+    <visual>
+      <geometry><mesh filename="meshes/carry_upper_arm.stl"/></geometry>
+      <material name="carry"/>
+    </visual>
+    <collision name="upper_arm_cyl">
+      <origin xyz="0.475 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.03" length="0.95"/></geometry>
+    </collision>
+    <collision name="upper_arm_end0">
+      <origin xyz="0 0 0"/>
+      <geometry><sphere radius="0.03"/></geometry>
+    </collision>
+    <collision name="upper_arm_end1">
+      <origin xyz="0.95 0 0"/>
+      <geometry><sphere radius="0.03"/></geometry>
+    </collision>
+    <inertial>
+      <origin xyz="0 0 0"/>
+      <mass value="6.0"/>
+      <inertia ixx="0.05" ixy="0" ixz="0" iyy="0.05" iyz="0" izz="0.05"/>
+    </inertial>
+  </link>
+  <joint name="carry_shoulder" type="revolute">
+    <parent link="carry_carriage"/>
+    <child link="carry_upper_arm"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/>
+    <axis xyz="0 -1 0"/>
+    <limit lower="-0.7000" upper="2.6000" velocity="1.5" effort="200"/>
+  </joint>
+  <link name="carry_forearm">
+    <visual>
+      <geometry><mesh filename="meshes/carry_forearm.stl"/></geometry>
+      <material name="carry"/>
+    </visual>
+    <collision name="forearm_cyl">
+      <origin xyz="0.4125 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.02" length="0.825"/></geometry>
+    </collision>
+    <collision name="forearm_end0">
+      <origin xyz="0 0 0"/>
+      <geometry><sphere radius="0.02"/></geometry>
+    </collision>
+    <collision name="forearm_end1">
+      <origin xyz="0.825 0 0"/>
+      <geometry><sphere radius="0.02"/></geometry>
+    </collision>
+    <inertial>
+      <origin xyz="0 0 0"/>
+      <mass value="3.0"/>
+      <inertia ixx="0.05" ixy="0" ixz="0" iyy="0.05" iyz="0" izz="0.05"/>
+    </inertial>
+  </link>
+  <joint name="carry_elbow" type="revolute">
+    <parent link="carry_upper_arm"/>
+    <child link="carry_forearm"/>
+    <origin xyz="0.95 0 0" rpy="0 0 0"/>
+    <axis xyz="0 -1 0"/>
+    <limit lower="-2.9000" upper="2.9000" velocity="2.0" effort="100"/>
+  </joint>
+  <link name="carry_wrist_link">
+    <visual>
+      <geometry><mesh filename="meshes/carry_tool.stl"/></geometry>
+      <material name="carry"/>
+    </visual>
+    <collision name="tool_shaft_cyl">
+      <origin xyz="-0.065 0 -0.0585" rpy="0 -2.3036114285814033 0"/>
+      <geometry><cylinder radius="0.012" length="0.174897"/></geometry>
+    </collision>
+    <collision name="tool_shaft_end0">
+      <origin xyz="0 0 0"/>
+      <geometry><sphere radius="0.012"/></geometry>
+    </collision>
+    <collision name="tool_shaft_end1">
+      <origin xyz="-0.13 0 -0.117"/>
+      <geometry><sphere radius="0.012"/></geometry>
+    </collision>
+    <inertial>
+      <origin xyz="0 0 0"/>
+      <mass value="1.0"/>
+      <inertia ixx="0.005" ixy="0" ixz="0" iyy="0.005" iyz="0" izz="0.005"/>
+    </inertial>
+  </link>
+  <joint name="carry_wrist" type="revolute">
+    <parent link="carry_forearm"/>
+    <child link="carry_wrist_link"/>
+    <origin xyz="0.825 0 0" rpy="0 0 0"/>
+    <axis xyz="0 -1 0"/>
+    <limit lower="-3.0500" upper="1.0500" velocity="3.0" effort="30"/>
+  </joint>
+  <!-- Tool frame at the suction cup face, +z pointing down (out of the cup). -->
+  <link name="carry_cup">
+    <visual>
+      <geometry><mesh filename="meshes/suction_cup.stl"/></geometry>
+      <material name="rubber"/>
+    </visual>
+    <collision name="cup_cyl">
+      <origin xyz="0 0 -0.01" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.01" length="0.03"/></geometry>
+    </collision>
+    <collision name="cup_end0">
+      <origin xyz="-0.015 0 -0.01"/>
+      <geometry><sphere radius="0.01"/></geometry>
+    </collision>
+    <collision name="cup_end1">
+      <origin xyz="0.015 0 -0.01"/>
+      <geometry><sphere radius="0.01"/></geometry>
+    </collision>
+    <inertial>
+      <origin xyz="0 0 0"/>
+      <mass value="0.3"/>
+      <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.001" iyz="0" izz="0.001"/>
+    </inertial>
+  </link>
+  <joint name="carry_cup_joint" type="fixed">
+    <parent link="carry_wrist_link"/>
+    <child link="carry_cup"/>
+    <origin xyz="-0.13 0 -0.137" rpy="3.1415926535897931 0 0"/>
+  </joint>
+
+  <!-- ===================== weld arm ===================== -->
+  <link name="weld_carriage">
+    <visual>
+      <geometry><mesh filename="meshes/carriage.stl"/></geometry>
+      <material name="frame"/>
+    </visual>
+    <collision name="carriage_collar">
+      <origin xyz="0 0 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.07" length="0.10"/></geometry>
+    </collision>
+    <inertial>
+      <origin xyz="0 0 0"/>
+      <mass value="6.0"/>
+      <inertia ixx="0.03" ixy="0" ixz="0" iyy="0.03" iyz="0" izz="0.03"/>
+    </inertial>
+  </link>
+  <joint name="weld_rail" type="prismatic">
+    <parent link="base_link"/>
+    <child link="weld_carriage"/>
+    <origin xyz="0.04 0.0 -0.1" rpy="0 0 0"/>
+    <axis xyz="0 1 0"/>
+    <limit lower="-0.2" upper="1.4" velocity="0.5" effort="800"/>
+  </joint>
+  <link name="weld_upper_arm">
+    <visual>
+      <geometry><mesh filename="meshes/weld_upper_arm.stl"/></geometry>
+      <material name="weld"/>
+    </visual>
+    <collision name="upper_arm_cyl">
+      <origin xyz="0.225 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.03" length="0.45"/></geometry>
+    </collision>
+    <collision name="upper_arm_end0">
+      <origin xyz="0 0 0"/>
+      <geometry><sphere radius="0.03"/></geometry>
+    </collision>
+    <collision name="upper_arm_end1">
+      <origin xyz="0.45 0 0"/>
+      <geometry><sphere radius="0.03"/></geometry>
+    </collision>
+    <inertial>
+      <origin xyz="0 0 0"/>
+      <mass value="5.0"/>
+      <inertia ixx="0.05" ixy="0" ixz="0" iyy="0.05" iyz="0" izz="0.05"/>
+    </inertial>
+  </link>
+  <joint name="weld_shoulder" type="revolute">
+    <parent link="weld_carriage"/>
+    <child link="weld_upper_arm"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/>
+    <axis xyz="0 -1 0"/>
+    <limit lower="-0.7000" upper="2.6000" velocity="1.5" effort="200"/>
+  </joint>
+  <link name="weld_forearm">
+    <visual>
+      <geometry><mesh filename="meshes/weld_forearm.stl"/></geometry>
+      <material name="weld"/>
+    </visual>
+    <collision name="forearm_cyl">
+      <origin xyz="0.2 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.02" length="0.4"/></geometry>
+    </collision>
+    <collision name="forearm_end0">
+      <origin xyz="0 0 0"/>
+      <geometry><sphere radius="0.02"/></geometry>
+    </collision>
+    <collision name="forearm_end1">
+      <origin xyz="0.4 0 0"/>
+      <geometry><sphere radius="0.02"/></geometry>
+    </collision>
+    <inertial>
+      <origin xyz="0 0 0"/>
+      <mass value="2.5"/>
+      <inertia ixx="0.05" ixy="0" ixz="0" iyy="0.05" iyz="0" izz="0.05"/>
+    </inertial>
+  </link>
+  <joint name="weld_elbow" type="revolute">
+    <parent link="weld_upper_arm"/>
+    <child link="weld_forearm"/>
+    <origin xyz="0.45 0 0" rpy="0 0 0"/>
+    <axis xyz="0 -1 0"/>
+    <limit lower="-2.9000" upper="2.9000" velocity="2.0" effort="100"/>
+  </joint>
+  <link name="weld_wrist_link">
+    <visual>
+      <geometry><mesh filename="meshes/weld_gun.stl"/></geometry>
+      <material name="weld"/>
+    </visual>
+    <collision name="gun_cyl">
+      <origin xyz="0.06 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.025" length="0.12"/></geometry>
+    </collision>
+    <inertial>
+      <origin xyz="0 0 0"/>
+      <mass value="1.5"/>
+      <inertia ixx="0.005" ixy="0" ixz="0" iyy="0.005" iyz="0" izz="0.005"/>
+    </inertial>
+  </link>
+  <joint name="weld_wrist" type="revolute">
+    <parent link="weld_forearm"/>
+    <child link="weld_wrist_link"/>
+    <origin xyz="0.4 0 0" rpy="0 0 0"/>
+    <axis xyz="0 -1 0"/>
+    <limit lower="-3.0500" upper="1.0500" velocity="3.0" effort="30"/>
+  </joint>
+  <link name="weld_tip"/>
+  <joint name="weld_tip_joint" type="fixed">
+    <parent link="weld_wrist_link"/>
+    <child link="weld_tip"/>
+    <origin xyz="0.16 0 0" rpy="0 1.5707963267948966 0"/>
+  </joint>
+</robot>

@@ -1,0 +1,176 @@
+"""Carry-arm kinematics: URDF loading, FK against yourdfpy, closed-form IK."""
+
+from __future__ import annotations
+
+import logging
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yourdfpy
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from app.errors import IkError, RobotError
+from app.kinematics import (
+    BRANCHES,
+    CARRY_JOINTS,
+    IK_OUT_OF_REACH,
+    cup_xyz,
+    default_urdf_path,
+    fk,
+    fk_planar,
+    ik,
+    ik_one,
+    load_robot,
+)
+
+PLANE_X = (0.05, 1.05)
+PLANE_Z = (0.10, 1.00)
+
+
+@pytest.fixture(scope="module")
+def arm():
+    return load_robot()
+
+
+@pytest.fixture(scope="module")
+def urdf(arm):
+    return yourdfpy.URDF.load(arm.urdf_path, load_meshes=False)
+
+
+def test_urdf_loads_with_meshes_and_no_warnings(caplog):
+    """The built-in URDF loads in yourdfpy (meshes too) without any warning."""
+    path = default_urdf_path()
+    with caplog.at_level(logging.DEBUG):
+        u = yourdfpy.URDF.load(path)
+    bad = [r for r in caplog.records if r.levelno >= logging.WARNING]
+    assert not bad, [r.getMessage() for r in bad]
+    assert set(CARRY_JOINTS) | {"weld_rail", "weld_shoulder", "weld_elbow", "weld_wrist"} <= set(
+        u.actuated_joint_names
+    )
+    # Every visual mesh was found (a dropped mesh leaves an empty scene geometry).
+    assert len(u.scene.geometry) >= 10
+    for j in u.actuated_joint_names:
+        lim = u.joint_map[j].limit
+        assert lim.lower < lim.upper and lim.velocity > 0 and lim.effort > 0
+
+
+def test_default_path_is_repo_robot_folder():
+    assert Path(default_urdf_path()).name == "narrowspace_robot.urdf"
+    assert Path(default_urdf_path()).is_file()
+
+
+def test_fk_matches_yourdfpy_on_random_configurations(arm, urdf):
+    """Our vectorized FK equals yourdfpy's to 1e-9 for every carry link."""
+    rng = np.random.default_rng(1)
+    qs = rng.uniform(arm.lower, arm.upper, size=(50, 4))
+    ours = fk(arm, qs)
+    for i, q in enumerate(qs):
+        urdf.update_cfg(arm.full_cfg(q))
+        for name in arm.link_names:
+            np.testing.assert_allclose(ours[name][i], urdf.get_transform(name), atol=1e-9)
+    # Planar FK agrees with the 3-D one.
+    pl = fk_planar(arm, qs)
+    np.testing.assert_allclose(pl[:, 3, :2], ours["carry_cup"][:, [0, 2], 3], atol=1e-12)
+    np.testing.assert_allclose(cup_xyz(arm, qs), ours["carry_cup"][:, :3, 3], atol=1e-12)
+
+
+def test_limits_come_from_urdf(arm, urdf):
+    for k, name in enumerate(arm.joint_names):
+        lim = urdf.joint_map[name].limit
+        assert arm.lower[k] == lim.lower and arm.upper[k] == lim.upper
+        assert arm.velocity[k] == lim.velocity and arm.effort[k] == lim.effort
+
+
+def test_whole_planning_plane_reachable_with_cup_level(arm):
+    """Every point of the default scene's plane (edges included) has an IK solution."""
+    xs = np.linspace(*PLANE_X, 41)
+    zs = np.linspace(*PLANE_Z, 41)
+    grid = np.stack(np.meshgrid(xs, zs, indexing="ij"), axis=-1)
+    sol = ik(arm, grid, 0.0)
+    assert sol.valid.any(axis=0).all()
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    x=st.floats(*PLANE_X),
+    z=st.floats(*PLANE_Z),
+    rail=st.floats(-0.5, 0.5),
+    branch=st.sampled_from(BRANCHES),
+)
+def test_ik_round_trip(arm, x, z, rail, branch):
+    """IK then FK returns the cup position, with the cup facing straight down."""
+    sol = ik(arm, np.array([x, z]), rail)
+    b = BRANCHES.index(branch)
+    if not sol.valid[b]:
+        return
+    q = sol.q[b]
+    assert np.all(q >= arm.lower - 1e-12) and np.all(q <= arm.upper + 1e-12)
+    T = fk(arm, q)["carry_cup"]
+    np.testing.assert_allclose(T[:3, 3], [x, rail, z], atol=1e-9)
+    np.testing.assert_allclose(T[:3, 2], [0.0, 0.0, -1.0], atol=1e-9)
+    # The branch is what its name says: elbow above / below the shoulder-wrist line.
+    pl = fk_planar(arm, q)
+    s, e, w = pl[0, :2], pl[1, :2], pl[2, :2]
+    cross = (w - s)[0] * (e - s)[1] - (w - s)[1] * (e - s)[0]
+    assert cross >= -1e-12 if branch == "up" else cross <= 1e-12
+
+
+def test_ik_grid_is_vectorized(arm):
+    grid = np.zeros((7, 5, 2)) + [0.6, 0.5]
+    sol = ik(arm, grid, 0.0)
+    assert sol.q.shape == (2, 7, 5, 4) and sol.valid.shape == (2, 7, 5)
+
+
+def test_unreachable_point_raises_with_reason(arm):
+    far = (5.0, 0.5)
+    with pytest.raises(IkError, match="out of reach"):
+        ik_one(arm, far, 0.0)
+    assert ik(arm, np.array(far), 0.0).reason[0] == IK_OUT_OF_REACH
+
+
+def test_joint_limit_reason(arm, tmp_path):
+    """A tightened wrist limit makes a reachable point fail with 'wrist joint limit'."""
+    q = ik_one(arm, (0.6, 0.5), 0.0, "up")
+    src = Path(arm.urdf_path).read_text()
+    lo = f'lower="{arm.lower[3]:.4f}" upper="{arm.upper[3]:.4f}" velocity="3.0"'
+    assert lo in src
+    w = q[3]
+    new = f'lower="{w + 0.1:.4f}" upper="{w + 0.2:.4f}" velocity="3.0"'
+    p = tmp_path / "robot.urdf"
+    p.write_text(src.replace(lo, new))
+    arm2 = load_robot(str(p))
+    with pytest.raises(IkError, match="wrist joint limit"):
+        ik_one(arm2, (0.6, 0.5), 0.0, "up")
+    # Rail outside its limits.
+    with pytest.raises(IkError, match="rail joint limit"):
+        ik_one(arm, (0.6, 0.5), 5.0, "up")
+
+
+def test_missing_file_raises_robot_error(tmp_path):
+    with pytest.raises(RobotError, match="not found"):
+        load_robot(str(tmp_path / "nope.urdf"))
+
+
+def test_broken_and_incomplete_urdf_raise_robot_error(arm, tmp_path):
+    bad = tmp_path / "bad.urdf"
+    bad.write_text("<robot name='x'><link name='a'>")
+    with pytest.raises(RobotError, match="bad.urdf"):
+        load_robot(str(bad))
+    src = Path(arm.urdf_path).read_text()
+    p = tmp_path / "noelbow.urdf"
+    p.write_text(src.replace('name="carry_elbow"', 'name="carry_knee"'))
+    with pytest.raises(RobotError, match="carry_elbow"):
+        load_robot(str(p))
+
+
+def test_loads_from_copy_elsewhere(arm, tmp_path):
+    """A URDF copied elsewhere (with its meshes) loads and gives the same arm."""
+    d = tmp_path / "r"
+    shutil.copytree(Path(arm.urdf_path).parent, d, ignore=shutil.ignore_patterns("*.py"))
+    arm2 = load_robot(str(d / "narrowspace_robot.urdf"))
+    assert math.isclose(arm2.upper_arm_m, arm.upper_arm_m)
+    np.testing.assert_allclose(arm2.cup_offset_xz_m, arm.cup_offset_xz_m)
