@@ -92,8 +92,12 @@ class NarrowspaceApp:
         port: int = 8080,
         urdf_path: str | None = None,
         allowed_hosts: Sequence[str] = (),
+        autoplay: bool = True,
     ) -> None:
         self.host = host
+        self.autoplay = autoplay
+        """Start playback when a plan arrives (tests turn it off: software WebGL in
+        headless Chromium slows every screenshot to seconds while the arm moves)."""
         self.requested_port = port
         self.urdf_path = urdf_path
         self.allowed_hosts = tuple(allowed_hosts)
@@ -688,7 +692,7 @@ class NarrowspaceApp:
         assert self.handles is not None
         self._traj = traj
         self._play_t = 0.0
-        self._playing = traj is not None
+        self._playing = traj is not None and self.autoplay
         h = self.handles
         with self._programmatic():
             h.time_s.max = max(0.01, float(traj.duration_s) if traj is not None else 0.01)

@@ -1,0 +1,86 @@
+"""Helpers of the browser tests: Chromium launch flags, waiting, selectors, projection.
+
+Never ``playwright install``: the tests use /usr/bin/chromium (apt package ``chromium``)
+and skip, saying so, only when it is missing.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
+VIEWPORT = {"width": 1100, "height": 760}
+SHOTS = Path(os.environ.get("NARROWSPACE_E2E_SHOTS", "/tmp/narrowspace-e2e"))
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def wait_for(cond: Callable[[], Any], timeout: float = 15.0, what: str = "condition") -> Any:
+    """Poll ``cond`` until it returns something truthy; fail with ``what`` on timeout."""
+    deadline = time.monotonic() + timeout
+    while True:
+        v = cond()
+        if v:
+            return v
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
+        time.sleep(0.05)
+
+
+def gui_row(page: Any, label: str) -> Any:
+    """The GUI row whose label is exactly ``label`` (viser 1.1.1 / Mantine markup)."""
+    return page.locator("div.mantine-Flex-root").filter(
+        has=page.locator(f"label:text-is('{label}')")
+    )
+
+
+def shot(page: Any, name: str) -> np.ndarray:
+    """Screenshot the page to SHOTS/name.png and return it as an (H, W, 3) array."""
+    from PIL import Image
+
+    SHOTS.mkdir(parents=True, exist_ok=True)
+    path = SHOTS / f"{name}.png"
+    page.screenshot(path=str(path))
+    return np.asarray(Image.open(path).convert("RGB"))
+
+
+def project(
+    point: np.ndarray,
+    position: np.ndarray,
+    look_at: np.ndarray,
+    up: np.ndarray,
+    fov_rad: float,
+    size_px: tuple[float, float],
+) -> tuple[float, float]:
+    """Pixel (u, v) of a world point for a pinhole camera (three.js: vertical fov)."""
+    w, h = size_px
+    fwd = look_at - position
+    fwd /= np.linalg.norm(fwd)
+    right = np.cross(fwd, up)
+    right /= np.linalg.norm(right)
+    down = np.cross(fwd, right)
+    rel = point - position
+    depth = float(rel @ fwd)
+    f = (h / 2) / np.tan(fov_rad / 2)
+    return (w / 2 + f * float(rel @ right) / depth, h / 2 + f * float(rel @ down) / depth)

@@ -1,0 +1,179 @@
+"""The app in real headless Chromium: rendering, sliders, picking, export, two tabs."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+import pytest
+import yaml
+from browser_helpers import gui_row, project, shot, wait_for
+
+pytestmark = pytest.mark.e2e
+
+
+def client_of(app, index: int = -1):
+    return list(app.server.get_clients().values())[index]
+
+
+def canvas_box(page) -> dict:
+    return page.locator("canvas").first.bounding_box()
+
+
+def aim_camera(app, client, look_at: np.ndarray, offset: np.ndarray) -> None:
+    """Put the camera at look_at + offset looking at look_at; wait for the browser echo."""
+    position = look_at + offset
+    client.camera.up_direction = (0.0, 0.0, 1.0)
+    client.camera.position = position  # position first: its setter moves look_at
+    client.camera.look_at = look_at
+    wait_for(
+        lambda: (
+            np.allclose(client.camera.position, position, atol=1e-3)
+            and np.allclose(client.camera.look_at, look_at, atol=1e-3)
+        ),
+        10,
+        "the browser to echo the camera",
+    )
+    time.sleep(0.3)  # one more render with the new camera
+
+
+def pixel_of(app, client, page, cell: tuple[int, int]) -> tuple[float, float]:
+    s = app.scene
+    x, z = s.grid.centres_of(np.array([cell]))[0]
+    box = canvas_box(page)
+    u, v = project(
+        np.array([x, s.rail_m, z]),
+        np.asarray(client.camera.position, float),
+        np.asarray(client.camera.look_at, float),
+        np.array([0.0, 0.0, 1.0]),
+        float(client.camera.fov),
+        (box["width"], box["height"]),
+    )
+    # viser 1.1.1: a click lands half a pixel off (VISER-NOTES).
+    return box["x"] + u - 0.5, box["y"] + v - 0.5
+
+
+def download(page, button: str) -> bytes:
+    with page.expect_download(timeout=15_000) as info:
+        page.get_by_role("button", name=button, exact=True).click()
+    path = info.value.path()
+    with open(path, "rb") as f:
+        return f.read()
+
+
+def test_page_loads_and_canvas_is_not_blank(app, page):
+    """The page renders the scene: many colours, and the red path is on screen."""
+    time.sleep(1.5)
+    img = shot(page, "page_loads")
+    box = canvas_box(page)
+    region = img[int(box["y"]) : int(box["y"] + box["height"]), : int(box["width"] * 0.7)]
+    colours = np.unique(region.reshape(-1, 3) // 8, axis=0)
+    assert len(colours) > 40, "canvas looks blank"
+    red = (region[..., 0] > 170) & (region[..., 1] < 40) & (region[..., 2] < 40)
+    assert red.sum() > 80, "the path (red) is not drawn"
+
+
+def test_weight_slider_replans_and_export_changes(app, page):
+    """Moving a weight slider in the browser replans; the downloaded JSON changes."""
+    before = json.loads(download(page, "Export trajectory"))
+    name = app.scene.obstacles[0].name
+    slider = gui_row(page, name).get_by_role("slider")
+    slider.focus()
+    page.keyboard.press("End")
+    wait_for(lambda: app.scene.obstacles[0].weight == 10.0, 10, "the slider value on the server")
+    assert app.wait_idle(10)
+    assert app.outcome.plan.scene.obstacles[0].weight == 10.0
+    after = json.loads(download(page, "Export trajectory"))
+    assert after["plan"]["weights"][name] == 10.0
+    assert before["plan"]["weights"][name] != 10.0
+    assert after != before
+
+
+def test_export_downloads_valid_json_and_scene_yaml(app, page):
+    """Export trajectory is valid JSON of the current plan; Export scene is its YAML."""
+    doc = json.loads(download(page, "Export trajectory"))
+    assert doc["plan"]["path_cells"] == app.outcome.plan.path_cells.tolist()
+    scene = yaml.safe_load(download(page, "Export scene"))
+    assert [o["weight"] for o in scene["obstacles"]] == [o.weight for o in app.scene.obstacles]
+
+
+def _free_cell_far_from_start(app) -> tuple[int, int]:
+    p = app.outcome.plan
+    free = np.argwhere(~p.blocked)
+    d = np.abs(free - np.array(p.start_cell)).sum(axis=1)
+    ok = free[(d >= 3) & (d <= 6)]
+    c = ok[len(ok) // 2]
+    return int(c[0]), int(c[1])
+
+
+def test_pick_start_then_click_sets_that_cell(app, page):
+    """Pick start + a click on a known cell (camera set by the test) sets that cell."""
+    client = client_of(app)
+    cell = _free_cell_far_from_start(app)
+    s = app.scene
+    centre = np.array([0.5, s.rail_m, 0.5])
+    aim_camera(app, client, centre, np.array([0.25, -1.9, 0.35]))
+    page.get_by_role("button", name="Pick start", exact=True).click()
+    wait_for(lambda: app.picking == "start", 10, "pick mode on the server")
+    time.sleep(0.3)  # the click-enable message reaches the browser
+    u, v = pixel_of(app, client, page, cell)
+    page.mouse.click(u, v)
+    wait_for(lambda: app.scene.start.cell_in(app.scene.grid) == cell, 10, f"start = {cell}")
+    assert app.wait_idle(10)
+    assert app.outcome.plan.start_cell == cell
+    assert app.picking is None
+    shot(page, "pick_start")
+
+
+def test_click_on_an_obstacle_is_refused(app, page):
+    """Pick goal + a click on an obstacle cell: a notification says why; goal unchanged."""
+    client = client_of(app)
+    p = app.outcome.plan
+    cells = np.argwhere(p.geometry.masks[1])
+    cell = tuple(int(v) for v in cells[len(cells) // 2])
+    goal_before = p.goal_cell
+    aim_camera(app, client, np.array([0.6, app.scene.rail_m, 0.5]), np.array([0.0, -2.0, 0.1]))
+    page.get_by_role("button", name="Pick goal", exact=True).click()
+    wait_for(lambda: app.picking == "goal", 10, "pick mode on the server")
+    time.sleep(0.3)
+    u, v = pixel_of(app, client, page, cell)
+    page.mouse.click(u, v)
+    page.get_by_text("Goal not set").wait_for(timeout=10_000)
+    assert app.scene.obstacles[1].name in app.notifications[-1][1]
+    assert app.wait_idle(10)
+    assert app.scene.goal.cell_in(app.scene.grid) == goal_before
+    shot(page, "obstacle_refused")
+
+
+def test_camera_orbits_when_not_picking(app, page):
+    """A drag on the canvas moves the camera (no scene click callback is registered)."""
+    client = client_of(app)
+    before = np.asarray(client.camera.position, float).copy()
+    box = canvas_box(page)
+    x, y = box["x"] + box["width"] * 0.35, box["y"] + box["height"] * 0.6
+    page.mouse.move(x, y)
+    page.mouse.down()
+    for k in range(1, 11):
+        page.mouse.move(x + 15 * k, y + 4 * k)
+    page.mouse.up()
+    wait_for(lambda: not np.allclose(client.camera.position, before, atol=1e-3), 10, "the camera")
+
+
+def test_two_tabs_stay_in_sync(app, page, open_page):
+    """A slider moved in one tab shows in the other tab, with the same result text."""
+    first = page
+    second = open_page()
+    name = app.scene.obstacles[2].name
+    slider = gui_row(first, name).get_by_role("slider")
+    slider.focus()
+    page_value = app.scene.obstacles[2].weight
+    first.keyboard.press("End")
+    wait_for(lambda: app.scene.obstacles[2].weight == 10.0, 10, "the server value")
+    assert page_value != 10.0
+    assert app.wait_idle(10)
+    number = gui_row(second, name).locator("input[type=text]").first
+    wait_for(lambda: number.input_value() == "10", 10, "the second tab's slider")
+    expansions = f"{app.outcome.plan.expansions}"
+    for page in (first, second):
+        page.get_by_role("cell", name=expansions, exact=True).first.wait_for(timeout=10_000)
