@@ -174,3 +174,20 @@ def test_loads_from_copy_elsewhere(arm, tmp_path):
     arm2 = load_robot(str(d / "narrowspace_robot.urdf"))
     assert math.isclose(arm2.upper_arm_m, arm.upper_arm_m)
     np.testing.assert_allclose(arm2.cup_offset_xz_m, arm.cup_offset_xz_m)
+
+
+def test_renders_in_viser_urdf(arm, caplog):
+    """The URDF (meshes included) loads into viser's ViserUrdf and takes a configuration."""
+    import viser
+    from viser.extras import ViserUrdf
+
+    server = viser.ViserServer(host="127.0.0.1", port=18765, verbose=False)
+    try:
+        with caplog.at_level(logging.WARNING):
+            u = yourdfpy.URDF.load(arm.urdf_path)
+            vis = ViserUrdf(server, u, root_node_name="/robot")
+            vis.update_cfg(arm.full_cfg(ik_one(arm, (0.8, 0.25), 0.0, "up")))
+        assert not [r for r in caplog.records if r.levelno >= logging.WARNING]
+        assert len(vis.get_actuated_joint_names()) == 8
+    finally:
+        server.stop()
