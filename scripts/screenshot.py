@@ -30,27 +30,32 @@ def main() -> None:
     ap.add_argument("--out", default="docs/screenshot.png")
     ap.add_argument("--scene", default=None, help="scene file (default: the built-in one)")
     ap.add_argument("--port", type=int, default=8097)
-    ap.add_argument("--play-s", type=float, default=1.2, help="let playback run this long")
+    ap.add_argument(
+        "--at", type=float, default=0.45, help="show the arm at this fraction of the trajectory"
+    )
     args = ap.parse_args()
 
     from playwright.sync_api import sync_playwright
 
     from app.ui.app import NarrowspaceApp
 
-    app = NarrowspaceApp(args.scene, "127.0.0.1", args.port).start()
+    app = NarrowspaceApp(args.scene, "127.0.0.1", args.port, autoplay=False).start()
     try:
-        app.wait_idle(30)
+        app.wait_idle(60)
+        plan = app.outcome.plan if app.outcome is not None else None
+        if plan is None or plan.trajectory is None:
+            raise SystemExit(f"no trajectory to show: {app.outcome and app.outcome.error}")
         with sync_playwright() as pw:
             browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
             page = browser.new_page(viewport={"width": 1400, "height": 860})
             page.goto(app.url)
             page.wait_for_selector("canvas", timeout=30_000)
-            # Let the scene, the heat map and a few playback frames arrive.
-            time.sleep(args.play_s + 2.0)
-            # The software-rendering toast covers the canvas; close every notification.
-            for btn in page.locator(".mantine-Notification-root button").all():
-                with contextlib.suppress(Exception):
-                    btn.click(timeout=500)
+            page.get_by_text("Export trajectory").wait_for(timeout=30_000)
+            app.scrub(args.at * float(plan.trajectory.duration_s))
+            time.sleep(2.0)  # the scene, the heat map and the pose arrive and render
+            # The software-rendering toast (headless Chromium) covers the canvas: close it.
+            with contextlib.suppress(Exception):
+                page.locator(".mantine-Notification-closeButton").first.click(timeout=8_000)
             time.sleep(0.5)
             out = Path(args.out)
             out.parent.mkdir(parents=True, exist_ok=True)

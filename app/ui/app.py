@@ -119,6 +119,8 @@ class NarrowspaceApp:
         self.notifications: list[tuple[str, str]] = []
         """Every (title, body) notification shown, newest last (tests read this)."""
         self.picking: str | None = None
+        """"start" or "goal" while a Pick button waits for its click on the plane."""
+        self._pick_hints: list[Any] = []
         self._min_request_id = 0
         self._server: viser.ViserServer | None = None
         self.view: SceneView | None = None
@@ -237,17 +239,27 @@ class NarrowspaceApp:
 
     # -------------------------------------------------------------- notifications
 
-    def notify(self, client: Any, title: str, body: str, colour: str = "red") -> None:
+    def notify(
+        self, client: Any, title: str, body: str, colour: Any = "red", seconds: float = 8.0
+    ) -> list[Any]:
         """Show a notification to one client (None = every connected client)."""
         self.notifications.append((title, body))
         clients = [client] if client is not None else list(self.server.get_clients().values())
+        handles = []
         for c in clients:
             try:
-                c.add_notification(
-                    title, body, auto_close_seconds=8.0, color=colour, with_close_button=True
+                handles.append(
+                    c.add_notification(
+                        title,
+                        body,
+                        auto_close_seconds=seconds,
+                        color=colour,
+                        with_close_button=True,
+                    )
                 )
             except Exception:  # a client that just disconnected
                 logger.debug("notification to a gone client dropped", exc_info=True)
+        return handles
 
     # --------------------------------------------------------------------- editing
 
@@ -393,7 +405,7 @@ class NarrowspaceApp:
         assert h is not None
         self._wire_weights()
 
-        def on(handle: Any, fn: Callable[[Any, Any], None]) -> None:
+        def on(handle: Any, fn: Callable[[Any, Any], object]) -> None:
             @handle.on_update
             def _(event: Any) -> None:
                 if self._quiet():
@@ -425,9 +437,9 @@ class NarrowspaceApp:
         on(h.time_s, lambda v, c: self.scrub(float(v)))
         for toggle in (h.show_heat, h.show_infeasible):
             on(toggle, lambda v, c: self._with_atomic(self._redraw_heat))
-        on(h.show_grid, lambda v, c: self.view and self.view.set_grid_visible(bool(v)))
+        on(h.show_grid, lambda v, c: self._view_call("set_grid_visible", bool(v)))
         on(h.show_expanded, lambda v, c: self._with_atomic(self._redraw_expanded))
-        on(h.show_collision, lambda v, c: self.view and self.view.set_collision_visible(bool(v)))
+        on(h.show_collision, lambda v, c: self._view_call("set_collision_visible", bool(v)))
         on(h.show_pinned, lambda v, c: self._with_atomic(self._redraw_pinned))
 
     def _wire_weights(self) -> None:
@@ -469,6 +481,11 @@ class NarrowspaceApp:
                 return
             v = str(event.target.value)
             self.edit(lambda d: _set(d, "cost", "combine", v), event.client)
+
+    def _view_call(self, method: str, *args: Any) -> None:
+        with self._lock:
+            if self.view is not None:
+                getattr(self.view, method)(*args)
 
     def _with_atomic(self, fn: Callable[[], None]) -> None:
         with self._lock, self.server.atomic():
@@ -585,6 +602,11 @@ class NarrowspaceApp:
             kind = self.picking
             self.picking = None
             self.server.scene.remove_click_callback(self._on_scene_click)
+            hints, self._pick_hints = self._pick_hints, []
+        for hint in hints:
+            with contextlib.suppress(Exception):  # closed by the user already
+                hint.remove()
+        with self._lock:
             self._show_endpoints_text()
         if kind is not None:
             self.click_endpoint(kind, origin, direction, client)

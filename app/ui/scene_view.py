@@ -210,7 +210,7 @@ class SceneView:
             self.nodes[f"edges{r}"] = sc.add_line_segments(
                 f"/obstacle_edges/{r}",
                 box_edges((xmin, ymin, zmin), (xmax, ymax, zmax)),
-                colors=tuple(int(c * 0.7) for c in col),
+                colors=(int(col[0] * 0.7), int(col[1] * 0.7), int(col[2] * 0.7)),
                 thickness=0.003,
             )
             self.nodes[f"label{r}"] = sc.add_label(
