@@ -30,6 +30,8 @@ MAX_CUP_STEP_M = 0.005
 """Densification of swept checks: at most this much cup travel between two checks."""
 MAX_JOINT_STEP_RAD = 1.0 * _DEG
 """... and at most this much motion of any revolute joint."""
+TOUCH_TOL_M = 1e-9
+"""Clearances within this of zero are contact (rounding makes exact contact +-1e-16)."""
 
 
 @dataclass(frozen=True)
@@ -66,7 +68,8 @@ class FeasibilityMap:
     clearance_m: np.ndarray
     """(2, nx, nz) whole-arm signed clearance (cup included); NaN where IK invalid."""
     feasible_branch: np.ndarray
-    """(2, nx, nz) bool: IK valid and clearance > margin (>= margin if margin > 0)."""
+    """(2, nx, nz) bool: IK valid and clearance >= margin if margin > 0, else clearance >
+    TOUCH_TOL_M (touching is not clear)."""
     feasible: np.ndarray
     """(nx, nz) bool: some branch is feasible."""
     best_branch: np.ndarray
@@ -159,7 +162,7 @@ def _capsules_cached(urdf_path: str) -> ArmCapsules:
                 c = T[:, 3]
                 caps.append(((c - T @ half)[[0, 2]], (c + T @ half)[[0, 2]], r))
         for c, r in spheres:
-            covered = any(_point_seg_dist(c, a, b) + r <= rr + 1e-9 for a, b, rr in caps)
+            covered = any(_point_seg_dist(c, a, b) + r <= rr + 1e-6 for a, b, rr in caps)
             if not covered:
                 caps.append((c, c, r))
         for a, b, r in caps:
@@ -386,9 +389,9 @@ def clearance(
 def in_collision(
     arm: CarryArm, q: np.ndarray, rects: np.ndarray, margin_m: float = 0.0
 ) -> np.ndarray:
-    """(...,) bool: clearance <= margin_m (touching counts as collision)."""
+    """(...,) bool: clearance <= margin_m (touching, within 1e-9 m, counts as collision)."""
     c = clearance(arm, q, rects)
-    return ~(c > margin_m)
+    return ~(c > max(margin_m, TOUCH_TOL_M))
 
 
 def capsules_world(arm: CarryArm, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -434,7 +437,7 @@ def feasibility_map(
     cl = np.full(sol.valid.shape, np.nan)
     cl[sol.valid] = clearance(arm, q[sol.valid], rects)
     with np.errstate(invalid="ignore"):
-        ok_cl = (cl >= margin_m) if margin_m > 0.0 else (cl > margin_m)
+        ok_cl = (cl >= margin_m) if margin_m > 0.0 else (cl > TOUCH_TOL_M)
     feas_b = sol.valid & ok_cl
     feasible = np.asarray(feas_b.any(axis=0))
     score = np.where(feas_b, cl, -np.inf)

@@ -18,6 +18,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+import numba
 import numpy as np
 
 from app.errors import IkError, RobotError
@@ -356,12 +357,6 @@ def rail_for_plane(arm: CarryArm, rail_m: float) -> float:
     return (rail_m - arm.plane_y_offset_m) * arm.rail_sign
 
 
-def _wrap_into(q: np.ndarray, lo: float, hi: float) -> np.ndarray:
-    """Shift angles by multiples of 2 pi into [lo, hi] where possible (nearest the middle)."""
-    mid = 0.5 * (lo + hi)
-    return q - 2 * np.pi * np.round((q - mid) / (2 * np.pi))
-
-
 def ik(arm: CarryArm, xz_m: np.ndarray, rail_m: float) -> IkSolution:
     """Closed-form IK with the cup level, both elbow branches, vectorized.
 
@@ -371,42 +366,84 @@ def ik(arm: CarryArm, xz_m: np.ndarray, rail_m: float) -> IkSolution:
     if xz.shape[-1] != 2:
         raise ValueError(f"xz_m must have shape (..., 2), got {xz.shape}")
     shape = xz.shape[:-1]
-    L1, L2 = arm.upper_arm_m, arm.forearm_m
     a1 = math.atan2(arm.origin_xz_m[1][1], arm.origin_xz_m[1][0])
     a2 = math.atan2(arm.origin_xz_m[2][1], arm.origin_xz_m[2][0])
-    w = xz - arm.cup_offset_xz_m - arm.shoulder_xz_m
-    d2 = np.sum(w * w, axis=-1)
-    cos_g = (d2 - L1 * L1 - L2 * L2) / (2 * L1 * L2)
-    reach = np.abs(cos_g) <= 1.0 + 1e-12
-    g_abs = np.arccos(np.clip(cos_g, -1.0, 1.0))
-    base = np.arctan2(w[..., 1], w[..., 0])
-    q_rail = rail_for_plane(arm, rail_m)
-
-    qs, valids, reasons = [], [], []
-    for g in (-g_abs, g_abs):  # "up" bends clockwise (elbow above the line), "down" ccw
-        psi1 = base - np.arctan2(L2 * np.sin(g), L1 + L2 * np.cos(g))
-        th_u = psi1 - a1
-        th_f = psi1 + g - a2
-        q1 = (th_u - arm.origin_theta_rad[0]) / arm.axis_sign[0]
-        q2 = (th_f - th_u - arm.origin_theta_rad[1]) / arm.axis_sign[1]
-        q3 = (arm.theta_wrist_level_rad - th_f - arm.origin_theta_rad[2]) / arm.axis_sign[2]
-        q = np.stack([np.full(shape, q_rail), q1, q2, q3], axis=-1)
-        for k in (1, 2, 3):
-            q[..., k] = _wrap_into(q[..., k], arm.lower[k], arm.upper[k])
-        reason = np.where(reach, IK_OK, IK_OUT_OF_REACH).astype(np.int8)
-        tol = 1e-12
-        for k, code in enumerate(
-            (IK_RAIL_LIMIT, IK_SHOULDER_LIMIT, IK_ELBOW_LIMIT, IK_WRIST_LIMIT)
-        ):
-            bad = (q[..., k] < arm.lower[k] - tol) | (q[..., k] > arm.upper[k] + tol)
-            reason = np.where((reason == IK_OK) & bad, code, reason).astype(np.int8)
-        q[~reach] = np.nan
-        qs.append(q)
-        valids.append(reason == IK_OK)
-        reasons.append(reason)
-    return IkSolution(
-        branches=BRANCHES, q=np.stack(qs), valid=np.stack(valids), reason=np.stack(reasons)
+    params = np.array(
+        [
+            arm.upper_arm_m,
+            arm.forearm_m,
+            a1,
+            a2,
+            arm.cup_offset_xz_m[0] + arm.shoulder_xz_m[0],
+            arm.cup_offset_xz_m[1] + arm.shoulder_xz_m[1],
+            arm.origin_theta_rad[0],
+            arm.origin_theta_rad[1],
+            arm.origin_theta_rad[2],
+            arm.axis_sign[0],
+            arm.axis_sign[1],
+            arm.axis_sign[2],
+            arm.theta_wrist_level_rad,
+            rail_for_plane(arm, rail_m),
+        ]
     )
+    flat = np.ascontiguousarray(xz.reshape(-1, 2))
+    q, reason = _ik_kernel(flat, params, arm.lower, arm.upper)
+    return IkSolution(
+        branches=BRANCHES,
+        q=q.reshape((2, *shape, 4)),
+        valid=(reason == IK_OK).reshape((2, *shape)),
+        reason=reason.reshape((2, *shape)),
+    )
+
+
+@numba.njit(cache=True, parallel=True)
+def _ik_kernel(
+    xz: np.ndarray, p: np.ndarray, lower: np.ndarray, upper: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Two-link closed form per point: (2, N, 4) joints and (2, N) reason codes.
+
+    p = (L1, L2, angle of the elbow offset, angle of the wrist offset, shoulder + cup
+    offset x, z, origin angles of shoulder/elbow/wrist, axis signs (3), level wrist
+    angle, rail joint value). Branch 0 ("up") bends clockwise: elbow above the line.
+    """
+    n = xz.shape[0]
+    q = np.empty((2, n, 4))
+    reason = np.empty((2, n), dtype=np.int8)
+    L1, L2, a1, a2 = p[0], p[1], p[2], p[3]
+    tol = 1e-12
+    for i in numba.prange(n):
+        wx = xz[i, 0] - p[4]
+        wz = xz[i, 1] - p[5]
+        cos_g = (wx * wx + wz * wz - L1 * L1 - L2 * L2) / (2.0 * L1 * L2)
+        reach = abs(cos_g) <= 1.0 + 1e-12
+        g_abs = math.acos(min(1.0, max(-1.0, cos_g)))
+        base = math.atan2(wz, wx)
+        for b in range(2):
+            if not reach:
+                for k in range(4):
+                    q[b, i, k] = np.nan
+                reason[b, i] = IK_OUT_OF_REACH
+                continue
+            g = -g_abs if b == 0 else g_abs
+            psi1 = base - math.atan2(L2 * math.sin(g), L1 + L2 * math.cos(g))
+            th_u = psi1 - a1
+            th_f = psi1 + g - a2
+            q[b, i, 0] = p[13]
+            q[b, i, 1] = (th_u - p[6]) / p[9]
+            q[b, i, 2] = (th_f - th_u - p[7]) / p[10]
+            q[b, i, 3] = (p[12] - th_f - p[8]) / p[11]
+            code = IK_OK
+            for k in range(4):
+                if k > 0:
+                    # Shift by whole turns towards the middle of the joint range.
+                    mid = 0.5 * (lower[k] + upper[k])
+                    q[b, i, k] -= (
+                        2.0 * math.pi * math.floor((q[b, i, k] - mid) / (2.0 * math.pi) + 0.5)
+                    )
+                if code == IK_OK and (q[b, i, k] < lower[k] - tol or q[b, i, k] > upper[k] + tol):
+                    code = IK_RAIL_LIMIT + k
+            reason[b, i] = code
+    return q, reason
 
 
 def ik_one(

@@ -151,14 +151,14 @@
     </visual>
     <collision name="cup_cyl">
       <origin xyz="0 0 -0.01" rpy="0 1.5707963267948966 0"/>
-      <geometry><cylinder radius="0.01" length="0.03"/></geometry>
+      <geometry><cylinder radius="0.01" length="0.025"/></geometry>
     </collision>
     <collision name="cup_end0">
-      <origin xyz="-0.015 0 -0.01"/>
+      <origin xyz="-0.0125 0 -0.01"/>
       <geometry><sphere radius="0.01"/></geometry>
     </collision>
     <collision name="cup_end1">
-      <origin xyz="0.015 0 -0.01"/>
+      <origin xyz="0.0125 0 -0.01"/>
       <geometry><sphere radius="0.01"/></geometry>
     </collision>
     <inertial>

@@ -187,7 +187,7 @@ def test_feasibility_map_matches_per_cell_loop(arm):
                 )
                 assert fm.clearance_m[b, i, j] == pytest.approx(c, abs=1e-3)
                 assert fm.clearance_m[b, i, j] <= c + 1e-12
-                feas = fm.clearance_m[b, i, j] > 0
+                feas = fm.clearance_m[b, i, j] > 1e-9
                 assert fm.feasible_branch[b, i, j] == feas
                 if feas and fm.clearance_m[b, i, j] > best_c:
                     best, best_c = b, fm.clearance_m[b, i, j]
