@@ -112,8 +112,10 @@ def test_pick_start_then_click_sets_that_cell(app, page):
     client = client_of(app)
     cell = _free_cell_far_from_start(app)
     s = app.scene
-    centre = np.array([0.5, s.rail_m, 0.5])
-    aim_camera(app, client, centre, np.array([0.25, -1.9, 0.35]))
+    x, z = s.grid.centres_of(np.array([cell]))[0]
+    # Look near (not at) the cell, so it lands off-centre but clear of the toasts
+    # (top left) and the control panel (right).
+    aim_camera(app, client, np.array([x + 0.06, s.rail_m, z - 0.04]), np.array([0.3, -1.9, 0.35]))
     page.get_by_role("button", name="Pick start", exact=True).click()
     wait_for(lambda: app.picking == "start", 10, "pick mode on the server")
     time.sleep(0.3)  # the click-enable message reaches the browser
@@ -133,7 +135,10 @@ def test_click_on_an_obstacle_is_refused(app, page):
     cells = np.argwhere(p.geometry.masks[1])
     cell = tuple(int(v) for v in cells[len(cells) // 2])
     goal_before = p.goal_cell
-    aim_camera(app, client, np.array([0.6, app.scene.rail_m, 0.5]), np.array([0.0, -2.0, 0.1]))
+    x, z = app.scene.grid.centres_of(np.array([cell]))[0]
+    aim_camera(
+        app, client, np.array([x - 0.05, app.scene.rail_m, z + 0.05]), np.array([-0.2, -2.0, 0.1])
+    )
     page.get_by_role("button", name="Pick goal", exact=True).click()
     wait_for(lambda: app.picking == "goal", 10, "pick mode on the server")
     time.sleep(0.3)
