@@ -336,3 +336,27 @@ def test_heat_image_orientation_and_colours():
 def test_loopback_detection():
     assert _is_loopback("127.0.0.1") and _is_loopback("localhost") and _is_loopback("::1")
     assert not _is_loopback("0.0.0.0") and not _is_loopback("192.168.1.2")
+
+
+def test_view_toggles_change_the_drawing(app):
+    """Heat map, expanded cells, grid and collision toggles change what is drawn."""
+    h, view = app.handles, app.view
+    heat_on = view.nodes["heat"].image.copy()
+    h.show_heat.value = False
+    assert not np.array_equal(view.nodes["heat"].image, heat_on)
+    h.show_expanded.value = True
+    assert "expanded" in view.nodes and view.nodes["expanded"].visible
+    h.show_expanded.value = False
+    assert "expanded" not in view.nodes
+    h.show_grid.value = False
+    assert not view.nodes["grid"].visible
+    h.show_collision.value = True  # must not raise, with or without collision geometry
+
+
+def test_scene_switch_keeps_one_robot_drawing(app, recwarn):
+    """Switching scenes reuses the robot drawing (no removed-node warnings from viser)."""
+    urdf_vis = app.view.urdf_vis
+    assert app.switch_scene(app.scene_name)
+    assert app.wait_idle(20)
+    assert app.view.urdf_vis is urdf_vis
+    assert not [w for w in recwarn if "already removed node" in str(w.message)]

@@ -38,7 +38,14 @@ from app.scene import (
     read_scene_document,
 )
 from app.ui import controls
-from app.ui.scene_view import CAMERA_FOV_RAD, PATH_COLOUR, PINNED_COLOUR, SceneView, camera_pose
+from app.ui.scene_view import (
+    CAMERA_FOV_RAD,
+    PATH_COLOUR,
+    PINNED_COLOUR,
+    SceneView,
+    add_robot,
+    camera_pose,
+)
 from app.ui.state import Outcome, PlanWorker
 
 logger = logging.getLogger(__name__)
@@ -181,7 +188,10 @@ class NarrowspaceApp:
         server.scene.set_up_direction("+z")
         self._set_initial_camera()
         with server.atomic():
-            self.view = SceneView(server, self.scene, urdf=self._urdf)
+            urdf_vis = add_robot(server, self._urdf) if self._urdf is not None else None
+            self.view = SceneView(
+                server, self.scene, urdf_vis=urdf_vis, has_collision=self._has_collision()
+            )
             self.view.build()
             self._show_rest_pose()
             self.handles = controls.build(
@@ -228,6 +238,9 @@ class NarrowspaceApp:
         except Exception as e:  # a broken URDF must not stop the planner UI
             logger.exception("could not load the robot URDF")
             self.robot_note = f"robot not loaded: {e}"
+
+    def _has_collision(self) -> bool:
+        return self._urdf is not None and self._urdf.collision_scene is not None
 
     def _set_initial_camera(self) -> None:
         position, look_at = camera_pose(self.scene)
@@ -558,7 +571,12 @@ class NarrowspaceApp:
             assert h is not None and self.view is not None
             with self.server.atomic():
                 self.view.remove()
-                self.view = SceneView(self.server, scene, urdf=self._urdf)
+                self.view = SceneView(
+                    self.server,
+                    scene,
+                    urdf_vis=self.view.urdf_vis,
+                    has_collision=self._has_collision(),
+                )
                 self.view.build()
                 self._show_rest_pose()
                 h.weights.folder.remove()
@@ -717,7 +735,9 @@ class NarrowspaceApp:
         self._playing = traj is not None and self.autoplay
         h = self.handles
         with self._programmatic():
-            h.time_s.max = max(0.01, float(traj.duration_s) if traj is not None else 0.01)
+            h.time_s.max = (
+                math.ceil(100 * float(traj.duration_s)) / 100 if traj is not None else 0.01
+            )
             h.time_s.value = 0.0
         h.time_s.disabled = traj is None
         h.play.label = "Pause" if self._playing else "Play"

@@ -174,15 +174,30 @@ def grid_segments(scene: Scene) -> np.ndarray:
     return np.array(vert + horiz, dtype=np.float32)
 
 
+def add_robot(server: viser.ViserServer, urdf: Any) -> Any:
+    """Draw a yourdfpy.URDF (visual and, hidden, collision geometry) under /robot."""
+    from viser.extras import ViserUrdf
+
+    has_collision = urdf.collision_scene is not None
+    vis = ViserUrdf(server, urdf, root_node_name="/robot", load_collision_meshes=has_collision)
+    # Joint origins are applied only after the first update_cfg (viser 1.1.1).
+    vis.update_cfg(np.zeros(len(vis.get_actuated_joint_names())))
+    if has_collision:
+        vis.show_collision = False
+    return vis
+
+
 @dataclass
 class SceneView:
     """The 3D content of one scene; rebuilt on a scene switch."""
 
     server: viser.ViserServer
     scene: Scene
-    urdf: Any = None
-    """yourdfpy.URDF of the whole robot, or None when no robot model is available."""
     urdf_vis: Any = None
+    """viser.extras.ViserUrdf of the robot (made once by :func:`add_robot` and kept
+    across scene switches), or None when no robot model is available."""
+    has_collision: bool = False
+    """The robot drawing includes collision geometry (for the toggle)."""
     nodes: dict[str, Any] = field(default_factory=dict)
 
     # ------------------------------------------------------------------ static content
@@ -250,28 +265,12 @@ class SceneView:
         self.nodes["goal"] = sc.add_icosphere(
             "/plane/goal", radius=r_marker, color=GOAL_COLOUR, visible=False
         )
-        if self.urdf is not None:
-            from viser.extras import ViserUrdf
-
-            self.urdf_vis = ViserUrdf(
-                self.server,
-                self.urdf,
-                root_node_name="/robot",
-                load_collision_meshes=self.urdf.collision_scene is not None,
-            )
-            # Joint origins are applied only after the first update_cfg (viser 1.1.1).
-            self.urdf_vis.update_cfg(np.zeros(len(self.urdf_vis.get_actuated_joint_names())))
-            if self.urdf.collision_scene is not None:
-                self.urdf_vis.show_collision = False
 
     def remove(self) -> None:
         for node in self.nodes.values():
             with contextlib.suppress(Exception):  # already gone with its parent
                 node.remove()
         self.nodes.clear()
-        if self.urdf_vis is not None:
-            self.urdf_vis.remove()
-            self.urdf_vis = None
 
     # ---------------------------------------------------------------- per-plan content
 
@@ -347,5 +346,5 @@ class SceneView:
             self.urdf_vis.update_cfg(cfg)
 
     def set_collision_visible(self, visible: bool) -> None:
-        if self.urdf_vis is not None and self.urdf.collision_scene is not None:
+        if self.urdf_vis is not None and self.has_collision:
             self.urdf_vis.show_collision = visible
