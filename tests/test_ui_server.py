@@ -360,3 +360,22 @@ def test_scene_switch_keeps_one_robot_drawing(app, recwarn):
     assert app.wait_idle(20)
     assert app.view.urdf_vis is urdf_vis
     assert not [w for w in recwarn if "already removed node" in str(w.message)]
+
+
+def test_start_only_changes_reuse_the_cost_to_go_then_fill_in_metrics(app):
+    """Start-only changes: published at once from the cost-to-go, then completed by A*."""
+    cells = [free_cell(app, app.outcome.plan.goal_cell)]
+    for _ in range(2):
+        assert app.set_endpoint_cell("start", cells[-1])
+        assert app.wait_idle(20)
+        cells.append(free_cell(app, cells[-1]))
+    before = app.worker.published
+    assert app.set_endpoint_cell("start", cells[-1])
+    assert app.wait_idle(20)
+    p = app.outcome.plan
+    assert p.start_cell == cells[-1]
+    assert not getattr(p, "expansions_pending", False) and p.expansions > 0
+    assert f"| expansions | {p.expansions} |" in app.handles.result.content
+    fresh = app.planner.plan(p.scene)
+    assert p.path_cost == pytest.approx(fresh.path_cost)
+    assert app.worker.published - before in (1, 2)  # 2 when the cost-to-go was used

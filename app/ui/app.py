@@ -79,8 +79,9 @@ def metrics(plan: Any) -> dict[str, str]:
     """The Result panel's rows for one plan (label -> text)."""
     traj = plan.trajectory
     clr = None if traj is None else float(traj.min_clearance_m)
+    pending = bool(getattr(plan, "expansions_pending", False))
     return {
-        "expansions": f"{plan.expansions}",
+        "expansions": "…" if pending else f"{plan.expansions}",
         "path cells": f"{len(plan.path_cells)}",
         "length": _fmt(plan.path_length_m, ".3f", " m"),
         "cost": _fmt(plan.path_cost, ".4g"),
@@ -132,7 +133,7 @@ class NarrowspaceApp:
         self._server: viser.ViserServer | None = None
         self.view: SceneView | None = None
         self.handles: controls.Handles | None = None
-        self.worker = PlanWorker(self._plan, self._publish)
+        self.worker = PlanWorker(self._plan, self._publish, refine=self.planner.complete)
         self._urdf: Any = None
         self._stop = threading.Event()
         self._play_thread: threading.Thread | None = None
@@ -322,8 +323,10 @@ class NarrowspaceApp:
     def _plan(self, scene: Any) -> Any:
         if not self.robot_ok:
             scene = replace(scene, search=replace(scene.search, arm_constraints=False))
-            return self.planner.plan(scene, with_trajectory=False)
-        return self.planner.plan(scene)
+            return self.planner.plan(scene, with_trajectory=False, reuse=True)
+        # reuse: a start-only change follows the cached cost-to-go; the worker then
+        # publishes at once and fills in the A* metrics (Planner.complete) afterwards.
+        return self.planner.plan(scene, reuse=True)
 
     # ------------------------------------------------------------------- publishing
 
@@ -349,7 +352,8 @@ class NarrowspaceApp:
                     view.show_expanded(p, h.show_expanded.value)
                     self._show_result()
                     self._show_chart(p)
-                    self._set_trajectory(p.trajectory)
+                    if p.trajectory is not self._traj or p.trajectory is None:
+                        self._set_trajectory(p.trajectory)
                     if self.handles is not None and p.C_used is not None:
                         with self._programmatic():
                             if h.weights.auto_c.value:

@@ -44,10 +44,14 @@ class PlanWorker:
         self,
         plan_fn: Callable[[Scene], Any],
         publish: Callable[[Outcome], None],
+        refine: Callable[[Any], Any] | None = None,
         name: str = "narrowspace-planner",
     ) -> None:
         self._plan_fn = plan_fn
         self._publish = publish
+        self._refine = refine
+        """Optional second step: plan -> a more complete plan (or the same object), run
+        after the first publish unless a newer request is already waiting."""
         self._cond = threading.Condition()
         self._pending: tuple[int, Scene] | None = None
         self._busy = False
@@ -126,7 +130,21 @@ class PlanWorker:
                 # A newer request is waiting: its result supersedes this one.
                 self.dropped += 1
                 return
+        self._timed_publish(Outcome(request_id, scene, plan, error, self.last_publish_s))
+        if self._refine is None or plan is None:
+            return
+        try:
+            better = self._refine(plan)
+        except Exception:  # keep the first result on screen
+            logger.exception("planning worker: refining request %d failed", request_id)
+            return
+        with self._cond:
+            if better is plan or self._pending is not None or self._stopped:
+                return
+        self._timed_publish(Outcome(request_id, scene, better, None, self.last_publish_s))
+
+    def _timed_publish(self, out: Outcome) -> None:
         t0 = time.perf_counter()
-        self._publish(Outcome(request_id, scene, plan, error, self.last_publish_s))
+        self._publish(out)
         self.last_publish_s = time.perf_counter() - t0
         self.published += 1
