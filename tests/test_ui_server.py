@@ -379,3 +379,11 @@ def test_start_only_changes_reuse_the_cost_to_go_then_fill_in_metrics(app):
     fresh = app.planner.plan(p.scene)
     assert p.path_cost == pytest.approx(fresh.path_cost)
     assert app.worker.published - before in (1, 2)  # 2 when the cost-to-go was used
+
+
+def test_grid_lines_follow_the_resolution(app):
+    """After a grid change the drawn grid has nx+1 + nz+1 lines of the new grid."""
+    app.handles.grid_n.value = 30
+    assert app.wait_idle(20)
+    nx, nz = app.scene.shape
+    assert app.view.nodes["grid"].points.shape[0] == nx + 1 + nz + 1

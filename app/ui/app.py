@@ -338,6 +338,7 @@ class NarrowspaceApp:
             assert view is not None and h is not None
             with self.server.atomic():
                 self.outcome = out
+                view.set_grid_shape(out.scene, h.show_grid.value)
                 view.show_endpoints(out.scene)
                 if out.plan is None:
                     view.show_path("path", None, PATH_COLOUR)

@@ -274,6 +274,21 @@ class SceneView:
 
     # ---------------------------------------------------------------- per-plan content
 
+    def set_grid_shape(self, scene: Scene, visible: bool) -> None:
+        """Redraw the grid lines after a resolution change (same plane, new cells)."""
+        if scene.shape == self.scene.shape:
+            return
+        self.scene = scene
+        g = scene.grid
+        self.nodes["grid"].remove()
+        self.nodes["grid"] = self.server.scene.add_line_segments(
+            "/plane/grid",
+            grid_segments(scene),
+            colors=(150, 150, 150),
+            thickness=min(g.dx, g.dz) * 0.04,
+            visible=visible and max(g.shape) <= 100,
+        )
+
     def set_grid_visible(self, visible: bool) -> None:
         self.nodes["grid"].visible = visible and max(self.scene.shape) <= 100
 
