@@ -872,9 +872,14 @@ def serve(
     host: str = "127.0.0.1",
     port: int = 8080,
     urdf_path: str | None = None,
+    allowed_hosts: Sequence[str] = (),
 ) -> None:
-    """Run the browser app until Ctrl-C. Prints the URL; warns on a non-loopback host."""
-    app = NarrowspaceApp(scene_path, host, port, urdf_path)
+    """Run the browser app until Ctrl-C. Prints the URL; warns on a non-loopback host.
+
+    ``allowed_hosts``: extra host names the page may be opened under (see
+    :func:`app.ui.security.harden`), e.g. the machine's name when ``host="0.0.0.0"``.
+    """
+    app = NarrowspaceApp(scene_path, host, port, urdf_path, allowed_hosts=allowed_hosts)
     if not _is_loopback(host):
         print(
             f"narrowspace: warning: listening on {host}: anyone who can reach this machine "
