@@ -8,6 +8,7 @@ Every function here only draws; nothing plans.
 from __future__ import annotations
 
 import contextlib
+import functools
 import logging
 import math
 from dataclasses import dataclass, field
@@ -78,6 +79,14 @@ def camera_pose(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
     return position, look_at
 
 
+@functools.lru_cache(maxsize=8)
+def _stripes(h: int, w: int, width: int) -> np.ndarray:
+    """(h, w) bool diagonal stripes, ``width`` pixels wide (cached: sizes repeat)."""
+    out = ((np.arange(h)[:, None] + np.arange(w)[None, :]) // width) % 2 == 0
+    out.setflags(write=False)
+    return out
+
+
 def heat_image(
     G: np.ndarray,
     masks: np.ndarray,
@@ -107,31 +116,28 @@ def heat_image(
         rgb[free] = cols[free]
     for r in range(masks.shape[0]):
         rgb[masks[r]] = np.array(obstacle_colour(r), dtype=np.float64) * 0.85
-    infeasible = None
+    infeasible = np.zeros((nx, nz), dtype=bool)
     if show_infeasible and feasible is not None:
         infeasible = ~feasible & ~occupied
+        rgb[infeasible] = INFEASIBLE_COLOUR
     # Downsample very fine grids (the browser does not need more than ~200 per side).
     step = max(1, math.ceil(max(nx, nz) / MAX_DISPLAY_CELLS))
-    if step > 1:
-        rgb = rgb[::step, ::step]
-        if infeasible is not None:
-            infeasible = infeasible[::step, ::step]
-    sx, sz = rgb.shape[:2]
-    k = max(1, TARGET_IMAGE_PX // max(sx, sz))
-    img = np.repeat(np.repeat(rgb, k, axis=0), k, axis=1)  # (sx*k, sz*k, 3)
-    if infeasible is not None and infeasible.any():
-        big = np.repeat(np.repeat(infeasible, k, axis=0), k, axis=1)
-        ii, jj = np.meshgrid(np.arange(sx * k), np.arange(sz * k), indexing="ij")
-        stripe = ((ii + jj) // max(2, k // 3)) % 2 == 0
-        img[big] = INFEASIBLE_COLOUR
-        img[big & stripe] = INFEASIBLE_COLOUR * 0.75
-    if grid_lines and k >= 4:
-        img[::k, :, :] *= 0.8
-        img[:, ::k, :] *= 0.8
     # (x, z) -> image (row = z, column = x). viser 1.1.1 draws image row 0 at the
     # local -y edge once the plane is rotated into world x-z (seen in a screenshot).
-    out = np.transpose(img, (1, 0, 2))
-    return np.ascontiguousarray(out.clip(0, 255).astype(np.uint8))
+    cells = np.ascontiguousarray(np.transpose(rgb[::step, ::step], (1, 0, 2)).astype(np.uint8))
+    stripes_on = np.ascontiguousarray(infeasible[::step, ::step].T)
+    sz, sx = cells.shape[:2]
+    k = max(1, TARGET_IMAGE_PX // max(sx, sz))
+    img = np.repeat(np.repeat(cells, k, axis=0), k, axis=1)  # nearest upscale (sz*k, sx*k, 3)
+    if stripes_on.any():
+        big = np.repeat(np.repeat(stripes_on, k, axis=0), k, axis=1)
+        img[big & _stripes(sz * k, sx * k, max(2, k // 3))] = (INFEASIBLE_COLOUR * 0.75).astype(
+            np.uint8
+        )
+    if grid_lines and k >= 4:
+        img[::k] = (img[::k] * 0.8).astype(np.uint8)
+        img[:, ::k] = (img[:, ::k] * 0.8).astype(np.uint8)
+    return img
 
 
 def _plane_wxyz() -> tuple[float, float, float, float]:
