@@ -344,11 +344,29 @@ def _one_clearance(
 
 
 @numba.njit(cache=True, parallel=True)
-def _clearance_many(q, chain, fidx, a_l, b_l, rad, use, rects):  # noqa: ANN001, ANN202
+def _clearance_parallel(q, chain, fidx, a_l, b_l, rad, use, rects):  # noqa: ANN001, ANN202
     out = np.empty(q.shape[0])
     for i in numba.prange(q.shape[0]):
         out[i] = _one_clearance(q[i], chain, fidx, a_l, b_l, rad, use, rects)
     return out
+
+
+@numba.njit(cache=True)
+def _clearance_serial(q, chain, fidx, a_l, b_l, rad, use, rects):  # noqa: ANN001, ANN202
+    out = np.empty(q.shape[0])
+    for i in range(q.shape[0]):
+        out[i] = _one_clearance(q[i], chain, fidx, a_l, b_l, rad, use, rects)
+    return out
+
+
+_PARALLEL_MIN = 5_000
+"""Batches at least this big use the threaded kernel; small ones (a 20 x 20 map) run
+faster serially."""
+
+
+def _clearance_many(q, chain, fidx, a_l, b_l, rad, use, rects):  # noqa: ANN001, ANN202
+    kernel = _clearance_parallel if len(q) >= _PARALLEL_MIN else _clearance_serial
+    return kernel(q, chain, fidx, a_l, b_l, rad, use, rects)
 
 
 def _check_rects(rects: np.ndarray) -> np.ndarray:

@@ -55,6 +55,8 @@ IK_REASONS: tuple[str, ...] = (
 """Human-readable text for each IK reason code (index = code)."""
 
 _AXIS_TOL = 1e-9
+_PARALLEL_MIN = 20_000
+"""Batches at least this big use the threaded IK kernel."""
 
 
 @dataclass(frozen=True)
@@ -396,53 +398,76 @@ def ik(arm: CarryArm, xz_m: np.ndarray, rail_m: float) -> IkSolution:
     )
 
 
-@numba.njit(cache=True, parallel=True)
-def _ik_kernel(
-    xz: np.ndarray, p: np.ndarray, lower: np.ndarray, upper: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Two-link closed form per point: (2, N, 4) joints and (2, N) reason codes.
+@numba.njit(cache=True)
+def _ik_point(
+    i: int,
+    xz: np.ndarray,
+    p: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    q: np.ndarray,
+    reason: np.ndarray,
+) -> None:
+    """Two-link closed form for point i, both branches, into q (2, N, 4), reason (2, N).
 
     p = (L1, L2, angle of the elbow offset, angle of the wrist offset, shoulder + cup
     offset x, z, origin angles of shoulder/elbow/wrist, axis signs (3), level wrist
     angle, rail joint value). Branch 0 ("up") bends clockwise: elbow above the line.
     """
-    n = xz.shape[0]
-    q = np.empty((2, n, 4))
-    reason = np.empty((2, n), dtype=np.int8)
     L1, L2, a1, a2 = p[0], p[1], p[2], p[3]
     tol = 1e-12
-    for i in numba.prange(n):
-        wx = xz[i, 0] - p[4]
-        wz = xz[i, 1] - p[5]
-        cos_g = (wx * wx + wz * wz - L1 * L1 - L2 * L2) / (2.0 * L1 * L2)
-        reach = abs(cos_g) <= 1.0 + 1e-12
-        g_abs = math.acos(min(1.0, max(-1.0, cos_g)))
-        base = math.atan2(wz, wx)
-        for b in range(2):
-            if not reach:
-                for k in range(4):
-                    q[b, i, k] = np.nan
-                reason[b, i] = IK_OUT_OF_REACH
-                continue
-            g = -g_abs if b == 0 else g_abs
-            psi1 = base - math.atan2(L2 * math.sin(g), L1 + L2 * math.cos(g))
-            th_u = psi1 - a1
-            th_f = psi1 + g - a2
-            q[b, i, 0] = p[13]
-            q[b, i, 1] = (th_u - p[6]) / p[9]
-            q[b, i, 2] = (th_f - th_u - p[7]) / p[10]
-            q[b, i, 3] = (p[12] - th_f - p[8]) / p[11]
-            code = IK_OK
+    wx = xz[i, 0] - p[4]
+    wz = xz[i, 1] - p[5]
+    cos_g = (wx * wx + wz * wz - L1 * L1 - L2 * L2) / (2.0 * L1 * L2)
+    reach = abs(cos_g) <= 1.0 + 1e-12
+    g_abs = math.acos(min(1.0, max(-1.0, cos_g)))
+    base = math.atan2(wz, wx)
+    for b in range(2):
+        if not reach:
             for k in range(4):
-                if k > 0:
-                    # Shift by whole turns towards the middle of the joint range.
-                    mid = 0.5 * (lower[k] + upper[k])
-                    q[b, i, k] -= (
-                        2.0 * math.pi * math.floor((q[b, i, k] - mid) / (2.0 * math.pi) + 0.5)
-                    )
-                if code == IK_OK and (q[b, i, k] < lower[k] - tol or q[b, i, k] > upper[k] + tol):
-                    code = IK_RAIL_LIMIT + k
-            reason[b, i] = code
+                q[b, i, k] = np.nan
+            reason[b, i] = IK_OUT_OF_REACH
+            continue
+        g = -g_abs if b == 0 else g_abs
+        psi1 = base - math.atan2(L2 * math.sin(g), L1 + L2 * math.cos(g))
+        th_u = psi1 - a1
+        th_f = psi1 + g - a2
+        q[b, i, 0] = p[13]
+        q[b, i, 1] = (th_u - p[6]) / p[9]
+        q[b, i, 2] = (th_f - th_u - p[7]) / p[10]
+        q[b, i, 3] = (p[12] - th_f - p[8]) / p[11]
+        code = IK_OK
+        for k in range(4):
+            if k > 0:
+                # Shift by whole turns towards the middle of the joint range.
+                mid = 0.5 * (lower[k] + upper[k])
+                q[b, i, k] -= 2.0 * math.pi * math.floor((q[b, i, k] - mid) / (2.0 * math.pi) + 0.5)
+            if code == IK_OK and (q[b, i, k] < lower[k] - tol or q[b, i, k] > upper[k] + tol):
+                code = IK_RAIL_LIMIT + k
+        reason[b, i] = code
+
+
+@numba.njit(cache=True, parallel=True)
+def _ik_parallel(xz, p, lower, upper, q, reason):  # noqa: ANN001, ANN202
+    for i in numba.prange(xz.shape[0]):
+        _ik_point(i, xz, p, lower, upper, q, reason)
+
+
+@numba.njit(cache=True)
+def _ik_serial(xz, p, lower, upper, q, reason):  # noqa: ANN001, ANN202
+    for i in range(xz.shape[0]):
+        _ik_point(i, xz, p, lower, upper, q, reason)
+
+
+def _ik_kernel(
+    xz: np.ndarray, p: np.ndarray, lower: np.ndarray, upper: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(2, N, 4) joints and (2, N) int8 reasons for xz (N, 2)."""
+    q = np.empty((2, len(xz), 4))
+    reason = np.empty((2, len(xz)), dtype=np.int8)
+    # Threads pay off only for big batches (a 20 x 20 grid is far faster serially).
+    kernel = _ik_parallel if len(xz) >= _PARALLEL_MIN else _ik_serial
+    kernel(xz, p, lower, upper, q, reason)
     return q, reason
 
 
