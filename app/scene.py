@@ -321,7 +321,9 @@ def _show(v: object) -> str:
 def _check_keys(m: Mapping[str, Any], allowed: Sequence[str], where: str) -> None:
     for k in m:
         if k not in allowed:
-            key = f"{where}.{k}" if where else str(k)
+            # a key can be any YAML scalar, even text with a newline: keep the message one line
+            name = k if isinstance(k, str) and k.isidentifier() else repr(k)
+            key = f"{where}.{name}" if where else name
             close = difflib.get_close_matches(str(k), allowed, n=1, cutoff=0.6)
             hint = (
                 f"; did you mean {close[0]!r}?" if close else f"; valid keys: {', '.join(allowed)}"
