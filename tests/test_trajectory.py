@@ -9,7 +9,7 @@ from collections import deque
 import numpy as np
 import pytest
 import yourdfpy
-from test_collision import _cap_rect_brute, load_scene, scene_grid
+from test_collision import SCENES, _cap_rect_brute, load_scene, scene_grid
 
 from app.errors import ExportError, IkError
 from app.kinematics import BRANCHES, load_robot
@@ -49,13 +49,20 @@ def bfs_path(free, s, g):
     return out[::-1]
 
 
-@pytest.fixture(scope="module")
-def scene_path(arm):
-    """The default scene's start-goal path as cup positions (k, 2), plus the rects."""
+@pytest.fixture(scope="module", params=["bfs", "astar"])
+def scene_path(arm, request):
+    """The default scene's start-goal path as cup positions (k, 2), plus the rects:
+    a shortest BFS path over the feasibility map (hugs the walls) and the planner's
+    obstacle-weighted A* path."""
     from app.collision import feasibility_map
 
     doc = load_scene()
     centres, occ, rects, s, g = scene_grid(doc)
+    if request.param == "astar":
+        plan_mod = pytest.importorskip("app.plan")
+        scene_mod = pytest.importorskip("app.scene")
+        p = plan_mod.plan(scene_mod.load_scene(str(SCENES / "product_box.yaml")))
+        return np.asarray(p.path_xz_m), rects
     fm = feasibility_map(arm, centres, rects, 0.0)
     b = next(b for b in range(2) if fm.feasible_branch[b][s] and fm.feasible_branch[b][g])
     cells = bfs_path(fm.feasible_branch[b] & ~occ, s, g)
