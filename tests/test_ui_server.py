@@ -254,6 +254,7 @@ def test_no_path_is_reported_and_the_next_change_plans_again(tmp_path):
         assert app.handles.result.content.startswith("**no path**")
         assert "path" not in app.view.nodes or not app.view.nodes["path"].visible
         assert app.notifications[-1][0] == "No path"
+        assert app.view.nodes["heat"].image.shape[0] > 2  # the cost field is still drawn
         app.handles.weights.weights[0].value = 3.0  # still no path, value kept
         assert app.wait_idle(10)
         assert app.outcome.plan is None and app.handles.weights.weights[0].value == 3.0
@@ -387,3 +388,39 @@ def test_grid_lines_follow_the_resolution(app):
     assert app.wait_idle(20)
     nx, nz = app.scene.shape
     assert app.view.nodes["grid"].points.shape[0] == nx + 1 + nz + 1
+
+
+def test_serve_prints_url_warns_off_loopback_and_stops_on_ctrl_c():
+    """serve(): prints the URL, warns for 0.0.0.0, and Ctrl-C (SIGINT) stops it cleanly."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    import urllib.request
+
+    port = free_port()
+    code = f"from app.ui.app import serve; serve(host='0.0.0.0', port={port})"
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=2) as r:
+                    assert r.status == 200
+                break
+            except OSError:
+                assert proc.poll() is None, proc.communicate()
+                assert time.monotonic() < deadline, "server did not come up"
+                time.sleep(0.2)
+        time.sleep(0.3)  # the URL line follows the bind
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    assert f"open http://127.0.0.1:{port}" in out
+    assert "narrowspace: stopped" in out
+    assert "anyone who can reach this machine" in err

@@ -29,7 +29,7 @@ import numpy as np
 import viser
 
 from app.errors import NarrowspaceError, SceneError
-from app.plan import Planner
+from app.plan import Planner, build_cost_field
 from app.scene import (
     builtin_scenes,
     default_scene_path,
@@ -121,6 +121,7 @@ class NarrowspaceApp:
         self.robot_ok = False
         self.robot_note: str | None = None
         self.outcome: Outcome | None = None
+        self._field: tuple[np.ndarray, np.ndarray, Any] | None = None
         """The last published outcome (plan or failure)."""
         self.pinned: Any = None
         """The plan pinned for comparison, or None."""
@@ -340,6 +341,8 @@ class NarrowspaceApp:
                 self.outcome = out
                 view.set_grid_shape(out.scene, h.show_grid.value)
                 view.show_endpoints(out.scene)
+                self._field = self._field_of(out)
+                self._redraw_heat()
                 if out.plan is None:
                     view.show_path("path", None, PATH_COLOUR)
                     view.show_expanded(None, False)
@@ -348,7 +351,6 @@ class NarrowspaceApp:
                     self._set_trajectory(None)
                 else:
                     p = out.plan
-                    self._redraw_heat()
                     view.show_path("path", p.path_xz_m, PATH_COLOUR)
                     view.show_expanded(p, h.show_expanded.value)
                     self._show_result()
@@ -362,17 +364,41 @@ class NarrowspaceApp:
         if out.plan is None:
             self.notify(None, "No path", out.error or "planning failed")
 
+    def _field_of(self, out: Outcome) -> tuple[np.ndarray, np.ndarray, Any] | None:
+        """(G, masks, feasible) to draw for an outcome.
+
+        A failed plan has no Plan, but the user still needs the cost field and the arm's
+        feasibility to pick a better start or goal: rebuild them (both are cached by the
+        planner, so this is a few milliseconds).
+        """
+        if out.plan is not None:
+            p = out.plan
+            return p.cost_field, p.geometry.masks, p.feasible
+        try:
+            scene = out.scene
+            geom = self.planner.geometry(scene)
+            start, goal = scene.start.cell_in(geom.grid), scene.goal.cell_in(geom.grid)
+            G = build_cost_field(scene, geom, start, goal).G
+            feasible = None
+            if scene.search.arm_constraints and self.robot_ok:
+                feasible = np.asarray(self.planner.feasibility(scene).feasible, dtype=bool)
+            return G, geom.masks, feasible
+        except Exception:  # the failure itself is already reported
+            logger.debug("no field preview for a failed plan", exc_info=True)
+            return None
+
     def _redraw_heat(self) -> None:
         assert self.view is not None and self.handles is not None
-        out = self.outcome
-        if out is None or out.plan is None:
+        if self._field is None:
             return
         h = self.handles
+        G, masks, feasible = self._field
         self.view.show_heat(
-            out.plan,
+            G,
+            masks,
+            feasible,
             show_cost=h.show_heat.value,
             show_infeasible=h.show_infeasible.value,
-            grid_lines=False,
         )
 
     def _show_result(self) -> None:
@@ -570,6 +596,7 @@ class NarrowspaceApp:
             self.doc, self.scene, self.scene_name = doc, scene, name
             self.pinned = None
             self.outcome = None
+            self._field = None
             self.picking = None
             self.server.scene.remove_click_callback("all")
             h = self.handles

@@ -311,15 +311,17 @@ class SceneView:
             self.nodes[key].visible = True
 
     def show_heat(
-        self, plan: Any, *, show_cost: bool, show_infeasible: bool, grid_lines: bool
+        self,
+        G: np.ndarray,
+        masks: np.ndarray,
+        feasible: np.ndarray | None,
+        *,
+        show_cost: bool,
+        show_infeasible: bool,
     ) -> None:
+        """Redraw the heat map: G (nx, nz), masks (q, nx, nz), feasible (nx, nz) | None."""
         self.nodes["heat"].image = heat_image(
-            plan.cost_field,
-            plan.geometry.masks,
-            plan.feasible,
-            show_cost=show_cost,
-            show_infeasible=show_infeasible,
-            grid_lines=grid_lines,
+            G, masks, feasible, show_cost=show_cost, show_infeasible=show_infeasible
         )
 
     def show_path(self, name: str, xz: np.ndarray | None, colour: tuple[int, int, int]) -> None:
