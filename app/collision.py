@@ -123,7 +123,8 @@ def _capsules_cached(urdf_path: str) -> ArmCapsules:
     try:
         urdf = yourdfpy.URDF.load(urdf_path, load_meshes=False, build_scene_graph=False)
     except Exception as exc:  # noqa: BLE001 - any parser failure is a broken file
-        raise RobotError(f"{urdf_path}: cannot parse URDF ({exc})") from exc
+        first = (str(exc).splitlines() or [""])[0]
+        raise RobotError(f"{urdf_path}: cannot parse URDF ({first})") from exc
     finally:
         logger.setLevel(old)
     jm = urdf.joint_map

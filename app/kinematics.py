@@ -179,7 +179,8 @@ def load_robot(urdf_path: str | None = None) -> CarryArm:
         finally:
             logger.setLevel(old)
     except Exception as exc:  # noqa: BLE001 - any parser failure is a broken file
-        raise RobotError(f"{path}: cannot parse URDF ({type(exc).__name__}: {exc})") from exc
+        first = (str(exc).splitlines() or [""])[0]  # the message must stay one line
+        raise RobotError(f"{path}: cannot parse URDF ({type(exc).__name__}: {first})") from exc
     return _arm_from_urdf(urdf, path)
 
 
