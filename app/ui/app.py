@@ -201,6 +201,7 @@ class NarrowspaceApp:
             )
             self._wire()
             self._show_endpoints_text()
+        server.on_client_connect(self._on_connect)
         self.worker.start()
         self._play_thread = threading.Thread(
             target=self._play_loop, name="narrowspace-playback", daemon=True
@@ -240,6 +241,12 @@ class NarrowspaceApp:
         except Exception as e:  # a broken URDF must not stop the planner UI
             logger.exception("could not load the robot URDF")
             self.robot_note = f"robot not loaded: {e}"
+
+    def _on_connect(self, client: Any) -> None:
+        """A new tab sees the shared state; tell it too if the current plan failed."""
+        out = self.outcome
+        if out is not None and out.plan is None:
+            self.notify(client, "No path", out.error or "planning failed")
 
     def _has_collision(self) -> bool:
         return self._urdf is not None and self._urdf.collision_scene is not None
