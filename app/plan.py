@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from app import cost as costmod
-from app.errors import IkError, NarrowspaceError, NoPathError, SceneError
+from app.errors import IkError, NoPathError, SceneError
 from app.grid import Grid, rasterize
 from app.scene import Scene
 from app.search import CostToGo, SearchResult, astar, cost_to_go, descend, path_cost
@@ -113,6 +113,7 @@ class Plan:
             "connectivity": s.search.connectivity,
             "heuristic_weight": s.search.heuristic_weight,
             "arm_constraints": s.search.arm_constraints,
+            "arm_margin_m": s.search.arm_margin_m,
             "start_cell": list(self.start_cell),
             "goal_cell": list(self.goal_cell),
             "path_cells": self.search.path.tolist(),
@@ -188,17 +189,21 @@ class Planner:
         from app.collision import feasibility_map
 
         robot = self.robot
+        margin = scene.search.arm_margin_m
         key = (
             scene.origin_m,
             scene.size_m,
             scene.shape,
             tuple(o.rect_m for o in scene.obstacles),
             scene.rail_m,
+            margin,
         )
         return self._cached(
             self._feas,
             key,
-            lambda: feasibility_map(robot, scene.grid.centres(), scene.rects_m, scene.rail_m),
+            lambda: feasibility_map(
+                robot, scene.grid.centres(), scene.rects_m, scene.rail_m, margin_m=margin
+            ),
         )
 
     def plan(self, scene: Scene, with_trajectory: bool = True, reuse: bool = False) -> Plan:
@@ -302,6 +307,11 @@ class Planner:
         return SearchResult(path, cost, 0, time.perf_counter() - t0, np.zeros(costs.shape, bool))
 
     def _trajectory(self, scene: Scene, xz: np.ndarray, must: bool) -> tuple[Any, str | None]:
+        """The timed trajectory, verified whole-arm collision-free along its swept motion.
+
+        ``must`` (arm constraints on): a failure is the plan's failure. Otherwise (the
+        paper's setting) the cell path stands and the trajectory is reported missing.
+        """
         from app.trajectory import build_trajectory
 
         try:
@@ -313,10 +323,16 @@ class Planner:
                 smoothing=scene.trajectory.smoothing,
                 max_acceleration=scene.trajectory.max_acceleration,
             )
-        except (IkError, NarrowspaceError) as e:
-            if must or isinstance(e, SceneError):
+            if not traj.min_clearance_m > 0.0:
+                raise NoPathError(
+                    "the carry arm's swept motion along this path touches an obstacle "
+                    f"(whole-arm clearance {traj.min_clearance_m * 1000:.1f} mm)"
+                    + ("; raise search.arm_margin" if must else "")
+                )
+        except (IkError, NoPathError) as e:
+            if must:
                 raise
-            return None, str(e)
+            return None, f"no collision-free arm trajectory for this path: {e}"
         return traj, None
 
 

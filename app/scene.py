@@ -94,6 +94,10 @@ class SearchSpec:
     """epsilon >= 1; the path cost is at most epsilon times the optimum."""
     arm_constraints: bool = True
     """True: search only cells where the whole arm fits; False: the paper's setting."""
+    arm_margin_m: float = 0.005
+    """Whole-arm clearance a cell needs to count as feasible, metres. Checking only cell
+    centres at 0 m lets the swept motion between two neighbours graze a wall; 5 mm keeps
+    it clear at every resolution of the built-in scenes."""
 
 
 @dataclass(frozen=True)
@@ -296,7 +300,7 @@ _PLANE = ("origin", "size", "rail")
 _OBST = ("name", "rect", "depth", "weight")
 _COST = ("method", "C", "combine", "empirical")
 _EMP = ("rings", "grid")
-_SEARCH = ("connectivity", "heuristic_weight", "arm_constraints")
+_SEARCH = ("connectivity", "heuristic_weight", "arm_constraints", "arm_margin")
 _TRAJ = ("smoothing", "max_acceleration")
 
 
@@ -539,7 +543,8 @@ def parse_scene(doc: object, source: str = "<scene>") -> Scene:
         raise SceneError("search.connectivity", f"must be 4 or 8, got {_show(conn)}")
     hw = _number(sdoc.get("heuristic_weight", 1.0), "search.heuristic_weight", minimum=1.0)
     arm = _bool(sdoc.get("arm_constraints", True), "search.arm_constraints")
-    search = SearchSpec(conn, hw, arm)
+    margin = _number(sdoc.get("arm_margin", 0.005), "search.arm_margin", minimum=0.0)
+    search = SearchSpec(conn, hw, arm, margin)
 
     tdoc = _mapping(doc.get("trajectory", {}), "trajectory")
     _check_keys(tdoc, _TRAJ, "trajectory")
@@ -631,6 +636,7 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
         "connectivity": scene.search.connectivity,
         "heuristic_weight": scene.search.heuristic_weight,
         "arm_constraints": scene.search.arm_constraints,
+        "arm_margin": scene.search.arm_margin_m,
     }
     doc["trajectory"] = {
         "smoothing": scene.trajectory.smoothing,
