@@ -1,4 +1,9 @@
 # A deeper box: taller front sides and a lower bottom; the cup must descend further.
+# The carry arm cannot reach this goal without touching a wall (its forearm must
+# slant down through the gap, and the box is too deep for that), so this scene plans
+# in the paper's setting, the end-effector cell path only: the planner shows the path
+# and reports that no collision-free arm trajectory follows it. Set
+# search.arm_constraints: true to see the arm's feasibility map refuse the goal.
 name: deep box
 plane:
   origin: [0.05, 0.05]
@@ -37,4 +42,4 @@ cost:
 search:
   connectivity: 4
   heuristic_weight: 1.0
-  arm_constraints: true
+  arm_constraints: false

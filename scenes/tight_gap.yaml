@@ -1,5 +1,9 @@
 # The default box under a lower cover: the gap above the front sides is about
 # three cells high at 20x20, so the path has little room to keep its distance.
+# The cover is too low for the carry arm's forearm to pass (it needs the ceiling at
+# z >= 0.84 m), so this scene plans in the paper's setting, the end-effector cell
+# path only: the cup fits through the gap, the arm does not, which is exactly what
+# the paper's assumption misses. Set search.arm_constraints: true to see it refused.
 name: tight gap
 plane:
   origin: [0.05, 0.10]
@@ -38,4 +42,4 @@ cost:
 search:
   connectivity: 4
   heuristic_weight: 1.0
-  arm_constraints: true
+  arm_constraints: false

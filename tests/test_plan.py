@@ -7,9 +7,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from app.errors import NoPathError
+from app.errors import NarrowspaceError, NoPathError
 from app.plan import Planner, build_cost_field, plan
-from app.scene import load_scene
+from app.scene import builtin_scenes, load_scene
 from app.search import astar, path_cost
 
 
@@ -92,3 +92,18 @@ def test_weight_change_never_reuses_a_stale_cost_to_go():
     )
     assert not p.expansions_pending
     assert p.path_cost == pytest.approx(plan(p.scene, with_trajectory=False).path_cost, rel=1e-12)
+
+
+@pytest.mark.parametrize("name", sorted(builtin_scenes()))
+def test_every_builtin_scene_plans_and_arm_scenes_get_a_clear_trajectory(name):
+
+    s = load_scene(builtin_scenes()[name])
+    p = plan(s)
+    if s.search.arm_constraints:
+        assert p.trajectory is not None and p.trajectory.min_clearance_m > 0
+        assert p.feasible is not None and (p.blocked >= ~p.feasible).all()
+    else:
+        # these scenes show the paper's blind spot: the cup fits, the arm does not
+        assert p.trajectory is None and "touches an obstacle" in (p.trajectory_error or "")
+        with pytest.raises(NarrowspaceError, match="not reachable by the carry arm|touches"):
+            plan(dataclasses.replace(s, search=dataclasses.replace(s.search, arm_constraints=True)))

@@ -1,0 +1,41 @@
+# The default box with the cup starting low in front of it (at a conveyor's height):
+# the path must climb the whole front side before it can enter under the ceiling.
+name: low start
+plane:
+  origin: [0.05, 0.10]
+  size: [1.00, 0.90]
+  rail: 0.0
+grid: [20, 20]
+obstacles:
+  - name: outer front side
+    rect: [0.35, 0.19, 0.40, 0.62]
+    depth: [-0.30, 0.30]
+    weight: 5.0
+  - name: inner front side
+    rect: [0.50, 0.19, 0.55, 0.58]
+    depth: [-0.30, 0.30]
+    weight: 4.0
+  - name: back side
+    rect: [1.00, 0.19, 1.05, 0.85]
+    depth: [-0.30, 0.30]
+    weight: 3.0
+  - name: ceiling
+    rect: [0.30, 0.85, 1.05, 1.00]
+    depth: [-0.35, 0.35]
+    weight: 2.0
+  - name: bottom
+    rect: [0.35, 0.10, 1.05, 0.19]
+    depth: [-0.30, 0.30]
+    weight: 1.0
+start: [0.15, 0.15]
+goal: [0.80, 0.25]
+cost:
+  method: paper
+  C: auto
+  combine: max
+  empirical:
+    rings: [8, 4, 2]
+search:
+  connectivity: 4
+  heuristic_weight: 1.0
+  arm_constraints: true
