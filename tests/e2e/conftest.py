@@ -14,8 +14,11 @@ import pytest
 from browser_helpers import CHROMIUM, CHROMIUM_ARGS, VIEWPORT, free_port, wait_for
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def browser() -> Iterator[Any]:
+    """Chromium for one test module. Not session-wide: playwright's sync API keeps an
+    asyncio loop running on the main thread while open, and later tests that call
+    asyncio.run() (tests/test_security.py) would fail."""
     if not Path(CHROMIUM).exists():
         pytest.skip(f"{CHROMIUM} not found: apt-get install -y chromium (never playwright install)")
     from playwright.sync_api import sync_playwright
