@@ -144,7 +144,13 @@ def _cmd_serve(args: argparse.Namespace) -> int:
 
     path = _scene_arg(args.scene)
     load_scene(path)  # fail fast, in one line, before the server starts
-    serve(path, host=args.host, port=args.port, urdf_path=args.urdf)
+    serve(
+        path,
+        host=args.host,
+        port=args.port,
+        urdf_path=args.urdf,
+        allowed_hosts=args.allow_host or (),
+    )
     return 0
 
 
@@ -215,6 +221,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--port", type=int, default=8080, help="port (default 8080; a busy port moves up)"
     )
     pv.add_argument("--urdf", metavar="PATH", help="robot URDF (default: the built-in one)")
+    pv.add_argument(
+        "--allow-host",
+        action="append",
+        metavar="NAME",
+        help="a further host name the page may be opened as (e.g. this machine's LAN name "
+        "with --host 0.0.0.0); loopback names are always allowed (repeatable)",
+    )
     pv.set_defaults(func=_cmd_serve)
 
     pb = sub.add_parser(
