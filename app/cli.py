@@ -169,6 +169,13 @@ def _cmd_scenes(args: argparse.Namespace) -> int:
     return 0
 
 
+def _scene_and_urdf(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "scene", nargs="?", help="scene YAML file or built-in scene name (default: product_box)"
+    )
+    p.add_argument("--urdf", metavar="PATH", help="robot URDF (default: the built-in one)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="narrowspace",
@@ -179,9 +186,7 @@ def build_parser() -> argparse.ArgumentParser:
     pp = sub.add_parser(
         "plan", help="plan a scene and print a summary; optionally export the trajectory"
     )
-    pp.add_argument(
-        "scene", nargs="?", help="scene YAML file or built-in scene name (default: product_box)"
-    )
+    _scene_and_urdf(pp)
     pp.add_argument(
         "--set",
         action="append",
@@ -190,7 +195,6 @@ def build_parser() -> argparse.ArgumentParser:
     )
     pp.add_argument("--json", metavar="OUT", help="write the trajectory as JSON")
     pp.add_argument("--csv", metavar="OUT", help="write the trajectory as CSV")
-    pp.add_argument("--urdf", metavar="PATH", help="robot URDF (default: the built-in one)")
     pp.set_defaults(func=_cmd_plan)
 
     pe = sub.add_parser("experiments", help="reproduce the paper's Table 1 and Figure 8")
@@ -209,9 +213,7 @@ def build_parser() -> argparse.ArgumentParser:
     pe.set_defaults(func=_cmd_experiments)
 
     pv = sub.add_parser("serve", help="open the browser app (the default command)")
-    pv.add_argument(
-        "scene", nargs="?", help="scene YAML file or built-in scene name (default: product_box)"
-    )
+    _scene_and_urdf(pv)
     pv.add_argument(
         "--host",
         default="127.0.0.1",
@@ -220,7 +222,6 @@ def build_parser() -> argparse.ArgumentParser:
     pv.add_argument(
         "--port", type=int, default=8080, help="port (default 8080; a busy port moves up)"
     )
-    pv.add_argument("--urdf", metavar="PATH", help="robot URDF (default: the built-in one)")
     pv.add_argument(
         "--allow-host",
         action="append",
