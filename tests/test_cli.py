@@ -79,3 +79,43 @@ def test_experiments_command_on_a_small_size_range(tmp_path):
     lines = (out / "figure8.csv").read_text().strip().splitlines()
     assert lines[0] == "size,method,expansions,path_cells" and len(lines) == 1 + 3 * 2
     assert (out / "figure8.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_plan_exports_json_and_csv_that_read_back(tmp_path):
+    from app.trajectory import load_trajectory
+
+    js, cs = tmp_path / "t.json", tmp_path / "t.csv"
+    r = run("plan", "--json", str(js), "--csv", str(cs))
+    assert r.returncode == 0, r.stderr
+    doc = load_trajectory(js)
+    assert doc["format"] == "narrowspace.trajectory/1" and doc["plan"]["method"] == "paper"
+    assert doc["joint_names"] == ["carry_rail", "carry_shoulder", "carry_elbow", "carry_wrist"]
+    rows = cs.read_text().strip().splitlines()
+    assert rows[0].startswith("time_s,carry_rail_pos") and len(rows) == len(doc["points"]) + 1
+    assert f"wrote {js}" in r.stdout
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (["--urdf", "/nonexistent/robot.urdf"], "URDF file not found"),
+        (["--json", "/nonexistent_dir/t.json"], "cannot write"),
+        (["--csv", "/proc/t.csv"], "cannot write"),
+    ],
+)
+def test_broken_urdf_or_unwritable_output_is_one_line_exit_2(args, words):
+    r = run("plan", *args)
+    assert r.returncode == 2 and words in r.stderr and r.stderr.count("\n") == 1, r.stderr
+
+
+def test_broken_urdf_file_is_one_line_exit_2(tmp_path):
+    bad = tmp_path / "bad.urdf"
+    bad.write_text("<robot name='x'><link name='a'/></robot")
+    r = run("plan", "--urdf", str(bad))
+    assert r.returncode == 2 and str(bad) in r.stderr and "Traceback" not in r.stderr
+
+
+def test_arm_scene_without_trajectory_refuses_export(tmp_path):
+    out = tmp_path / "t.json"
+    r = run("plan", "tight_gap", "--json", str(out))
+    assert r.returncode == 2 and "no trajectory to export" in r.stderr and not out.exists()
