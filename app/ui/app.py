@@ -307,6 +307,8 @@ class NarrowspaceApp:
         with self._lock:
             doc = copy.deepcopy(self.doc)
             mutate(doc)
+            if doc == self.doc:
+                return True  # e.g. a queued callback re-applying the newest value
             try:
                 scene = parse_scene(doc, source=self.scene.source)
             except SceneError as e:
@@ -461,7 +463,9 @@ class NarrowspaceApp:
             def _(event: Any) -> None:
                 if self._quiet():
                     return
-                fn(event.target.value, event.client)  # value copied before anything else
+                # Read the value under the lock (see _wire_weights).
+                with self._lock:
+                    fn(event.target.value, event.client)
 
         on(h.method, lambda v, c: self.edit(lambda d: _set(d, "cost", "method", v), c))
         on(
@@ -498,12 +502,18 @@ class NarrowspaceApp:
         assert h is not None
         w = h.weights
 
+        # viser 1.1.1 runs each change's callback on a pool thread. Callbacks of one
+        # slider queued on the lock (held by a publish) wake in any order, so a value
+        # read before taking the lock could apply an older value last and leave the
+        # scene behind the slider. The handle's value is the newest one the server
+        # received: read it under the lock, and the last callback to run applies it.
         def weight_cb(r: int) -> Callable[[Any], None]:
             def cb(event: Any) -> None:
                 if self._quiet():
                     return
-                v = float(event.target.value)
-                self.edit(lambda d: d["obstacles"][r].__setitem__("weight", v), event.client)
+                with self._lock:
+                    v = float(event.target.value)
+                    self.edit(lambda d: d["obstacles"][r].__setitem__("weight", v), event.client)
 
             return cb
 
@@ -514,24 +524,29 @@ class NarrowspaceApp:
         def _(event: Any) -> None:
             if self._quiet():
                 return
-            auto = bool(event.target.value)
-            w.c_value.disabled = auto
-            c = float(w.c_value.value)
-            self.edit(lambda d: _set(d, "cost", "C", "auto" if auto else c), event.client)
+            with self._lock:
+                auto = bool(event.target.value)
+                w.c_value.disabled = auto
+                c = float(w.c_value.value)
+                self.edit(lambda d: _set(d, "cost", "C", "auto" if auto else c), event.client)
 
         @w.c_value.on_update
         def _(event: Any) -> None:
-            if self._quiet() or w.auto_c.value:
+            if self._quiet():
                 return
-            c = float(event.target.value)
-            self.edit(lambda d: _set(d, "cost", "C", c), event.client)
+            with self._lock:
+                if w.auto_c.value:
+                    return
+                c = float(event.target.value)
+                self.edit(lambda d: _set(d, "cost", "C", c), event.client)
 
         @w.combine.on_update
         def _(event: Any) -> None:
             if self._quiet():
                 return
-            v = str(event.target.value)
-            self.edit(lambda d: _set(d, "cost", "combine", v), event.client)
+            with self._lock:
+                v = str(event.target.value)
+                self.edit(lambda d: _set(d, "cost", "combine", v), event.client)
 
     def _view_call(self, method: str, *args: Any) -> None:
         with self._lock:

@@ -46,8 +46,15 @@ class PlanWorker:
         publish: Callable[[Outcome], None],
         refine: Callable[[Any], Any] | None = None,
         name: str = "narrowspace-planner",
+        show_every_s: float = 0.25,
     ) -> None:
         self._plan_fn = plan_fn
+        self.show_every_s = show_every_s
+        """A result superseded by a newer request is still published when nothing was
+        published for this long: while a slider is dragged faster than plans finish,
+        every result is superseded, and dropping them all froze the view until the
+        drag stopped (seen at 20-100 changes/s with 75 ms plans)."""
+        self._last_shown = time.monotonic()
         self._publish = publish
         self._refine = refine
         """Optional second step: plan -> a more complete plan (or the same object), run
@@ -126,12 +133,15 @@ class PlanWorker:
             logger.exception("planning worker: request %d crashed", request_id)
             error = f"internal error: {type(e).__name__}: {e}"
         with self._cond:
-            if self._pending is not None or self._stopped:
+            if self._stopped:
+                return
+            superseded = self._pending is not None
+            if superseded and time.monotonic() - self._last_shown < self.show_every_s:
                 # A newer request is waiting: its result supersedes this one.
                 self.dropped += 1
                 return
         self._timed_publish(Outcome(request_id, scene, plan, error, self.last_publish_s))
-        if self._refine is None or plan is None:
+        if self._refine is None or plan is None or superseded:
             return
         try:
             better = self._refine(plan)
@@ -147,4 +157,5 @@ class PlanWorker:
         t0 = time.perf_counter()
         self._publish(out)
         self.last_publish_s = time.perf_counter() - t0
+        self._last_shown = time.monotonic()
         self.published += 1
