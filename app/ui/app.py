@@ -130,6 +130,9 @@ class NarrowspaceApp:
         self.picking: str | None = None
         """"start" or "goal" while a Pick button waits for its click on the plane."""
         self._pick_hints: list[Any] = []
+        self._failure: str | None = None
+        """Why the newest change was not planned (an internal error) while the previous
+        plan stays on screen; None once a change plans again."""
         self._min_request_id = 0
         self._server: viser.ViserServer | None = None
         self.view: SceneView | None = None
@@ -346,6 +349,18 @@ class NarrowspaceApp:
                 return  # planned for a scene that has been switched away from
             view, h = self.view, self.handles
             assert view is not None and h is not None
+            prev = self.outcome
+            if out.internal and prev is not None and prev.plan is not None:
+                # A bug in planning is not the user's "no path": keep the previous plan
+                # (path, playback, export) and mark the Result panel.
+                self._failure = out.error
+                with self.server.atomic():
+                    self._show_result()
+                self.notify(
+                    None, "Planning failed", f"{out.error}; the previous plan is still shown"
+                )
+                return
+            self._failure = None
             with self.server.atomic():
                 self.outcome = out
                 view.set_grid_shape(out.scene, h.show_grid.value)
@@ -371,7 +386,8 @@ class NarrowspaceApp:
                             if h.weights.auto_c.value:
                                 h.weights.c_value.value = round(float(p.C_used), 6)
         if out.plan is None:
-            self.notify(None, "No path", out.error or "planning failed")
+            title = "Planning failed" if out.internal else "No path"
+            self.notify(None, title, out.error or "planning failed")
 
     def _field_of(self, out: Outcome) -> tuple[np.ndarray, np.ndarray, Any] | None:
         """(G, masks, feasible) to draw for an outcome.
@@ -425,6 +441,8 @@ class NarrowspaceApp:
             note = f"\n\nno arm trajectory: {p.trajectory_error}"
         if self.robot_note:
             note += f"\n\n_{self.robot_note}_"
+        if self._failure:
+            note += f"\n\n**last change not planned** ({self._failure}): previous plan shown"
         self.handles.result.content = head + "\n".join(rows) + note
 
     def _show_chart(self, p: Any) -> None:
@@ -618,6 +636,7 @@ class NarrowspaceApp:
             self.doc, self.scene, self.scene_name = doc, scene, name
             self.pinned = None
             self.outcome = None
+            self._failure = None
             self._field = None
             self.picking = None
             self.server.scene.remove_click_callback("all")

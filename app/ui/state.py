@@ -35,6 +35,9 @@ class Outcome:
     """One-line reason when planning failed (no path, IK failure, infeasible endpoint)."""
     publish_time_s: float = 0.0
     """Wall time of the previous ``publish`` call (filled in for diagnostics)."""
+    internal: bool = False
+    """True when planning raised an unexpected exception (a bug, not the user's input):
+    the app keeps the previous plan on screen instead of showing "no path"."""
 
 
 class PlanWorker:
@@ -125,6 +128,7 @@ class PlanWorker:
     def _handle(self, request_id: int, scene: Scene) -> None:
         plan: Any = None
         error: str | None = None
+        internal = False
         try:
             plan = self._plan_fn(scene)
         except NarrowspaceError as e:
@@ -132,6 +136,7 @@ class PlanWorker:
         except Exception as e:  # a bug must show in the UI, not only in the log
             logger.exception("planning worker: request %d crashed", request_id)
             error = f"internal error: {type(e).__name__}: {e}"
+            internal = True
         with self._cond:
             if self._stopped:
                 return
@@ -140,7 +145,9 @@ class PlanWorker:
                 # A newer request is waiting: its result supersedes this one.
                 self.dropped += 1
                 return
-        self._timed_publish(Outcome(request_id, scene, plan, error, self.last_publish_s))
+        self._timed_publish(
+            Outcome(request_id, scene, plan, error, self.last_publish_s, internal=internal)
+        )
         if self._refine is None or plan is None or superseded:
             return
         try:
