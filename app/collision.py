@@ -23,7 +23,7 @@ import numba
 import numpy as np
 
 from app.errors import RobotError
-from app.kinematics import BRANCHES, IK_REASONS, CarryArm, ik
+from app.kinematics import BRANCHES, IK_OK, IK_REASONS, CarryArm, _ik_branch_point, ik, ik_params
 
 _DEG = math.pi / 180.0
 MAX_CUP_STEP_M = 0.005
@@ -230,6 +230,15 @@ def _box_sdf(px: float, pz: float, cx: float, cz: float, hx: float, hz: float) -
     return math.sqrt(ox * ox + oz * oz) + min(max(qx, qz), 0.0)
 
 
+@numba.njit(cache=True, inline="always")
+def _seg_try(t, ax, az, dx, dz, cx, cz, hx, hz, best):  # noqa: ANN001, ANN202
+    if 0.0 < t < 1.0:
+        s = _box_sdf(ax + t * dx, az + t * dz, cx, cz, hx, hz)
+        if s < best:
+            return s
+    return best
+
+
 @numba.njit(cache=True)
 def _seg_rect_sdf(ax: float, az: float, bx: float, bz: float, rect: np.ndarray) -> float:
     """Exact min over the segment of the rectangle's signed distance field.
@@ -249,33 +258,25 @@ def _seg_rect_sdf(ax: float, az: float, bx: float, bz: float, rect: np.ndarray) 
     dd = dx * dx + dz * dz
     if dd == 0.0:
         return best
-    ts = np.empty(16)
-    n = 0
+    # Candidate parameters, each tried at once (no scratch array: this runs ~1e6 times).
     for px in (xmin, xmax):
         for pz in (zmin, zmax):
-            ts[n] = ((px - ax) * dx + (pz - az) * dz) / dd
-            n += 1
+            best = _seg_try(
+                ((px - ax) * dx + (pz - az) * dz) / dd, ax, az, dx, dz, cx, cz, hx, hz, best
+            )  # noqa: E501
     if dx != 0.0:
         for v in (xmin, xmax, cx):
-            ts[n] = (v - ax) / dx
-            n += 1
+            best = _seg_try((v - ax) / dx, ax, az, dx, dz, cx, cz, hx, hz, best)
     if dz != 0.0:
         for v in (zmin, zmax, cz):
-            ts[n] = (v - az) / dz
-            n += 1
+            best = _seg_try((v - az) / dz, ax, az, dx, dz, cx, cz, hx, hz, best)
     for sx in (-1.0, 1.0):
         for sz in (-1.0, 1.0):
             m = sx * sz
             den = dx - m * dz
             if den != 0.0:
-                ts[n] = ((cx + sx * hx - ax) - m * (cz + sz * hz - az)) / den
-                n += 1
-    for k in range(n):
-        t = ts[k]
-        if 0.0 < t < 1.0:
-            s = _box_sdf(ax + t * dx, az + t * dz, cx, cz, hx, hz)
-            if s < best:
-                best = s
+                t = ((cx + sx * hx - ax) - m * (cz + sz * hz - az)) / den
+                best = _seg_try(t, ax, az, dx, dz, cx, cz, hx, hz, best)
     return best
 
 
@@ -293,30 +294,38 @@ def _one_clearance(
     """Whole-arm signed clearance of one configuration q (4,)."""
     if not (q[1] == q[1] and q[2] == q[2] and q[3] == q[3]):
         return np.nan
-    fx = np.empty(4)
-    fz = np.empty(4)
-    ft = np.empty(4)
-    fx[0], fz[0], ft[0] = chain[0], chain[1], chain[2]
-    fx[1], fz[1] = chain[3], chain[4]
-    ft[1] = chain[5] + chain[12] * q[1]
-    c, s = math.cos(ft[1]), math.sin(ft[1])
-    fx[2] = fx[1] + c * chain[6] - s * chain[7]
-    fz[2] = fz[1] + s * chain[6] + c * chain[7]
-    ft[2] = ft[1] + chain[8] + chain[13] * q[2]
-    c, s = math.cos(ft[2]), math.sin(ft[2])
-    fx[3] = fx[2] + c * chain[9] - s * chain[10]
-    fz[3] = fz[2] + s * chain[9] + c * chain[10]
-    ft[3] = ft[2] + chain[11] + chain[14] * q[3]
+    # Planar frames (x, z, cos, sin) of carriage, upper arm, forearm, wrist, in locals:
+    # a scratch array per call would be a heap allocation, and this runs ~1e6 times.
+    x0, z0 = chain[0], chain[1]
+    c0, s0 = math.cos(chain[2]), math.sin(chain[2])
+    x1, z1 = chain[3], chain[4]
+    t1 = chain[5] + chain[12] * q[1]
+    c1, s1 = math.cos(t1), math.sin(t1)
+    x2 = x1 + c1 * chain[6] - s1 * chain[7]
+    z2 = z1 + s1 * chain[6] + c1 * chain[7]
+    t2 = t1 + chain[8] + chain[13] * q[2]
+    c2, s2 = math.cos(t2), math.sin(t2)
+    x3 = x2 + c2 * chain[9] - s2 * chain[10]
+    z3 = z2 + s2 * chain[9] + c2 * chain[10]
+    t3 = t2 + chain[11] + chain[14] * q[3]
+    c3, s3 = math.cos(t3), math.sin(t3)
     best = np.inf
     for k in range(fidx.shape[0]):
         if not use[k]:
             continue
         f = fidx[k]
-        c, s = math.cos(ft[f]), math.sin(ft[f])
-        ax = fx[f] + c * a_l[k, 0] - s * a_l[k, 1]
-        az = fz[f] + s * a_l[k, 0] + c * a_l[k, 1]
-        bx = fx[f] + c * b_l[k, 0] - s * b_l[k, 1]
-        bz = fz[f] + s * b_l[k, 0] + c * b_l[k, 1]
+        if f == 0:
+            fx, fz, c, s = x0, z0, c0, s0
+        elif f == 1:
+            fx, fz, c, s = x1, z1, c1, s1
+        elif f == 2:
+            fx, fz, c, s = x2, z2, c2, s2
+        else:
+            fx, fz, c, s = x3, z3, c3, s3
+        ax = fx + c * a_l[k, 0] - s * a_l[k, 1]
+        az = fz + s * a_l[k, 0] + c * a_l[k, 1]
+        bx = fx + c * b_l[k, 0] - s * b_l[k, 1]
+        bz = fz + s * b_l[k, 0] + c * b_l[k, 1]
         half = 0.5 * math.sqrt((bx - ax) ** 2 + (bz - az) ** 2)
         mx = 0.5 * (ax + bx)
         mz = 0.5 * (az + bz)
@@ -497,27 +506,250 @@ def densify(arm: CarryArm, q_path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n_joint = np.ceil(dq[:, 1:].max(axis=1) / MAX_JOINT_STEP_RAD)
     cup_bound = dq[:, 1:] @ _lever_arms(arm) + dq[:, 0]
     n_cup = np.ceil(cup_bound / MAX_CUP_STEP_M)
-    n = np.maximum(np.maximum(n_joint, n_cup), 1).astype(int)
-    parts, params = [], []
-    for i, ni in enumerate(n):
-        t = np.arange(ni) / ni
-        parts.append(qp[i] + t[:, None] * (qp[i + 1] - qp[i]))
-        params.append(i + t)
-    parts.append(qp[-1:])
-    params.append(np.array([len(qp) - 1.0]))
-    return np.concatenate(parts), np.concatenate(params)
+    n = np.maximum(np.maximum(n_joint, n_cup), 1).astype(np.int64)
+    # All segments at once: sample k of segment i is qp[i] + (k / n_i) (qp[i+1] - qp[i]).
+    seg = np.repeat(np.arange(len(n)), n)
+    first = np.cumsum(n) - n
+    t = (np.arange(len(seg)) - first[seg]) / n[seg]
+    dense = np.empty((len(seg) + 1, 4))
+    dense[:-1] = qp[seg] + t[:, None] * (qp[seg + 1] - qp[seg])
+    dense[-1] = qp[-1]
+    return dense, np.concatenate([seg + t, [len(qp) - 1.0]])
 
 
-def swept_clearance(arm: CarryArm, q_path: np.ndarray, rects: np.ndarray) -> SweptClearance:
-    """Minimum whole-arm clearance along a joint path, densified (see ``densify``)."""
-    qd, param = densify(arm, q_path)
-    cl = clearance(arm, qd, rects)
-    if np.any(np.isnan(cl)):
-        raise ValueError("q_path contains NaN configurations")
-    i = int(np.argmin(cl))
-    return SweptClearance(
-        min_clearance_m=float(cl[i]),
-        at_param=float(param[i]),
-        q_at=qd[i].copy(),
-        n_checks=len(qd),
+@numba.njit(cache=True)
+def _swept_kernel(q, move, stop_below, chain, fidx, a_l, b_l, rad, use, rects):  # noqa: ANN001, ANN202, E501
+    """(min clearance, first index of it) over the configurations q (n, 4).
+
+    move[i] bounds how far any point of the arm travels from q[i] to q[i + 1]; the
+    clearance is 1-Lipschitz in that travel, so a configuration whose clearance exceeds
+    the best so far by more than the travel since then cannot be a new minimum and is
+    skipped. A coarse pass first finds a good best. The result is the exact minimum.
+    Stops early once the best is below ``stop_below``.
+    """
+    n = q.shape[0]
+    done = np.zeros(n, dtype=np.bool_)
+    val = np.empty(n)
+    best = np.inf
+    at = 0
+    for i in range(0, n, 8):
+        c = _one_clearance(q[i], chain, fidx, a_l, b_l, rad, use, rects)
+        if c != c:
+            return np.nan, i
+        done[i] = True
+        val[i] = c
+        if c < best:
+            best, at = c, i
+    if best < stop_below:
+        return best, at
+    i = 0
+    while i < n:
+        if done[i]:
+            c = val[i]
+        else:
+            c = _one_clearance(q[i], chain, fidx, a_l, b_l, rad, use, rects)
+            if c != c:
+                return np.nan, i
+            if c < best or (c == best and i < at):
+                best, at = c, i
+                if best < stop_below:
+                    return best, at
+        # Skip every later configuration that provably stays above the best.
+        budget = c - best
+        j = i
+        while j < n - 1 and budget - move[j] > 0.0:
+            budget -= move[j]
+            j += 1
+        i = j + 1 if j > i else i + 1
+    return best, at
+
+
+def _move_bounds(arm: CarryArm) -> np.ndarray:
+    """(3,) per revolute joint: the farthest any capsule point can be from its axis."""
+    caps = arm_capsules(arm)
+    reach = np.maximum(
+        np.linalg.norm(caps.a_local_m, axis=1), np.linalg.norm(caps.b_local_m, axis=1)
     )
+    links = np.array(
+        [0.0, float(np.linalg.norm(arm.origin_xz_m[1])), float(np.linalg.norm(arm.origin_xz_m[2]))]
+    )
+    out = np.zeros(3)
+    for k, f in enumerate(caps.frame_index):
+        for j in range(1, int(f) + 1):
+            # From joint j's axis out to frame f: the link lengths between, then the point.
+            out[j - 1] = max(out[j - 1], links[j:f].sum() + reach[k])
+    return out
+
+
+def _swept_min(
+    arm: CarryArm, qd: np.ndarray, rects: np.ndarray, stop_below: float = -np.inf
+) -> tuple[float, int]:
+    qd = np.ascontiguousarray(qd, dtype=float)
+    if np.isnan(qd[:, 1:]).any():
+        return math.nan, int(np.argmax(np.isnan(qd[:, 1:]).any(axis=1)))
+    move = np.abs(np.diff(qd[:, 1:], axis=0)) @ _move_bounds(arm) + np.abs(np.diff(qd[:, 0]))
+    # A margin for rounding in the bound (it is compared with clearance differences).
+    move = move * (1.0 + 1e-9) + 1e-12
+    c, i = _swept_kernel(qd, move, float(stop_below), *_kernel_args(arm, rects))
+    return float(c), int(i)
+
+
+def swept_clearance(
+    arm: CarryArm, q_path: np.ndarray, rects: np.ndarray, *, stop_below: float = -np.inf
+) -> SweptClearance:
+    """Minimum whole-arm clearance along a joint path, densified (see ``densify``).
+
+    ``stop_below``: the check may stop at the first configuration found below it (the
+    result is then that configuration's clearance, an upper bound of the minimum).
+    """
+    qd, param = densify(arm, q_path)
+    c, i = _swept_min(arm, qd, rects, stop_below)
+    if np.isnan(c):
+        raise ValueError("q_path contains NaN configurations")
+    return SweptClearance(
+        min_clearance_m=c, at_param=float(param[i]), q_at=qd[i].copy(), n_checks=len(qd)
+    )
+
+
+# ------------------------------------------------------------------ straight cup segments
+
+
+@numba.njit(cache=True)
+def _segment_check(
+    ax, az, bx, bz, thr, br, ikp, lower, upper, chain, fidx, a_l, b_l, rad, use, rects
+):  # noqa: ANN001, ANN202, E501
+    """Swept clearance of the straight cup segment a -> b on IK branch ``br``.
+
+    Samples the segment itself at <= MAX_CUP_STEP_M of cup travel, refined until no
+    revolute joint moves more than MAX_JOINT_STEP_RAD between samples. Returns the
+    minimum clearance, or as soon as one sample is below ``thr`` a value below ``thr``
+    (-inf if a sample has no IK): a rejected shortcut usually costs a few samples, as
+    they are visited coarse to fine (ends, middle, quarters, ...).
+    """
+    q = np.empty(4)
+    length = math.sqrt((bx - ax) ** 2 + (bz - az) ** 2)
+    n = max(1, math.ceil(length / MAX_CUP_STEP_M))
+    best = np.inf
+    stride = 1
+    while stride * 2 <= n:
+        stride *= 2
+    first = True
+    while stride >= 1:
+        for k in range(0, n + 1, stride):
+            if not first and k % (2 * stride) == 0:
+                continue
+            t = k / n
+            if (
+                _ik_branch_point(ax + t * (bx - ax), az + t * (bz - az), br, ikp, lower, upper, q)
+                != IK_OK
+            ):  # noqa: E501
+                return -np.inf
+            c = _one_clearance(q, chain, fidx, a_l, b_l, rad, use, rects)
+            if c < best:
+                best = c
+                if c < thr:
+                    return c
+        first = False
+        stride //= 2
+    # Joint steps: refine until every revolute joint moves <= 1 degree per sample.
+    m = 1
+    while True:
+        nm = n * m
+        step = 0.0
+        prev = np.empty(4)
+        for k in range(nm + 1):
+            t = k / nm
+            _ik_branch_point(ax + t * (bx - ax), az + t * (bz - az), br, ikp, lower, upper, q)
+            if k > 0:
+                for d in range(1, 4):
+                    step = max(step, abs(q[d] - prev[d]))
+            prev[:] = q
+        if step <= MAX_JOINT_STEP_RAD:
+            break
+        m *= math.ceil(step / MAX_JOINT_STEP_RAD)
+    if m > 1:
+        nm = n * m
+        for k in range(nm + 1):
+            if k % m == 0:
+                continue
+            t = k / nm
+            if (
+                _ik_branch_point(ax + t * (bx - ax), az + t * (bz - az), br, ikp, lower, upper, q)
+                != IK_OK
+            ):  # noqa: E501
+                return -np.inf
+            c = _one_clearance(q, chain, fidx, a_l, b_l, rad, use, rects)
+            if c < best:
+                best = c
+                if c < thr:
+                    return c
+    return best
+
+
+@numba.njit(cache=True)
+def _shortcut_kernel(p, thr, br, ikp, lower, upper, chain, fidx, a_l, b_l, rad, use, rects):  # noqa: ANN001, ANN202, E501
+    keep = np.empty(p.shape[0], dtype=np.int64)
+    keep[0] = 0
+    w = 1
+    i = 0
+    last = p.shape[0] - 1
+    while i < last:
+        j_ok = i + 1
+        # Feasibility is not monotone in j: try every later vertex, farthest first.
+        for j in range(last, i + 1, -1):
+            c = _segment_check(
+                p[i, 0], p[i, 1], p[j, 0], p[j, 1], thr, br, ikp, lower, upper,
+                chain, fidx, a_l, b_l, rad, use, rects,
+            )  # fmt: skip
+            if c >= thr:
+                j_ok = j
+                break
+        keep[w] = j_ok
+        w += 1
+        i = j_ok
+    return keep[:w]
+
+
+def _kernel_args(arm: CarryArm, rects: np.ndarray, include_cup: bool = True) -> tuple:
+    caps = arm_capsules(arm)
+    use = np.ones(len(caps.link_names), dtype=bool) if include_cup else ~caps.is_cup
+    return (
+        _chain_params(arm), caps.frame_index, caps.a_local_m, caps.b_local_m, caps.radius_m,
+        use, _check_rects(rects),
+    )  # fmt: skip
+
+
+def segment_clearance(
+    arm: CarryArm, a_xz: np.ndarray, b_xz: np.ndarray, rail_m: float, rects: np.ndarray,
+    branch: str, threshold_m: float = -np.inf,
+) -> float:  # fmt: skip
+    """Whole-arm swept clearance (metres) of the cup moving straight from a to b (2,).
+
+    The cup stays level on elbow ``branch``; checked at <= 5 mm of cup travel and <= 1
+    degree of joint motion. -inf if some point has no IK. With ``threshold_m`` the check
+    stops at the first sample below it and returns that sample's clearance.
+    """
+    br = BRANCHES.index(branch)
+    return float(
+        _segment_check(
+            float(a_xz[0]), float(a_xz[1]), float(b_xz[0]), float(b_xz[1]), float(threshold_m),
+            br, ik_params(arm, rail_m), arm.lower, arm.upper, *_kernel_args(arm, rects),
+        )
+    )  # fmt: skip
+
+
+def shortcut_indices(
+    arm: CarryArm, path_xz_m: np.ndarray, rail_m: float, rects: np.ndarray, branch: str,
+    min_clearance_m: float,
+) -> np.ndarray:  # fmt: skip
+    """Greedy string pulling: (w,) indices into the cup polyline (k, 2), first and last
+    kept. From each kept vertex, jump to the farthest later vertex whose straight cup
+    segment keeps the swept clearance (``segment_clearance``) >= min_clearance_m."""
+    p = np.ascontiguousarray(np.asarray(path_xz_m, dtype=float).reshape(-1, 2))
+    if len(p) <= 2:
+        return np.arange(len(p))
+    br = BRANCHES.index(branch)
+    return _shortcut_kernel(
+        p, float(min_clearance_m), br, ik_params(arm, rail_m), arm.lower, arm.upper,
+        *_kernel_args(arm, rects),
+    )  # fmt: skip

@@ -360,18 +360,11 @@ def rail_for_plane(arm: CarryArm, rail_m: float) -> float:
     return (rail_m - arm.plane_y_offset_m) * arm.rail_sign
 
 
-def ik(arm: CarryArm, xz_m: np.ndarray, rail_m: float) -> IkSolution:
-    """Closed-form IK with the cup level, both elbow branches, vectorized.
-
-    xz_m: (*S, 2) world cup-face positions in the plane y = ``rail_m``.
-    """
-    xz = np.asarray(xz_m, dtype=float)
-    if xz.shape[-1] != 2:
-        raise ValueError(f"xz_m must have shape (..., 2), got {xz.shape}")
-    shape = xz.shape[:-1]
+def ik_params(arm: CarryArm, rail_m: float) -> np.ndarray:
+    """(14,) flat parameters of the closed-form IK kernel (see ``_ik_branch_point``)."""
     a1 = math.atan2(arm.origin_xz_m[1][1], arm.origin_xz_m[1][0])
     a2 = math.atan2(arm.origin_xz_m[2][1], arm.origin_xz_m[2][0])
-    params = np.array(
+    return np.array(
         [
             arm.upper_arm_m,
             arm.forearm_m,
@@ -389,6 +382,18 @@ def ik(arm: CarryArm, xz_m: np.ndarray, rail_m: float) -> IkSolution:
             rail_for_plane(arm, rail_m),
         ]
     )
+
+
+def ik(arm: CarryArm, xz_m: np.ndarray, rail_m: float) -> IkSolution:
+    """Closed-form IK with the cup level, both elbow branches, vectorized.
+
+    xz_m: (*S, 2) world cup-face positions in the plane y = ``rail_m``.
+    """
+    xz = np.asarray(xz_m, dtype=float)
+    if xz.shape[-1] != 2:
+        raise ValueError(f"xz_m must have shape (..., 2), got {xz.shape}")
+    shape = xz.shape[:-1]
+    params = ik_params(arm, rail_m)
     flat = np.ascontiguousarray(xz.reshape(-1, 2))
     q, reason = _ik_kernel(flat, params, arm.lower, arm.upper)
     return IkSolution(
@@ -397,6 +402,53 @@ def ik(arm: CarryArm, xz_m: np.ndarray, rail_m: float) -> IkSolution:
         valid=(reason == IK_OK).reshape((2, *shape)),
         reason=reason.reshape((2, *shape)),
     )
+
+
+@numba.njit(cache=True, inline="always")
+def _ik_branch_point(
+    x: float,
+    z: float,
+    b: int,
+    p: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    out: np.ndarray,
+) -> int:
+    """Two-link closed form for one cup position (x, z) on branch b into out (4,);
+    returns the IK reason code.
+
+    p = (L1, L2, angle of the elbow offset, angle of the wrist offset, shoulder + cup
+    offset x, z, origin angles of shoulder/elbow/wrist, axis signs (3), level wrist
+    angle, rail joint value). Branch 0 ("up") bends clockwise: elbow above the line.
+    """
+    L1, L2, a1, a2 = p[0], p[1], p[2], p[3]
+    tol = 1e-12
+    wx = x - p[4]
+    wz = z - p[5]
+    cos_g = (wx * wx + wz * wz - L1 * L1 - L2 * L2) / (2.0 * L1 * L2)
+    if not abs(cos_g) <= 1.0 + 1e-12:
+        for k in range(4):
+            out[k] = np.nan
+        return IK_OUT_OF_REACH
+    g_abs = math.acos(min(1.0, max(-1.0, cos_g)))
+    base = math.atan2(wz, wx)
+    g = -g_abs if b == 0 else g_abs
+    psi1 = base - math.atan2(L2 * math.sin(g), L1 + L2 * math.cos(g))
+    th_u = psi1 - a1
+    th_f = psi1 + g - a2
+    out[0] = p[13]
+    out[1] = (th_u - p[6]) / p[9]
+    out[2] = (th_f - th_u - p[7]) / p[10]
+    out[3] = (p[12] - th_f - p[8]) / p[11]
+    code = IK_OK
+    for k in range(4):
+        if k > 0:
+            # Shift by whole turns towards the middle of the joint range.
+            mid = 0.5 * (lower[k] + upper[k])
+            out[k] -= 2.0 * math.pi * math.floor((out[k] - mid) / (2.0 * math.pi) + 0.5)
+        if code == IK_OK and (out[k] < lower[k] - tol or out[k] > upper[k] + tol):
+            code = IK_RAIL_LIMIT + k
+    return code
 
 
 @numba.njit(cache=True)
@@ -409,43 +461,9 @@ def _ik_point(
     q: np.ndarray,
     reason: np.ndarray,
 ) -> None:
-    """Two-link closed form for point i, both branches, into q (2, N, 4), reason (2, N).
-
-    p = (L1, L2, angle of the elbow offset, angle of the wrist offset, shoulder + cup
-    offset x, z, origin angles of shoulder/elbow/wrist, axis signs (3), level wrist
-    angle, rail joint value). Branch 0 ("up") bends clockwise: elbow above the line.
-    """
-    L1, L2, a1, a2 = p[0], p[1], p[2], p[3]
-    tol = 1e-12
-    wx = xz[i, 0] - p[4]
-    wz = xz[i, 1] - p[5]
-    cos_g = (wx * wx + wz * wz - L1 * L1 - L2 * L2) / (2.0 * L1 * L2)
-    reach = abs(cos_g) <= 1.0 + 1e-12
-    g_abs = math.acos(min(1.0, max(-1.0, cos_g)))
-    base = math.atan2(wz, wx)
+    """Both branches of point i into q (2, N, 4), reason (2, N) (see _ik_branch_point)."""
     for b in range(2):
-        if not reach:
-            for k in range(4):
-                q[b, i, k] = np.nan
-            reason[b, i] = IK_OUT_OF_REACH
-            continue
-        g = -g_abs if b == 0 else g_abs
-        psi1 = base - math.atan2(L2 * math.sin(g), L1 + L2 * math.cos(g))
-        th_u = psi1 - a1
-        th_f = psi1 + g - a2
-        q[b, i, 0] = p[13]
-        q[b, i, 1] = (th_u - p[6]) / p[9]
-        q[b, i, 2] = (th_f - th_u - p[7]) / p[10]
-        q[b, i, 3] = (p[12] - th_f - p[8]) / p[11]
-        code = IK_OK
-        for k in range(4):
-            if k > 0:
-                # Shift by whole turns towards the middle of the joint range.
-                mid = 0.5 * (lower[k] + upper[k])
-                q[b, i, k] -= 2.0 * math.pi * math.floor((q[b, i, k] - mid) / (2.0 * math.pi) + 0.5)
-            if code == IK_OK and (q[b, i, k] < lower[k] - tol or q[b, i, k] > upper[k] + tol):
-                code = IK_RAIL_LIMIT + k
-        reason[b, i] = code
+        reason[b, i] = _ik_branch_point(xz[i, 0], xz[i, 1], b, p, lower, upper, q[b, i])
 
 
 @numba.njit(cache=True, parallel=True)

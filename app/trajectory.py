@@ -7,8 +7,8 @@ Pipeline (each step a pure function):
 2. ``smooth_path``: shortcutting (string pulling) of the cup polyline; a shortcut is
    kept only if the arm's swept clearance along it is at least the raw path's.
 3. ``build_trajectory``: densify the cup polyline (<= 5 mm steps), IK on the chosen
-   branch, cubic spline in joint space, time-optimal parameterisation with toppra
-   under the URDF velocity limits and an acceleration limit, starting and ending at
+   branch, cubic spline in joint space, time-optimal parameterisation (TOPP-RA, the
+   algorithm of toppra, compiled here) under the URDF velocity limits and an acceleration limit, starting and ending at
    rest. The sampled result is checked again; if the smoothed trajectory has less
    clearance than the raw one, the raw one is used.
 
@@ -29,9 +29,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numba
 import numpy as np
 
-from app.collision import MAX_CUP_STEP_M, clearance, swept_clearance
+from app.collision import MAX_CUP_STEP_M, shortcut_indices, swept_clearance
 from app.errors import ExportError, IkError
 from app.kinematics import BRANCHES, IK_REASONS, CarryArm, cup_xyz, ik
 
@@ -81,12 +82,15 @@ def densify_polyline(path_xz_m: np.ndarray, max_step_m: float = MAX_CUP_STEP_M) 
     p = np.asarray(path_xz_m, dtype=float)
     if len(p) < 2:
         return p.copy()
-    out = [p[:1]]
-    for a, b in zip(p[:-1], p[1:], strict=True):
-        n = max(1, math.ceil(float(np.linalg.norm(b - a)) / max_step_m))
-        t = np.arange(1, n + 1) / n
-        out.append(a + t[:, None] * (b - a))
-    return np.concatenate(out)
+    d = np.diff(p, axis=0)
+    n = np.maximum(1, np.ceil(np.sqrt((d * d).sum(axis=1)) / max_step_m)).astype(np.int64)
+    # Point k (1..n_i) of segment i is p[i] + (k / n_i) (p[i+1] - p[i]), all at once.
+    seg = np.repeat(np.arange(len(n)), n)
+    k = np.arange(1, len(seg) + 1) - (np.cumsum(n) - n)[seg]
+    out = np.empty((len(seg) + 1, 2))
+    out[0] = p[0]
+    out[1:] = p[seg] + (k / n[seg])[:, None] * d[seg]
+    return out
 
 
 def _ik_branch(arm: CarryArm, xz: np.ndarray, rail_m: float, b: int) -> np.ndarray | None:
@@ -108,7 +112,9 @@ def choose_branch(
     for b, name in enumerate(BRANCHES):
         if not np.all(sol.valid[b]):
             continue
-        c = swept_clearance(arm, sol.q[b], rects).min_clearance_m
+        # A branch can only win with more clearance: stop its check below the best.
+        stop = -math.inf if best is None else best[1]
+        c = swept_clearance(arm, sol.q[b], rects, stop_below=stop).min_clearance_m
         if best is None or c > best[1]:
             best = (name, c)
     if best is None:
@@ -123,38 +129,6 @@ def choose_branch(
     return best
 
 
-def _segment_clearance(
-    arm: CarryArm, a: np.ndarray, b: np.ndarray, rail_m: float, rects: np.ndarray, br: int
-) -> float:
-    """Swept clearance of a straight cup segment a -> b (IK on branch ``br``)."""
-    q = _ik_branch(arm, densify_polyline(np.stack([a, b])), rail_m, br)
-    if q is None:
-        return -math.inf
-    return swept_clearance(arm, q, rects).min_clearance_m
-
-
-def _fan_clearance(
-    arm: CarryArm, a: np.ndarray, ends: np.ndarray, rail_m: float, rects: np.ndarray, br: int
-) -> np.ndarray:
-    """(m,) approximate clearance of the straight cup segments a -> ends[j], in one batch.
-
-    Samples every 2.5 mm of cup travel (no joint-space densification): used to rank
-    candidates quickly; the chosen one is then checked exactly.
-    """
-    lengths = np.linalg.norm(ends - a, axis=1)
-    counts = np.maximum(1, np.ceil(lengths / (0.5 * MAX_CUP_STEP_M)).astype(int)) + 1
-    seg = np.repeat(np.arange(len(ends)), counts)
-    t = np.concatenate([np.linspace(0.0, 1.0, c) for c in counts])
-    pts = a + t[:, None] * (ends[seg] - a)
-    sol = ik(arm, pts, rail_m)
-    cl = np.full(len(pts), -np.inf)
-    ok = sol.valid[br]
-    cl[ok] = clearance(arm, sol.q[br][ok], rects)
-    out = np.full(len(ends), np.inf)
-    np.minimum.at(out, seg, cl)
-    return out
-
-
 def smooth_path(
     arm: CarryArm,
     path_xz_m: np.ndarray,
@@ -167,66 +141,210 @@ def smooth_path(
 
     From each kept vertex, jump to the farthest later vertex whose straight cup segment
     is IK-valid on ``branch`` and keeps the whole-arm swept clearance >= min_clearance_m
-    (checked exactly with ``swept_clearance``; a batched coarse pass ranks candidates).
+    (``app.collision.segment_clearance``: <= 5 mm cup travel, <= 1 degree joint steps;
+    one compiled loop that drops a candidate at its first sample below the threshold).
     """
     p = _dedupe(np.asarray(path_xz_m, dtype=float))
     if len(p) <= 2:
         return p.copy()
-    br = BRANCHES.index(branch)
-    out = [p[0]]
-    i = 0
-    while i < len(p) - 1:
-        j_ok = i + 1
-        cand = np.arange(i + 2, len(p))
-        if len(cand):
-            approx = _fan_clearance(arm, p[i], p[cand], rail_m, rects, br)
-            # Feasibility is not monotone in j: try every plausible candidate, farthest
-            # first, until one passes the exact check.
-            for j in cand[::-1][approx[::-1] >= min_clearance_m - 1e-3]:
-                if _segment_clearance(arm, p[i], p[j], rail_m, rects, br) >= min_clearance_m:
-                    j_ok = int(j)
-                    break
-        out.append(p[j_ok])
-        i = j_ok
-    return np.array(out)
+    return p[shortcut_indices(arm, p, rail_m, rects, branch, min_clearance_m)]
+
+
+@numba.njit(cache=True)
+def _u_range(x, i, two_d, qs, qss, alim, kmax_next):  # noqa: ANN001, ANN202
+    """Interval (lo, hi) of path accelerations u allowed at squared path speed x on the
+    grid step i -> i + 1 (hi < lo: none), and the slopes d lo / dx, d hi / dx of the
+    active bounds: joint accelerations within alim at both ends of the step (toppra's
+    "interpolation" discretisation) and 0 <= x + 2 d u <= kmax_next.
+    """
+    lo = -x / two_d
+    hi = (kmax_next - x) / two_d
+    s_lo = s_hi = -1.0 / two_d
+    for g in (i, i + 1):
+        xu = two_d if g > i else 0.0  # x at grid point g is x + xu * u
+        for k in range(qs.shape[1]):
+            a = qs[g, k] + qss[g, k] * xu  # coefficient of u
+            c = qss[g, k]  # coefficient of x
+            if abs(a) <= 1e-12:
+                if abs(c * x) > alim[k]:
+                    return 1.0, -1.0, 0.0, 0.0
+                continue
+            up = (alim[k] - c * x) / a
+            dn = (-alim[k] - c * x) / a
+            if a < 0.0:
+                up, dn = dn, up
+            if up < hi:
+                hi, s_hi = up, -c / a
+            if dn > lo:
+                lo, s_lo = dn, -c / a
+    return lo, hi, s_lo, s_hi
+
+
+@numba.njit(cache=True)
+def _x_max(i, xcap, two_d, qs, qss, alim, kmax_next):  # noqa: ANN001, ANN202
+    """Largest x in [0, xcap] with an admissible u on step i (-1 if not even x = 0).
+
+    g(x) = lo(x) - hi(x) is convex and piecewise linear, g(0) <= 0: Newton from the
+    right lands on its largest root in a few exact steps."""
+    for k in range(qs.shape[1]):
+        # Constraints that do not involve u bound x directly.
+        for g, xu in ((i, 0.0), (i + 1, two_d)):
+            if abs(qs[g, k] + qss[g, k] * xu) <= 1e-12 and qss[g, k] != 0.0:
+                xcap = min(xcap, alim[k] / abs(qss[g, k]))
+    lo, hi, s_lo, s_hi = _u_range(0.0, i, two_d, qs, qss, alim, kmax_next)
+    if hi < lo:
+        return -1.0
+    x = xcap
+    for _ in range(64):
+        lo, hi, s_lo, s_hi = _u_range(x, i, two_d, qs, qss, alim, kmax_next)
+        gx = lo - hi
+        if gx <= 1e-12 * (abs(lo) + abs(hi)):  # a root up to rounding
+            return x
+        slope = s_lo - s_hi
+        if not slope > 0.0:
+            break
+        nx = x - gx / slope
+        if not 0.0 <= nx < x:
+            break
+        x = nx
+    # Did not settle (rounding on flat pieces): bisect [0, x].
+    a, b = 0.0, x
+    for _ in range(100):
+        mid = 0.5 * (a + b)
+        lo, hi, s_lo, s_hi = _u_range(mid, i, two_d, qs, qss, alim, kmax_next)
+        if lo <= hi:
+            a = mid
+        else:
+            b = mid
+        if b - a <= 1e-12 * b:
+            break
+    return a
+
+
+@numba.njit(cache=True)
+def _topp(qs, qss, vlim, alim, delta):  # noqa: ANN001, ANN202
+    """Time-optimal path parameterisation by reachability analysis (TOPP-RA: Pham and
+    Pham, IEEE T-RO 2018, the algorithm toppra implements), rest to rest, on a uniform
+    grid of step ``delta`` in s.
+
+    qs, qss: (N+1, 4) dq/ds and d2q/ds2 at the grid points. Returns x = sdot^2 (N+1,)
+    and the constant u = sddot of each step (N,); empty arrays if no profile exists.
+    """
+    n = qs.shape[0]
+    two_d = 2.0 * delta
+    # Backward pass: the largest x_i from which the rest of the path can still stop.
+    kmax = np.empty(n)
+    kmax[n - 1] = 0.0
+    for i in range(n - 2, -1, -1):
+        xv = 1e12
+        for k in range(qs.shape[1]):
+            if abs(qs[i, k]) > 1e-12:
+                xv = min(xv, (vlim[k] / abs(qs[i, k])) ** 2)
+        kmax[i] = _x_max(i, xv, two_d, qs, qss, alim, kmax[i + 1])
+        if kmax[i] < 0.0:
+            return np.empty(0), np.empty(0)
+    # Forward pass: the greatest admissible acceleration, staying inside the sets.
+    x = np.empty(n)
+    u = np.empty(n - 1)
+    x[0] = 0.0
+    for i in range(n - 1):
+        lo, hi, _, _ = _u_range(x[i], i, two_d, qs, qss, alim, kmax[i + 1])
+        ui = max(hi, lo)
+        xn = x[i] + two_d * ui
+        if xn < 0.0:
+            xn = 0.0
+            ui = -x[i] / two_d
+        u[i] = ui
+        x[i + 1] = xn
+    if n > 1:
+        x[n - 1] = 0.0
+        u[n - 2] = -x[n - 2] / two_d
+    for i in range(n - 1):
+        if x[i] + x[i + 1] <= 0.0:
+            return np.empty(0), np.empty(0)
+    return x, u
+
+
+class _Profile:
+    """q(s(t)) for a joint spline q(s) and a piecewise-constant-acceleration s(t)
+    (toppra's ParametrizeConstAccel)."""
+
+    def __init__(self, spline: Any, ss: np.ndarray, x: np.ndarray, u: np.ndarray) -> None:
+        sd = np.sqrt(np.maximum(x, 0.0))
+        self.spline, self.ss, self.sd, self.u = spline, ss, sd, u
+        self.ts = np.concatenate([[0.0], np.cumsum(2.0 * np.diff(ss) / (sd[:-1] + sd[1:]))])
+        self.duration = float(self.ts[-1])
+
+    def __call__(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        idx = np.clip(np.searchsorted(self.ts, t, side="right") - 1, 0, len(self.u) - 1)
+        dt = t - self.ts[idx]
+        u = self.u[idx]
+        sd = self.sd[idx] + dt * u
+        s = np.clip(self.ss[idx] + dt * (self.sd[idx] + 0.5 * dt * u), 0.0, 1.0)
+        d1 = self.spline(s, 1)
+        qdd = self.spline(s, 2) * (sd * sd)[:, None] + d1 * u[:, None]
+        return self.spline(s), d1 * sd[:, None], qdd
+
+
+@numba.njit(cache=True)
+def _limit_ratios(ts, sd, u, ss, n_check, brk, coef, vlim, alim):  # noqa: ANN001, ANN202
+    """max_t |qd_k(t)| / vlim_k and max_t |qdd_k(t)| / alim_k over n_check times evenly
+    spaced in [0, ts[-1]], for the spline with breaks brk and coefficients coef (4, m, d)
+    (scipy PPoly layout) along the profile (ts, sd, u). One sweep: s(t) is monotone."""
+    rv = 0.0
+    ra = 0.0
+    seg = 0
+    piece = 0
+    duration = ts[-1]
+    for c in range(n_check):
+        t = duration * c / (n_check - 1)
+        while seg < u.shape[0] - 1 and ts[seg + 1] <= t:
+            seg += 1
+        dt = t - ts[seg]
+        sdot = sd[seg] + dt * u[seg]
+        s = min(max(ss[seg] + dt * (sd[seg] + 0.5 * dt * u[seg]), 0.0), 1.0)
+        while piece < brk.shape[0] - 2 and brk[piece + 1] <= s:
+            piece += 1
+        h = s - brk[piece]
+        for k in range(coef.shape[2]):
+            d1 = (3.0 * coef[0, piece, k] * h + 2.0 * coef[1, piece, k]) * h + coef[2, piece, k]
+            d2 = 6.0 * coef[0, piece, k] * h + 2.0 * coef[1, piece, k]
+            rv = max(rv, abs(d1 * sdot) / vlim[k])
+            ra = max(ra, abs(d2 * sdot * sdot + d1 * u[seg]) / alim[k])
+    return rv, ra
 
 
 def _time_parameterize(
     q_dense: np.ndarray, vlim: np.ndarray, alim: np.ndarray, dt_s: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    import toppra
-    import toppra.algorithm as ta
-    import toppra.constraint as constraint
+    from scipy.interpolate import CubicSpline
 
     # Path parameter: cumulative joint-space distance (strictly increasing after dedupe).
     seg = np.linalg.norm(np.diff(q_dense, axis=0), axis=1)
     ss = np.concatenate([[0.0], np.cumsum(seg)])
     ss /= ss[-1]
-    path = toppra.SplineInterpolator(ss, q_dense)
-    pc_vel = constraint.JointVelocityConstraint(np.stack([-vlim, vlim], axis=1))
-    pc_acc = constraint.JointAccelerationConstraint(np.stack([-alim, alim], axis=1))
+    # A not-a-knot cubic spline through the dense IK points, as toppra's
+    # SplineInterpolator (two points: a straight line).
+    spline = CubicSpline(ss, q_dense, bc_type="not-a-knot" if len(ss) > 2 else "natural")
     n_grid = int(min(2000, max(100, 4 * len(q_dense))))
-    instance = ta.TOPPRA(
-        [pc_vel, pc_acc],
-        path,
-        gridpoints=np.linspace(0.0, 1.0, n_grid),
-        parametrizer="ParametrizeConstAccel",
+    grid = np.linspace(0.0, 1.0, n_grid)
+    x, u = _topp(spline(grid, 1), spline(grid, 2), vlim, alim, 1.0 / (n_grid - 1))
+    if len(x) == 0:
+        raise IkError("time parameterisation failed (no feasible velocity profile)")
+    prof = _Profile(spline, grid, x, u)
+    duration = prof.duration
+    # The limits hold at the grid points only; between them (and where the dense spline
+    # turns a polyline corner) they can be exceeded a little. Check on a fine time grid
+    # and stretch time uniformly: q(t / k) has velocity / k and acceleration / k^2, so
+    # k = max(ratio_v, sqrt(ratio_a)) restores both limits.
+    ratio_v, ratio_a = _limit_ratios(
+        prof.ts, prof.sd, prof.u, grid, max(2000, 8 * n_grid), spline.x, spline.c, vlim, alim
     )
-    jnt = instance.compute_trajectory(0.0, 0.0)
-    if jnt is None:
-        raise IkError("time parameterisation failed (toppra found no feasible profile)")
-    duration = float(jnt.duration)
-    # toppra enforces the limits at its grid points only; between them (and where the
-    # dense spline turns a polyline corner) they can be exceeded a little. Check on a
-    # fine time grid and stretch time uniformly: q(t / k) has velocity / k and
-    # acceleration / k^2, so k = max(ratio_v, sqrt(ratio_a)) restores both limits.
-    tf = np.linspace(0.0, duration, max(2000, 8 * n_grid))
-    ratio_v = float(np.max(np.abs(jnt(tf, 1)) / vlim))
-    ratio_a = float(np.max(np.abs(jnt(tf, 2)) / alim))
     k = max(1.0, ratio_v, math.sqrt(ratio_a)) * (1.0 + 1e-9)
     n = max(2, math.ceil(duration * k / dt_s) + 1)
     t = np.linspace(0.0, duration * k, n)
-    return t, jnt(t / k), jnt(t / k, 1) / k, jnt(t / k, 2) / (k * k)
+    q, qd, qdd = prof(t / k)
+    return t, q, qd / k, qdd / (k * k)
 
 
 def _timed(
@@ -242,7 +360,7 @@ def _timed(
     if q_dense is None:
         return None
     t, q, qd, qdd = _time_parameterize(q_dense, arm.velocity, alim, dt_s)
-    # Rest at both ends exactly (toppra returns ~1e-16 there).
+    # Rest at both ends exactly (the spline sampling gives ~1e-16 there).
     qd[0] = qd[-1] = 0.0
     c = swept_clearance(arm, q, rects).min_clearance_m
     return t, q, qd, qdd, c
