@@ -564,21 +564,69 @@ def _swept_kernel(q, move, stop_below, chain, fidx, a_l, b_l, rad, use, rects): 
     return best, at
 
 
-def _move_bounds(arm: CarryArm) -> np.ndarray:
-    """(3,) per revolute joint: the farthest any capsule point can be from its axis."""
-    caps = arm_capsules(arm)
+@numba.njit(cache=True)
+def _densify_kernel(qp, lever):  # noqa: ANN001, ANN202
+    """``densify`` compiled: (q_dense (n, 4), param (n,)) for q_path (k, 4), k >= 2."""
+    k = qp.shape[0]
+    counts = np.empty(k - 1, dtype=np.int64)
+    total = 1
+    for i in range(k - 1):
+        d0 = abs(qp[i + 1, 0] - qp[i, 0])
+        d1 = abs(qp[i + 1, 1] - qp[i, 1])
+        d2 = abs(qp[i + 1, 2] - qp[i, 2])
+        d3 = abs(qp[i + 1, 3] - qp[i, 3])
+        n_joint = math.ceil(max(d1, d2, d3) / MAX_JOINT_STEP_RAD)
+        n_cup = math.ceil((d1 * lever[0] + d2 * lever[1] + d3 * lever[2] + d0) / MAX_CUP_STEP_M)
+        counts[i] = max(n_joint, n_cup, 1)
+        total += counts[i]
+    dense = np.empty((total, 4))
+    param = np.empty(total)
+    m = 0
+    for i in range(k - 1):
+        n = counts[i]
+        for s in range(n):
+            t = s / n
+            for d in range(4):
+                dense[m, d] = qp[i, d] + t * (qp[i + 1, d] - qp[i, d])
+            param[m] = i + t
+            m += 1
+    dense[m] = qp[k - 1]
+    param[m] = k - 1.0
+    return dense, param
+
+
+@numba.njit(cache=True)
+def _move_steps(q, bounds):  # noqa: ANN001, ANN202
+    """(n - 1,) bound of any arm point's travel between consecutive configurations."""
+    out = np.empty(q.shape[0] - 1)
+    for i in range(q.shape[0] - 1):
+        v = abs(q[i + 1, 0] - q[i, 0])
+        for d in range(3):
+            v += abs(q[i + 1, d + 1] - q[i, d + 1]) * bounds[d]
+        # A margin for rounding (the bound is compared with clearance differences).
+        out[i] = v * (1.0 + 1e-9) + 1e-12
+    return out
+
+
+@functools.lru_cache(maxsize=8)
+def _move_bounds_cached(urdf_path: str, links: tuple[float, float]) -> np.ndarray:
+    caps = _capsules_cached(urdf_path)
     reach = np.maximum(
         np.linalg.norm(caps.a_local_m, axis=1), np.linalg.norm(caps.b_local_m, axis=1)
     )
-    links = np.array(
-        [0.0, float(np.linalg.norm(arm.origin_xz_m[1])), float(np.linalg.norm(arm.origin_xz_m[2]))]
-    )
+    lengths = np.array([0.0, *links])
     out = np.zeros(3)
     for k, f in enumerate(caps.frame_index):
         for j in range(1, int(f) + 1):
             # From joint j's axis out to frame f: the link lengths between, then the point.
-            out[j - 1] = max(out[j - 1], links[j:f].sum() + reach[k])
+            out[j - 1] = max(out[j - 1], lengths[j:f].sum() + reach[k])
     return out
+
+
+def _move_bounds(arm: CarryArm) -> np.ndarray:
+    """(3,) per revolute joint: the farthest any capsule point can be from its axis."""
+    links = (float(np.linalg.norm(arm.origin_xz_m[1])), float(np.linalg.norm(arm.origin_xz_m[2])))
+    return _move_bounds_cached(arm.urdf_path, links)
 
 
 def _swept_min(
@@ -587,9 +635,7 @@ def _swept_min(
     qd = np.ascontiguousarray(qd, dtype=float)
     if np.isnan(qd[:, 1:]).any():
         return math.nan, int(np.argmax(np.isnan(qd[:, 1:]).any(axis=1)))
-    move = np.abs(np.diff(qd[:, 1:], axis=0)) @ _move_bounds(arm) + np.abs(np.diff(qd[:, 0]))
-    # A margin for rounding in the bound (it is compared with clearance differences).
-    move = move * (1.0 + 1e-9) + 1e-12
+    move = _move_steps(qd, _move_bounds(arm))
     c, i = _swept_kernel(qd, move, float(stop_below), *_kernel_args(arm, rects))
     return float(c), int(i)
 
@@ -602,7 +648,11 @@ def swept_clearance(
     ``stop_below``: the check may stop at the first configuration found below it (the
     result is then that configuration's clearance, an upper bound of the minimum).
     """
-    qd, param = densify(arm, q_path)
+    qp = np.ascontiguousarray(q_path, dtype=float)
+    if qp.ndim == 2 and qp.shape[1] == 4 and len(qp) >= 2:
+        qd, param = _densify_kernel(qp, _lever_arms(arm))
+    else:
+        qd, param = densify(arm, qp)
     c, i = _swept_min(arm, qd, rects, stop_below)
     if np.isnan(c):
         raise ValueError("q_path contains NaN configurations")
@@ -616,78 +666,79 @@ def swept_clearance(
 
 @numba.njit(cache=True)
 def _segment_check(
-    ax, az, bx, bz, thr, br, ikp, lower, upper, chain, fidx, a_l, b_l, rad, use, rects
-):  # noqa: ANN001, ANN202, E501
+    ax, az, bx, bz, thr, br, ikp, lower, upper, mb, chain, fidx, a_l, b_l, rad, use, rects
+):  # noqa: ANN001, ANN202
     """Swept clearance of the straight cup segment a -> b on IK branch ``br``.
 
     Samples the segment itself at <= MAX_CUP_STEP_M of cup travel, refined until no
-    revolute joint moves more than MAX_JOINT_STEP_RAD between samples. Returns the
-    minimum clearance, or as soon as one sample is below ``thr`` a value below ``thr``
-    (-inf if a sample has no IK): a rejected shortcut usually costs a few samples, as
-    they are visited coarse to fine (ends, middle, quarters, ...).
+    revolute joint moves more than MAX_JOINT_STEP_RAD between samples. Without a
+    threshold (thr = -inf) returns the minimum over the samples. With one, returns a
+    value below ``thr`` as soon as a sample is below it (-inf if a sample has no IK),
+    else a value >= thr. A rejected shortcut usually costs a few samples, visited
+    coarse to fine (ends, middle, quarters, ...); an accepted one skips every sample
+    that provably stays above the reference (the 1-Lipschitz bound of ``_swept_kernel``
+    with the joint travel bounds ``mb``).
     """
     q = np.empty(4)
     length = math.sqrt((bx - ax) ** 2 + (bz - az) ** 2)
     n = max(1, math.ceil(length / MAX_CUP_STEP_M))
     best = np.inf
-    stride = 1
-    while stride * 2 <= n:
-        stride *= 2
-    first = True
-    while stride >= 1:
-        for k in range(0, n + 1, stride):
-            if not first and k % (2 * stride) == 0:
-                continue
-            t = k / n
-            if (
-                _ik_branch_point(ax + t * (bx - ax), az + t * (bz - az), br, ikp, lower, upper, q)
-                != IK_OK
-            ):  # noqa: E501
-                return -np.inf
-            c = _one_clearance(q, chain, fidx, a_l, b_l, rad, use, rects)
-            if c < best:
-                best = c
+    if thr > -np.inf:
+        stride = 1
+        while stride * 2 <= n:
+            stride *= 2
+        first = True
+        while stride >= 8 or first:
+            for k in range(0, n + 1, stride):
+                if not first and k % (2 * stride) == 0:
+                    continue
+                t = k / n
+                x, z = ax + t * (bx - ax), az + t * (bz - az)
+                if _ik_branch_point(x, z, br, ikp, lower, upper, q) != IK_OK:
+                    return -np.inf
+                c = _one_clearance(q, chain, fidx, a_l, b_l, rad, use, rects)
                 if c < thr:
                     return c
-        first = False
-        stride //= 2
-    # Joint steps: refine until every revolute joint moves <= 1 degree per sample.
+            first = False
+            stride //= 2
+    # IK of every sample, refined until every revolute joint moves <= 1 degree.
     m = 1
     while True:
         nm = n * m
+        qs = np.empty((nm + 1, 4))
         step = 0.0
-        prev = np.empty(4)
         for k in range(nm + 1):
             t = k / nm
-            _ik_branch_point(ax + t * (bx - ax), az + t * (bz - az), br, ikp, lower, upper, q)
+            x, z = ax + t * (bx - ax), az + t * (bz - az)
+            if _ik_branch_point(x, z, br, ikp, lower, upper, qs[k]) != IK_OK:
+                return -np.inf
             if k > 0:
                 for d in range(1, 4):
-                    step = max(step, abs(q[d] - prev[d]))
-            prev[:] = q
+                    step = max(step, abs(qs[k, d] - qs[k - 1, d]))
         if step <= MAX_JOINT_STEP_RAD:
             break
         m *= math.ceil(step / MAX_JOINT_STEP_RAD)
-    if m > 1:
-        nm = n * m
-        for k in range(nm + 1):
-            if k % m == 0:
+    # Every sample in order, skipping those provably above the reference.
+    budget = -1.0
+    for k in range(nm + 1):
+        if k > 0 and budget > 0.0:
+            v = abs(qs[k, 0] - qs[k - 1, 0])
+            for d in range(3):
+                v += abs(qs[k, d + 1] - qs[k - 1, d + 1]) * mb[d]
+            budget -= v * (1.0 + 1e-9) + 1e-12
+            if budget > 0.0:
                 continue
-            t = k / nm
-            if (
-                _ik_branch_point(ax + t * (bx - ax), az + t * (bz - az), br, ikp, lower, upper, q)
-                != IK_OK
-            ):  # noqa: E501
-                return -np.inf
-            c = _one_clearance(q, chain, fidx, a_l, b_l, rad, use, rects)
-            if c < best:
-                best = c
-                if c < thr:
-                    return c
+        c = _one_clearance(qs[k], chain, fidx, a_l, b_l, rad, use, rects)
+        if c < best:
+            best = c
+            if c < thr:
+                return c
+        budget = c - max(thr, best)
     return best
 
 
 @numba.njit(cache=True)
-def _shortcut_kernel(p, thr, br, ikp, lower, upper, chain, fidx, a_l, b_l, rad, use, rects):  # noqa: ANN001, ANN202, E501
+def _shortcut_kernel(p, thr, br, ikp, lower, upper, mb, chain, fidx, a_l, b_l, rad, use, rects):  # noqa: ANN001, ANN202, E501
     keep = np.empty(p.shape[0], dtype=np.int64)
     keep[0] = 0
     w = 1
@@ -698,7 +749,7 @@ def _shortcut_kernel(p, thr, br, ikp, lower, upper, chain, fidx, a_l, b_l, rad, 
         # Feasibility is not monotone in j: try every later vertex, farthest first.
         for j in range(last, i + 1, -1):
             c = _segment_check(
-                p[i, 0], p[i, 1], p[j, 0], p[j, 1], thr, br, ikp, lower, upper,
+                p[i, 0], p[i, 1], p[j, 0], p[j, 1], thr, br, ikp, lower, upper, mb,
                 chain, fidx, a_l, b_l, rad, use, rects,
             )  # fmt: skip
             if c >= thr:
@@ -733,7 +784,8 @@ def segment_clearance(
     return float(
         _segment_check(
             float(a_xz[0]), float(a_xz[1]), float(b_xz[0]), float(b_xz[1]), float(threshold_m),
-            br, ik_params(arm, rail_m), arm.lower, arm.upper, *_kernel_args(arm, rects),
+            br, ik_params(arm, rail_m), arm.lower, arm.upper, _move_bounds(arm),
+            *_kernel_args(arm, rects),
         )
     )  # fmt: skip
 
@@ -751,5 +803,5 @@ def shortcut_indices(
     br = BRANCHES.index(branch)
     return _shortcut_kernel(
         p, float(min_clearance_m), br, ik_params(arm, rail_m), arm.lower, arm.upper,
-        *_kernel_args(arm, rects),
+        _move_bounds(arm), *_kernel_args(arm, rects),
     )  # fmt: skip

@@ -265,6 +265,96 @@ def _topp(qs, qss, vlim, alim, delta):  # noqa: ANN001, ANN202
     return x, u
 
 
+@numba.njit(cache=True)
+def _spline_not_a_knot(x, y):  # noqa: ANN001, ANN202
+    """Coefficients (4, n - 1, d) in scipy's PPoly layout of the not-a-knot cubic
+    spline through (x (n,), y (n, d)), n >= 4: scipy's CubicSpline system (slopes from
+    a tridiagonal system with not-a-knot end rows), solved by the Thomas algorithm."""
+    n, dim = y.shape
+    dx = np.diff(x)
+    slope = np.empty((n - 1, dim))
+    for i in range(n - 1):
+        for k in range(dim):
+            slope[i, k] = (y[i + 1, k] - y[i, k]) / dx[i]
+    lower = np.zeros(n)  # lower[i]: coefficient of s[i - 1] in row i
+    diag = np.empty(n)
+    upper = np.zeros(n)  # upper[i]: coefficient of s[i + 1] in row i
+    b = np.empty((n, dim))
+    diag[0] = dx[1]
+    upper[0] = x[2] - x[0]
+    d = x[2] - x[0]
+    for k in range(dim):
+        b[0, k] = ((dx[0] + 2.0 * d) * dx[1] * slope[0, k] + dx[0] ** 2 * slope[1, k]) / d
+    for i in range(1, n - 1):
+        lower[i] = dx[i]
+        diag[i] = 2.0 * (dx[i - 1] + dx[i])
+        upper[i] = dx[i - 1]
+        for k in range(dim):
+            b[i, k] = 3.0 * (dx[i] * slope[i - 1, k] + dx[i - 1] * slope[i, k])
+    diag[n - 1] = dx[n - 3]
+    lower[n - 1] = x[n - 1] - x[n - 3]
+    d = x[n - 1] - x[n - 3]
+    for k in range(dim):
+        b[n - 1, k] = (
+            dx[n - 2] ** 2 * slope[n - 3, k] + (2.0 * d + dx[n - 2]) * dx[n - 3] * slope[n - 2, k]
+        ) / d
+    for i in range(1, n):
+        w = lower[i] / diag[i - 1]
+        diag[i] -= w * upper[i - 1]
+        for k in range(dim):
+            b[i, k] -= w * b[i - 1, k]
+    s = np.empty((n, dim))
+    for k in range(dim):
+        s[n - 1, k] = b[n - 1, k] / diag[n - 1]
+    for i in range(n - 2, -1, -1):
+        for k in range(dim):
+            s[i, k] = (b[i, k] - upper[i] * s[i + 1, k]) / diag[i]
+    c = np.empty((4, n - 1, dim))
+    for i in range(n - 1):
+        for k in range(dim):
+            t = (s[i, k] + s[i + 1, k] - 2.0 * slope[i, k]) / dx[i]
+            c[0, i, k] = t / dx[i]
+            c[1, i, k] = (slope[i, k] - s[i, k]) / dx[i] - t
+            c[2, i, k] = s[i, k]
+            c[3, i, k] = y[i, k]
+    return c
+
+
+@numba.njit(cache=True)
+def _pp_eval(brk, coef, s):  # noqa: ANN001, ANN202
+    """Value, first and second derivative (each (len(s), d)) of a PPoly at s."""
+    m, dim = s.shape[0], coef.shape[2]
+    q = np.empty((m, dim))
+    d1 = np.empty((m, dim))
+    d2 = np.empty((m, dim))
+    last = brk.shape[0] - 2
+    for j in range(m):
+        p = min(max(np.searchsorted(brk, s[j], side="right") - 1, 0), last)
+        h = s[j] - brk[p]
+        for k in range(dim):
+            c0, c1, c2, c3 = coef[0, p, k], coef[1, p, k], coef[2, p, k], coef[3, p, k]
+            q[j, k] = ((c0 * h + c1) * h + c2) * h + c3
+            d1[j, k] = (3.0 * c0 * h + 2.0 * c1) * h + c2
+            d2[j, k] = 6.0 * c0 * h + 2.0 * c1
+    return q, d1, d2
+
+
+class _Spline:
+    """q(s) through dense IK points: not-a-knot cubic, as toppra's SplineInterpolator."""
+
+    def __init__(self, ss: np.ndarray, q: np.ndarray) -> None:
+        if len(ss) >= 4:
+            self.x, self.c = ss, _spline_not_a_knot(ss, q)
+        else:
+            from scipy.interpolate import CubicSpline
+
+            sp = CubicSpline(ss, q, bc_type="not-a-knot" if len(ss) > 2 else "natural")
+            self.x, self.c = np.ascontiguousarray(sp.x), np.ascontiguousarray(sp.c)
+
+    def eval(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return _pp_eval(self.x, self.c, np.ascontiguousarray(s, dtype=float))
+
+
 class _Profile:
     """q(s(t)) for a joint spline q(s) and a piecewise-constant-acceleration s(t)
     (toppra's ParametrizeConstAccel)."""
@@ -281,9 +371,8 @@ class _Profile:
         u = self.u[idx]
         sd = self.sd[idx] + dt * u
         s = np.clip(self.ss[idx] + dt * (self.sd[idx] + 0.5 * dt * u), 0.0, 1.0)
-        d1 = self.spline(s, 1)
-        qdd = self.spline(s, 2) * (sd * sd)[:, None] + d1 * u[:, None]
-        return self.spline(s), d1 * sd[:, None], qdd
+        q, d1, d2 = self.spline.eval(s)
+        return q, d1 * sd[:, None], d2 * (sd * sd)[:, None] + d1 * u[:, None]
 
 
 @numba.njit(cache=True)
@@ -317,18 +406,15 @@ def _limit_ratios(ts, sd, u, ss, n_check, brk, coef, vlim, alim):  # noqa: ANN00
 def _time_parameterize(
     q_dense: np.ndarray, vlim: np.ndarray, alim: np.ndarray, dt_s: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    from scipy.interpolate import CubicSpline
-
     # Path parameter: cumulative joint-space distance (strictly increasing after dedupe).
     seg = np.linalg.norm(np.diff(q_dense, axis=0), axis=1)
     ss = np.concatenate([[0.0], np.cumsum(seg)])
     ss /= ss[-1]
-    # A not-a-knot cubic spline through the dense IK points, as toppra's
-    # SplineInterpolator (two points: a straight line).
-    spline = CubicSpline(ss, q_dense, bc_type="not-a-knot" if len(ss) > 2 else "natural")
+    spline = _Spline(ss, q_dense)
     n_grid = int(min(2000, max(100, 4 * len(q_dense))))
     grid = np.linspace(0.0, 1.0, n_grid)
-    x, u = _topp(spline(grid, 1), spline(grid, 2), vlim, alim, 1.0 / (n_grid - 1))
+    _, d1, d2 = spline.eval(grid)
+    x, u = _topp(d1, d2, vlim, alim, 1.0 / (n_grid - 1))
     if len(x) == 0:
         raise IkError("time parameterisation failed (no feasible velocity profile)")
     prof = _Profile(spline, grid, x, u)
