@@ -7,11 +7,13 @@ stderr and exit code 2, with no traceback and no output file written.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from app.errors import NarrowspaceError, SceneError
+from app.errors import ExportError, NarrowspaceError, SceneError
 
 EXIT_USAGE = 2
 
@@ -30,6 +32,28 @@ def _scene_arg(value: str | None) -> str | None:
     return value
 
 
+def _write_all(jobs: Sequence[tuple[str, Callable[[Path], None]]]) -> None:
+    """Write every output or none: each goes to a hidden file beside its target first,
+    and only when all of them are complete are they renamed into place."""
+    staged: list[tuple[Path, Path]] = []
+    try:
+        for target, write in jobs:
+            final = Path(target)
+            tmp = final.with_name(f".{final.name}.{os.getpid()}.part")
+            staged.append((tmp, final))
+            try:
+                write(tmp)
+            except ExportError as e:  # name the file the user asked for, not the staging file
+                raise ExportError(str(e).replace(str(tmp), str(final))) from None
+        for tmp, final in staged:
+            os.replace(tmp, final)
+    except BaseException:
+        for tmp, _ in staged:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+        raise
+
+
 def _cmd_plan(args: argparse.Namespace) -> int:
     from rich.console import Console
 
@@ -39,12 +63,13 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     scene = load_scene(_scene_arg(args.scene), args.set or ())
     planner = Planner(urdf_path=args.urdf)
     p = planner.plan(scene)
-    outputs = []
+    outputs: list[str] = []
     if args.json or args.csv:
         from app import trajectory as trajmod
 
         if p.trajectory is None:
             raise NarrowspaceError(f"no trajectory to export: {p.trajectory_error}")
+        jobs: list[tuple[str, Callable[[Path], None]]] = []
         if args.json:
             doc = trajmod.trajectory_to_dict(
                 p.trajectory,
@@ -52,11 +77,12 @@ def _cmd_plan(args: argparse.Namespace) -> int:
                 scene_name=scene.name,
                 urdf_path=planner.robot.urdf_path,
             )
-            trajmod.write_json(args.json, doc)
-            outputs.append(args.json)
+            jobs.append((args.json, lambda tmp: trajmod.write_json(tmp, doc)))
         if args.csv:
-            trajmod.write_csv(args.csv, p.trajectory)
-            outputs.append(args.csv)
+            traj = p.trajectory
+            jobs.append((args.csv, lambda tmp: trajmod.write_csv(tmp, traj)))
+        _write_all(jobs)
+        outputs = [path for path, _ in jobs]
     con = Console(highlight=False, soft_wrap=True)
     c = "-" if p.C_used is None else f"{p.C_used:.6g}"
     con.print(f"[bold]{scene.name}[/bold]  ({scene.source})")

@@ -391,20 +391,7 @@ def test_export_failing_mid_write_leaves_the_old_file_and_no_partial_file(
     assert [p.name for p in tmp_path.iterdir()] == [target.name]
 
 
-@pytest.mark.parametrize(
-    "failing",
-    [
-        ".json",
-        pytest.param(
-            ".csv",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="app/cli.py writes the JSON before the CSV and keeps it when the CSV "
-                "then fails (issue 6 §1: no output file on error); the lead's file",
-            ),
-        ),
-    ],
-)
+@pytest.mark.parametrize("failing", [".json", ".csv"])
 def test_cli_export_failing_mid_write_exits_2_and_writes_nothing(
     tmp_path: Any, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], failing: str
 ) -> None:
