@@ -280,6 +280,81 @@ def _seg_rect_sdf(ax: float, az: float, bx: float, bz: float, rect: np.ndarray) 
     return best
 
 
+@numba.njit(cache=True, inline="always")
+def _frames(q, chain):  # noqa: ANN001, ANN202
+    """Planar frames (x, z, cos, sin) of carriage, upper arm, forearm and wrist for q,
+    as 16 scalars (no scratch array: a heap allocation per call would dominate)."""
+    c0, s0 = math.cos(chain[2]), math.sin(chain[2])
+    x1, z1 = chain[3], chain[4]
+    t1 = chain[5] + chain[12] * q[1]
+    c1, s1 = math.cos(t1), math.sin(t1)
+    x2 = x1 + c1 * chain[6] - s1 * chain[7]
+    z2 = z1 + s1 * chain[6] + c1 * chain[7]
+    t2 = t1 + chain[8] + chain[13] * q[2]
+    c2, s2 = math.cos(t2), math.sin(t2)
+    x3 = x2 + c2 * chain[9] - s2 * chain[10]
+    z3 = z2 + s2 * chain[9] + c2 * chain[10]
+    t3 = t2 + chain[11] + chain[14] * q[3]
+    c3, s3 = math.cos(t3), math.sin(t3)
+    return (
+        chain[0], chain[1], c0, s0, x1, z1, c1, s1, x2, z2, c2, s2, x3, z3, c3, s3
+    )  # fmt: skip
+
+
+@numba.njit(cache=True, inline="always")
+def _capsule_world(k, fr, fidx, a_l, b_l):  # noqa: ANN001, ANN202
+    """World ends (ax, az, bx, bz) of capsule k for the frames ``fr`` of ``_frames``."""
+    f = fidx[k]
+    if f == 0:
+        fx, fz, c, s = fr[0], fr[1], fr[2], fr[3]
+    elif f == 1:
+        fx, fz, c, s = fr[4], fr[5], fr[6], fr[7]
+    elif f == 2:
+        fx, fz, c, s = fr[8], fr[9], fr[10], fr[11]
+    else:
+        fx, fz, c, s = fr[12], fr[13], fr[14], fr[15]
+    ax = fx + c * a_l[k, 0] - s * a_l[k, 1]
+    az = fz + s * a_l[k, 0] + c * a_l[k, 1]
+    bx = fx + c * b_l[k, 0] - s * b_l[k, 1]
+    bz = fz + s * b_l[k, 0] + c * b_l[k, 1]
+    return ax, az, bx, bz
+
+
+@numba.njit(cache=True, inline="always")
+def _capsule_clearance(ax, az, bx, bz, r, rects, best):  # noqa: ANN001, ANN202
+    """(min(best, clearance of the capsule), a lower bound of the capsule's own
+    clearance). Rectangles whose lower bound cannot beat ``best`` are not evaluated
+    exactly; the capsule's bound then uses that lower bound."""
+    half = 0.5 * math.sqrt((bx - ax) ** 2 + (bz - az) ** 2)
+    mx = 0.5 * (ax + bx)
+    mz = 0.5 * (az + bz)
+    own = np.inf
+    for i in range(rects.shape[0]):
+        rc = rects[i]
+        # The SDF is 1-Lipschitz: the midpoint value minus half the length bounds
+        # the segment's minimum from below, which skips most exact evaluations.
+        lb = (
+            _box_sdf(
+                mx,
+                mz,
+                0.5 * (rc[0] + rc[2]),
+                0.5 * (rc[1] + rc[3]),
+                0.5 * (rc[2] - rc[0]),
+                0.5 * (rc[3] - rc[1]),
+            )
+            - half
+            - r
+        )
+        if lb >= best:
+            own = min(own, lb)
+            continue
+        v = _seg_rect_sdf(ax, az, bx, bz, rc) - r
+        own = min(own, v)
+        if v < best:
+            best = v
+    return best, own
+
+
 @numba.njit(cache=True)
 def _one_clearance(
     q: np.ndarray,
@@ -294,62 +369,12 @@ def _one_clearance(
     """Whole-arm signed clearance of one configuration q (4,)."""
     if not (q[1] == q[1] and q[2] == q[2] and q[3] == q[3]):
         return np.nan
-    # Planar frames (x, z, cos, sin) of carriage, upper arm, forearm, wrist, in locals:
-    # a scratch array per call would be a heap allocation, and this runs ~1e6 times.
-    x0, z0 = chain[0], chain[1]
-    c0, s0 = math.cos(chain[2]), math.sin(chain[2])
-    x1, z1 = chain[3], chain[4]
-    t1 = chain[5] + chain[12] * q[1]
-    c1, s1 = math.cos(t1), math.sin(t1)
-    x2 = x1 + c1 * chain[6] - s1 * chain[7]
-    z2 = z1 + s1 * chain[6] + c1 * chain[7]
-    t2 = t1 + chain[8] + chain[13] * q[2]
-    c2, s2 = math.cos(t2), math.sin(t2)
-    x3 = x2 + c2 * chain[9] - s2 * chain[10]
-    z3 = z2 + s2 * chain[9] + c2 * chain[10]
-    t3 = t2 + chain[11] + chain[14] * q[3]
-    c3, s3 = math.cos(t3), math.sin(t3)
+    fr = _frames(q, chain)
     best = np.inf
     for k in range(fidx.shape[0]):
-        if not use[k]:
-            continue
-        f = fidx[k]
-        if f == 0:
-            fx, fz, c, s = x0, z0, c0, s0
-        elif f == 1:
-            fx, fz, c, s = x1, z1, c1, s1
-        elif f == 2:
-            fx, fz, c, s = x2, z2, c2, s2
-        else:
-            fx, fz, c, s = x3, z3, c3, s3
-        ax = fx + c * a_l[k, 0] - s * a_l[k, 1]
-        az = fz + s * a_l[k, 0] + c * a_l[k, 1]
-        bx = fx + c * b_l[k, 0] - s * b_l[k, 1]
-        bz = fz + s * b_l[k, 0] + c * b_l[k, 1]
-        half = 0.5 * math.sqrt((bx - ax) ** 2 + (bz - az) ** 2)
-        mx = 0.5 * (ax + bx)
-        mz = 0.5 * (az + bz)
-        for r in range(rects.shape[0]):
-            rc = rects[r]
-            # The SDF is 1-Lipschitz: the midpoint value minus half the length bounds
-            # the segment's minimum from below, which skips most exact evaluations.
-            lb = (
-                _box_sdf(
-                    mx,
-                    mz,
-                    0.5 * (rc[0] + rc[2]),
-                    0.5 * (rc[1] + rc[3]),
-                    0.5 * (rc[2] - rc[0]),
-                    0.5 * (rc[3] - rc[1]),
-                )
-                - half
-                - rad[k]
-            )
-            if lb >= best:
-                continue
-            v = _seg_rect_sdf(ax, az, bx, bz, rc) - rad[k]
-            if v < best:
-                best = v
+        if use[k]:
+            ax, az, bx, bz = _capsule_world(k, fr, fidx, a_l, b_l)
+            best, _ = _capsule_clearance(ax, az, bx, bz, rad[k], rects, best)
     return best
 
 
@@ -518,49 +543,63 @@ def densify(arm: CarryArm, q_path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 @numba.njit(cache=True)
-def _swept_kernel(q, move, stop_below, chain, fidx, a_l, b_l, rad, use, rects):  # noqa: ANN001, ANN202, E501
-    """(min clearance, first index of it) over the configurations q (n, 4).
+def _sweep(q, floor, stop_below, chain, fidx, a_l, b_l, rad, use, rects):  # noqa: ANN001, ANN202
+    """(min clearance, first index of it) over the configurations q (n, 4), no NaN.
 
-    move[i] bounds how far any point of the arm travels from q[i] to q[i + 1]; the
-    clearance is 1-Lipschitz in that travel, so a configuration whose clearance exceeds
-    the best so far by more than the travel since then cannot be a new minimum and is
-    skipped. A coarse pass first finds a good best. The result is the exact minimum.
-    Stops early once the best is below ``stop_below``.
+    Each capsule's clearance is 1-Lipschitz in its motion, and a rigid segment moves
+    most at an end: so after evaluating q[i], a later q[j] has clearance >= min over
+    capsules of (clearance_k(q[i]) - the larger end displacement of capsule k). A
+    configuration whose bound exceeds max(best so far, ``floor``) is skipped: it can
+    neither be a new minimum nor fall below ``floor``. A coarse pass (every 8th)
+    first finds a good best. floor = -inf gives the exact minimum; ``stop_below``
+    returns as soon as the best is below it.
     """
     n = q.shape[0]
-    done = np.zeros(n, dtype=np.bool_)
-    val = np.empty(n)
+    m = fidx.shape[0]
     best = np.inf
     at = 0
     for i in range(0, n, 8):
         c = _one_clearance(q[i], chain, fidx, a_l, b_l, rad, use, rects)
-        if c != c:
-            return np.nan, i
-        done[i] = True
-        val[i] = c
         if c < best:
             best, at = c, i
     if best < stop_below:
         return best, at
-    i = 0
-    while i < n:
-        if done[i]:
-            c = val[i]
-        else:
-            c = _one_clearance(q[i], chain, fidx, a_l, b_l, rad, use, rects)
-            if c != c:
-                return np.nan, i
-            if c < best or (c == best and i < at):
-                best, at = c, i
-                if best < stop_below:
-                    return best, at
-        # Skip every later configuration that provably stays above the best.
-        budget = c - best
-        j = i
-        while j < n - 1 and budget - move[j] > 0.0:
-            budget -= move[j]
-            j += 1
-        i = j + 1 if j > i else i + 1
+    ref = np.empty((m, 4))
+    ref_own = np.empty(m)
+    cur = np.empty((m, 4))
+    have_ref = False
+    for j in range(n):
+        fr = _frames(q[j], chain)
+        lb = np.inf
+        for k in range(m):
+            if use[k]:
+                ax, az, bx, bz = _capsule_world(k, fr, fidx, a_l, b_l)
+                cur[k, 0], cur[k, 1], cur[k, 2], cur[k, 3] = ax, az, bx, bz
+                if have_ref:
+                    da = math.sqrt((ax - ref[k, 0]) ** 2 + (az - ref[k, 1]) ** 2)
+                    db = math.sqrt((bx - ref[k, 2]) ** 2 + (bz - ref[k, 3]) ** 2)
+                    lb = min(lb, ref_own[k] - max(da, db))
+        # A margin for rounding in the bound.
+        if have_ref and lb - 1e-12 * (1.0 + abs(lb)) > max(best, floor):
+            continue
+        c = np.inf
+        for k in range(m):
+            if use[k]:
+                c, own = _capsule_clearance(
+                    cur[k, 0], cur[k, 1], cur[k, 2], cur[k, 3], rad[k], rects, c
+                )  # noqa: E501
+                ref_own[k] = own
+                ref[k, 0], ref[k, 1], ref[k, 2], ref[k, 3] = (
+                    cur[k, 0],
+                    cur[k, 1],
+                    cur[k, 2],
+                    cur[k, 3],
+                )  # noqa: E501
+        have_ref = True
+        if c < best or (c == best and j < at):
+            best, at = c, j
+            if best < stop_below:
+                return best, at
     return best, at
 
 
@@ -595,48 +634,13 @@ def _densify_kernel(qp, lever):  # noqa: ANN001, ANN202
     return dense, param
 
 
-@numba.njit(cache=True)
-def _move_steps(q, bounds):  # noqa: ANN001, ANN202
-    """(n - 1,) bound of any arm point's travel between consecutive configurations."""
-    out = np.empty(q.shape[0] - 1)
-    for i in range(q.shape[0] - 1):
-        v = abs(q[i + 1, 0] - q[i, 0])
-        for d in range(3):
-            v += abs(q[i + 1, d + 1] - q[i, d + 1]) * bounds[d]
-        # A margin for rounding (the bound is compared with clearance differences).
-        out[i] = v * (1.0 + 1e-9) + 1e-12
-    return out
-
-
-@functools.lru_cache(maxsize=8)
-def _move_bounds_cached(urdf_path: str, links: tuple[float, float]) -> np.ndarray:
-    caps = _capsules_cached(urdf_path)
-    reach = np.maximum(
-        np.linalg.norm(caps.a_local_m, axis=1), np.linalg.norm(caps.b_local_m, axis=1)
-    )
-    lengths = np.array([0.0, *links])
-    out = np.zeros(3)
-    for k, f in enumerate(caps.frame_index):
-        for j in range(1, int(f) + 1):
-            # From joint j's axis out to frame f: the link lengths between, then the point.
-            out[j - 1] = max(out[j - 1], lengths[j:f].sum() + reach[k])
-    return out
-
-
-def _move_bounds(arm: CarryArm) -> np.ndarray:
-    """(3,) per revolute joint: the farthest any capsule point can be from its axis."""
-    links = (float(np.linalg.norm(arm.origin_xz_m[1])), float(np.linalg.norm(arm.origin_xz_m[2])))
-    return _move_bounds_cached(arm.urdf_path, links)
-
-
 def _swept_min(
     arm: CarryArm, qd: np.ndarray, rects: np.ndarray, stop_below: float = -np.inf
 ) -> tuple[float, int]:
     qd = np.ascontiguousarray(qd, dtype=float)
     if np.isnan(qd[:, 1:]).any():
         return math.nan, int(np.argmax(np.isnan(qd[:, 1:]).any(axis=1)))
-    move = _move_steps(qd, _move_bounds(arm))
-    c, i = _swept_kernel(qd, move, float(stop_below), *_kernel_args(arm, rects))
+    c, i = _sweep(qd, -np.inf, float(stop_below), *_kernel_args(arm, rects))
     return float(c), int(i)
 
 
@@ -666,7 +670,7 @@ def swept_clearance(
 
 @numba.njit(cache=True)
 def _segment_check(
-    ax, az, bx, bz, thr, br, ikp, lower, upper, mb, chain, fidx, a_l, b_l, rad, use, rects
+    ax, az, bx, bz, thr, br, ikp, lower, upper, chain, fidx, a_l, b_l, rad, use, rects
 ):  # noqa: ANN001, ANN202
     """Swept clearance of the straight cup segment a -> b on IK branch ``br``.
 
@@ -676,13 +680,11 @@ def _segment_check(
     value below ``thr`` as soon as a sample is below it (-inf if a sample has no IK),
     else a value >= thr. A rejected shortcut usually costs a few samples, visited
     coarse to fine (ends, middle, quarters, ...); an accepted one skips every sample
-    that provably stays above the reference (the 1-Lipschitz bound of ``_swept_kernel``
-    with the joint travel bounds ``mb``).
+    that provably stays above the threshold (see ``_sweep``).
     """
     q = np.empty(4)
     length = math.sqrt((bx - ax) ** 2 + (bz - az) ** 2)
     n = max(1, math.ceil(length / MAX_CUP_STEP_M))
-    best = np.inf
     if thr > -np.inf:
         stride = 1
         while stride * 2 <= n:
@@ -718,27 +720,13 @@ def _segment_check(
         if step <= MAX_JOINT_STEP_RAD:
             break
         m *= math.ceil(step / MAX_JOINT_STEP_RAD)
-    # Every sample in order, skipping those provably above the reference.
-    budget = -1.0
-    for k in range(nm + 1):
-        if k > 0 and budget > 0.0:
-            v = abs(qs[k, 0] - qs[k - 1, 0])
-            for d in range(3):
-                v += abs(qs[k, d + 1] - qs[k - 1, d + 1]) * mb[d]
-            budget -= v * (1.0 + 1e-9) + 1e-12
-            if budget > 0.0:
-                continue
-        c = _one_clearance(qs[k], chain, fidx, a_l, b_l, rad, use, rects)
-        if c < best:
-            best = c
-            if c < thr:
-                return c
-        budget = c - max(thr, best)
+    # Every sample, skipping those provably above the threshold (or the best).
+    best, _ = _sweep(qs, thr, thr, chain, fidx, a_l, b_l, rad, use, rects)
     return best
 
 
 @numba.njit(cache=True)
-def _shortcut_kernel(p, thr, br, ikp, lower, upper, mb, chain, fidx, a_l, b_l, rad, use, rects):  # noqa: ANN001, ANN202, E501
+def _shortcut_kernel(p, thr, br, ikp, lower, upper, chain, fidx, a_l, b_l, rad, use, rects):  # noqa: ANN001, ANN202, E501
     keep = np.empty(p.shape[0], dtype=np.int64)
     keep[0] = 0
     w = 1
@@ -749,7 +737,7 @@ def _shortcut_kernel(p, thr, br, ikp, lower, upper, mb, chain, fidx, a_l, b_l, r
         # Feasibility is not monotone in j: try every later vertex, farthest first.
         for j in range(last, i + 1, -1):
             c = _segment_check(
-                p[i, 0], p[i, 1], p[j, 0], p[j, 1], thr, br, ikp, lower, upper, mb,
+                p[i, 0], p[i, 1], p[j, 0], p[j, 1], thr, br, ikp, lower, upper,
                 chain, fidx, a_l, b_l, rad, use, rects,
             )  # fmt: skip
             if c >= thr:
@@ -784,8 +772,7 @@ def segment_clearance(
     return float(
         _segment_check(
             float(a_xz[0]), float(a_xz[1]), float(b_xz[0]), float(b_xz[1]), float(threshold_m),
-            br, ik_params(arm, rail_m), arm.lower, arm.upper, _move_bounds(arm),
-            *_kernel_args(arm, rects),
+            br, ik_params(arm, rail_m), arm.lower, arm.upper, *_kernel_args(arm, rects),
         )
     )  # fmt: skip
 
@@ -803,5 +790,5 @@ def shortcut_indices(
     br = BRANCHES.index(branch)
     return _shortcut_kernel(
         p, float(min_clearance_m), br, ik_params(arm, rail_m), arm.lower, arm.upper,
-        _move_bounds(arm), *_kernel_args(arm, rects),
+        *_kernel_args(arm, rects),
     )  # fmt: skip

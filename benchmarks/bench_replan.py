@@ -1,23 +1,36 @@
-"""Replan latency (issue 5, targets 2 and 3), server side, medians of alternating runs.
+"""Replan latency (issue 5, targets 2, 3 and 5), server side, medians of alternating runs.
 
-    python benchmarks/bench_replan.py [--sizes 20 200 1000] [--repeats 7] [--json out.json]
+    python benchmarks/bench_replan.py [--sizes 20 200 1000] [--repeats 9] [--json out.json]
+                                      [--no-publish] [--no-trajectory]
 
-- weight change: Planner.plan() after one obstacle weight changes, geometry and the arm
-  feasibility map already cached: cost field + A* + IK + trajectory.
-- start-only, full: Planner.plan() with a new start (what the Planner does today).
-- start-only, reuse: descend() in a goal-rooted cost_to_go() computed once per goal and
-  cost field, plus the trajectory: what a start drag costs once Planner keeps it.
-The cost_to_go() time itself (once per goal / weight change) is reported too.
-Publishing to the browser is not measured here.
+Per grid size n x n of the built-in product box:
+
+- first plan: Planner.plan() on a fresh Planner (rasterization, distance fields, the arm
+  feasibility map, A*, trajectory): what the first plan at a new resolution costs.
+- weight change (target 2): Planner.plan() after obstacle 0's weight changes (x1 and
+  x1.5 alternate), geometry and feasibility cached: cost field + A* + IK + trajectory.
+- start-only (target 3): Planner.plan(reuse=True) with the start moving between two
+  cells, goal and weights fixed (the browser app's call). Reported without the
+  trajectory (cost field, masks, descent of the cached cost-to-go), the trajectory on
+  its own, and the descent alone; cost_to_go is the reverse Dijkstra paid once per goal
+  and cost field.
+- publish (target 5): NarrowspaceApp._publish() of a finished plan on a real app
+  (127.0.0.1, a free port, no browser connected): heat map, path, expanded cells,
+  result table and chart, trajectory, inside server.atomic().
+
+``--no-trajectory`` stops every plan after the search and skips the viser app (the
+smoke run of the tests).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import socket
 import statistics
 import sys
 import time
+from typing import Any
 
 import numpy as np
 
@@ -25,73 +38,164 @@ from app.plan import Planner
 from app.scene import load_scene
 from app.search import cost_to_go, descend, warm_up
 
+TARGETS_MS = {
+    "weight_change_ms": {20: 2.0, 200: 25.0, 1000: 300.0},
+    "start_only_ms": {20: 1.0, 200: 1.0, 1000: 1.0},
+    "publish_ms": {1000: 50.0},
+}
+
 
 def _median_ms(xs: list[float]) -> float:
     return statistics.median(xs) * 1e3
 
 
-def bench(n: int, repeats: int, traj: bool = True) -> dict[str, float]:
-    planner = Planner()
-    base = load_scene(None, [f"grid=[{n},{n}]"])
-    weights = [float(o.weight) for o in base.obstacles]
-    scenes = [
-        load_scene(None, [f"grid=[{n},{n}]", f"obstacles[0].weight={weights[0] * f}"])
-        for f in (1.0, 1.5)
-    ]
+def _timed(fn: Any) -> tuple[float, Any]:
     t0 = time.perf_counter()
-    first = planner.plan(scenes[0], traj)  # builds geometry + feasibility (cached from now on)
-    cold = time.perf_counter() - t0
-    # a second start: the goal-side end of the path, a cell the arm can surely reach
+    out = fn()
+    return time.perf_counter() - t0, out
+
+
+def _scene(n: int, *extra: str) -> Any:
+    return load_scene(None, [f"grid=[{n},{n}]", *extra])
+
+
+def bench(n: int, repeats: int, traj: bool = True) -> dict[str, Any]:
+    planner = Planner()
+    base = _scene(n)
+    w0 = float(base.obstacles[0].weight)
+    weights = [_scene(n, f"obstacles[0].weight={w0 * f}") for f in (1.0, 1.5)]
+    cold, first = _timed(lambda: planner.plan(weights[0], traj))
+    # A second start: a third of the way along the path, a cell the arm surely reaches.
     s2 = tuple(int(v) for v in first.path_cells[len(first.path_cells) // 3])
-    grid = first.grid
-    x2 = grid.centres_of(np.array([s2]))[0]
-    moved = load_scene(None, [f"grid=[{n},{n}]", f"start=[{x2[0]}, {x2[1]}]"])
+    x2 = first.grid.centres_of(np.array([s2]))[0]
+    starts = [weights[0], _scene(n, f"start=[{x2[0]}, {x2[1]}]")]
     costs = np.where(first.blocked, np.inf, first.cost_field)
-    w, full, reuse, ctg_t = [], [], [], []
+    conn = base.search.connectivity
+
+    t_w, t_reuse, t_traj, t_desc, t_ctg, lengths = [], [], [], [], [], []
+    planner.plan(weights[1], traj)  # warm both weights
+    # Two reuse calls for one field build its cost-to-go (the Planner's rule).
+    for sc in starts:
+        planner.plan(sc, with_trajectory=False, reuse=True)
     for rep in range(repeats):
-        t0 = time.perf_counter()
-        planner.plan(scenes[(rep + 1) % 2], traj)
-        w.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        planner.plan(moved if rep % 2 == 0 else scenes[0], traj)
-        full.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        ctg = cost_to_go(costs, first.goal_cell, base.search.connectivity)
-        ctg_t.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        path = descend(ctg, s2 if rep % 2 == 0 else first.start_cell)
+        dt, p = _timed(lambda rep=rep: planner.plan(weights[(rep + 1) % 2], traj))
+        t_w.append(dt)
+        lengths.append(len(p.path_cells))
+        sc = starts[(rep + 1) % 2]
+        dt, p = _timed(lambda sc=sc: planner.plan(sc, with_trajectory=False, reuse=True))
+        assert p.expansions_pending, "start-only change did not reuse the cost-to-go"
+        t_reuse.append(dt)
+        xz = p.path_xz_m
         if traj:
-            planner._trajectory(base, grid.centres_of(path), True)
-        reuse.append(time.perf_counter() - t0)
+            t_traj.append(_timed(lambda xz=xz, sc=sc: planner._trajectory(sc, xz, True))[0])
+        dt, ctg = _timed(lambda: cost_to_go(costs, first.goal_cell, conn))
+        t_ctg.append(dt)
+        start = first.start_cell if rep % 2 == 0 else s2
+        t_desc.append(_timed(lambda ctg=ctg, start=start: descend(ctg, start))[0])
+    reuse_ms = _median_ms(t_reuse)
+    traj_ms = _median_ms(t_traj) if traj else 0.0
     return {
         "n": n,
         "trajectory": traj,
+        "path_cells": int(statistics.median(lengths)),
         "first_plan_ms": cold * 1e3,
-        "weight_change_ms": _median_ms(w),
-        "start_only_full_ms": _median_ms(full),
-        "start_only_reuse_ms": _median_ms(reuse),
-        "cost_to_go_ms": _median_ms(ctg_t),
+        "weight_change_ms": _median_ms(t_w),
+        "start_only_ms": reuse_ms,
+        "start_only_trajectory_ms": traj_ms,
+        "start_only_total_ms": reuse_ms + traj_ms,
+        "start_only_reuse_ms": reuse_ms + traj_ms,  # name kept from the first version
+        "descend_ms": _median_ms(t_desc),
+        "cost_to_go_ms": _median_ms(t_ctg),
     }
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def bench_publish(sizes: list[int], repeats: int) -> dict[int, dict[str, float]]:
+    """Median NarrowspaceApp._publish() time per size, expanded cells shown and hidden."""
+    from app.ui.app import NarrowspaceApp
+    from app.ui.state import Outcome
+
+    app = NarrowspaceApp(None, "127.0.0.1", _free_port(), autoplay=False).start()
+    try:
+        app.wait_idle(60.0)
+        out: dict[int, dict[str, float]] = {}
+        rid = 10**9  # newer than anything the app's own worker posted
+        for n in sizes:
+            w0 = float(app.scene.obstacles[0].weight)
+            plans = [
+                app.planner.plan(_scene(n, f"obstacles[0].weight={w0 * f}")) for f in (1.0, 1.5)
+            ]
+            row = {}
+            for shown in (False, True):
+                assert app.handles is not None
+                app.handles.show_expanded.value = shown
+                ts = []
+                for rep in range(repeats + 1):
+                    p = plans[rep % 2]
+                    rid += 1
+                    dt, _ = _timed(
+                        lambda p=p, rid=rid: app._publish(Outcome(rid, p.scene, p, None))
+                    )
+                    if rep:  # the first publish at a size also redraws the grid lines
+                        ts.append(dt)
+                row["publish_expanded_ms" if shown else "publish_ms"] = _median_ms(ts)
+            out[n] = row
+        assert app.handles is not None
+        app.handles.show_expanded.value = False
+        return out
+    finally:
+        app.stop()
+
+
+def _mark(value: float, target: float | None) -> str:
+    if target is None:
+        return f"{value:9.2f}        "
+    return f"{value:9.2f} {'ok ' if value <= target else 'MISS'} ≤{target:g}"
 
 
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[20, 200, 1000])
-    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--repeats", type=int, default=9)
     ap.add_argument("--json", default="bench_replan.json")
-    ap.add_argument("--no-trajectory", action="store_true", help="stop after the search")
+    ap.add_argument("--no-publish", action="store_true", help="skip the viser app")
+    ap.add_argument(
+        "--no-trajectory", action="store_true", help="stop after the search; no viser app"
+    )
     a = ap.parse_args(argv)
     warm_up()
-    rows = []
-    for n in a.sizes:
-        r = bench(n, a.repeats, not a.no_trajectory)
-        rows.append(r)
-        print(
-            f"{n:>5}²  first plan {r['first_plan_ms']:9.1f} ms | weight change {r['weight_change_ms']:8.2f} ms"
-            f" | start-only: full {r['start_only_full_ms']:8.2f} ms, reuse {r['start_only_reuse_ms']:7.2f} ms"
-            f" (cost_to_go once {r['cost_to_go_ms']:.1f} ms)",
-            flush=True,
-        )
+    rows = [bench(n, a.repeats, not a.no_trajectory) for n in a.sizes]
+    if not (a.no_publish or a.no_trajectory):
+        pub = bench_publish(a.sizes, a.repeats)
+        for r in rows:
+            r.update(pub[r["n"]])
+    cols = [
+        ("first_plan_ms", "first plan"),
+        ("weight_change_ms", "weight change"),
+        ("start_only_ms", "start-only"),
+        ("start_only_trajectory_ms", "+ trajectory"),
+        ("descend_ms", "descend"),
+        ("cost_to_go_ms", "cost_to_go"),
+        ("publish_ms", "publish"),
+        ("publish_expanded_ms", "publish +expanded"),
+    ]
+    print(f"{'grid':>6} {'path':>5}  " + "  ".join(f"{t:>22}" for _, t in cols))
+    for r in rows:
+        cells = []
+        for key, _ in cols:
+            if key not in r:
+                cells.append(f"{'-':>22}")
+                continue
+            cells.append(f"{_mark(r[key], TARGETS_MS.get(key, {}).get(r['n'])):>22}")
+        print(f"{r['n']:>5}² {r['path_cells']:>5}  " + "  ".join(cells))
+    print(
+        "medians in ms; start-only excludes the trajectory (issue 5: '<= 1 ms plus the trajectory')"
+    )
     if a.json:
         with open(a.json, "w") as f:
             json.dump(rows, f, indent=1)

@@ -18,7 +18,7 @@ from app.scene import Scene
 from app.ui.scene_view import GOAL_COLOUR, START_COLOUR, hex_colour, obstacle_colour
 
 GRID_MIN = 10
-GRID_MAX = 300
+GRID_MAX = 1000
 WEIGHT_MIN = 0.1
 WEIGHT_MAX = 10.0
 METHOD_OPTIONS = ("paper", "uniform", "empirical")

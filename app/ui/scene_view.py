@@ -87,6 +87,23 @@ def _stripes(h: int, w: int, width: int) -> np.ndarray:
     return out
 
 
+def display_step(shape: tuple[int, ...]) -> int:
+    """Stride that brings a grid down to at most MAX_DISPLAY_CELLS per side."""
+    return max(1, math.ceil(max(shape) / MAX_DISPLAY_CELLS))
+
+
+def block_any(mask: np.ndarray, step: int) -> np.ndarray:
+    """(nx, nz) bool -> (ceil(nx / step), ceil(nz / step)): True where any cell of the
+    step x step block is (so a sparse set such as the expanded cells stays visible)."""
+    if step == 1:
+        return np.asarray(mask, dtype=bool)
+    nx, nz = mask.shape
+    bx, bz = -(-nx // step), -(-nz // step)
+    pad = np.zeros((bx * step, bz * step), dtype=bool)
+    pad[:nx, :nz] = mask
+    return np.asarray(pad.reshape(bx, step, bz, step).any(axis=(1, 3)))
+
+
 def heat_image(
     G: np.ndarray,
     masks: np.ndarray,
@@ -101,31 +118,39 @@ def heat_image(
     G: (nx, nz) cost (inf on obstacles); masks: (q, nx, nz) per obstacle; feasible:
     (nx, nz) bool or None. Free cells: log-scaled G on a white-to-blue ramp; obstacle
     cells: the obstacle's colour; arm-infeasible free cells: light grey stripes.
+    Grids finer than MAX_DISPLAY_CELLS per side are sampled every ``display_step``
+    cells *before* colouring (the browser needs no more, and colouring 1e6 cells costs
+    tens of milliseconds); the colour scale still spans the whole grid's G.
     """
     from matplotlib import colormaps
 
+    step = display_step(G.shape)
+    G_full = np.asarray(G)
+    G = G_full[::step, ::step]
+    masks = np.asarray(masks)[:, ::step, ::step]
     nx, nz = G.shape
     occupied = masks.any(axis=0)
     free = ~occupied & np.isfinite(G)
     rgb = np.full((nx, nz, 3), 250.0)
     if show_cost and free.any():
+        # Scale over every free cell of the full grid (log is monotone: min/max of G).
+        finite = np.isfinite(G_full)
+        lo = float(np.log(np.min(G_full, where=finite, initial=np.inf)))
+        hi = float(np.log(np.max(G_full, where=finite, initial=-np.inf)))
         logg = np.log(np.where(free, G, 1.0))
-        lo, hi = float(logg[free].min()), float(logg[free].max())
-        t = np.zeros_like(logg) if hi - lo < 1e-12 else (logg - lo) / (hi - lo)
+        t = np.zeros_like(logg) if hi - lo < 1e-12 else np.clip((logg - lo) / (hi - lo), 0, 1)
         cols = colormaps["PuBu"](0.05 + 0.8 * t)[..., :3] * 255.0
         rgb[free] = cols[free]
     for r in range(masks.shape[0]):
         rgb[masks[r]] = np.array(obstacle_colour(r), dtype=np.float64) * 0.85
     infeasible = np.zeros((nx, nz), dtype=bool)
     if show_infeasible and feasible is not None:
-        infeasible = ~feasible & ~occupied
+        infeasible = ~np.asarray(feasible)[::step, ::step] & ~occupied
         rgb[infeasible] = INFEASIBLE_COLOUR
-    # Downsample very fine grids (the browser does not need more than ~200 per side).
-    step = max(1, math.ceil(max(nx, nz) / MAX_DISPLAY_CELLS))
     # (x, z) -> image (row = z, column = x). viser 1.1.1 draws image row 0 at the
     # local -y edge once the plane is rotated into world x-z (seen in a screenshot).
-    cells = np.ascontiguousarray(np.transpose(rgb[::step, ::step], (1, 0, 2)).astype(np.uint8))
-    stripes_on = np.ascontiguousarray(infeasible[::step, ::step].T)
+    cells = np.ascontiguousarray(np.transpose(rgb, (1, 0, 2)).astype(np.uint8))
+    stripes_on = np.ascontiguousarray(infeasible.T)
     sz, sx = cells.shape[:2]
     k = max(1, TARGET_IMAGE_PX // max(sx, sz))
     img = np.repeat(np.repeat(cells, k, axis=0), k, axis=1)  # nearest upscale (sz*k, sx*k, 3)
@@ -349,18 +374,29 @@ class SceneView:
             node.remove()
         if plan is None or not visible:
             return
-        cells = np.argwhere(plan.search.expanded)
-        if len(cells) == 0:
-            return
+        expanded = plan.search.expanded
         g = plan.grid
-        xz = g.centres_of(cells)
+        # Fine grids: one point per display block with any expanded cell (at 1000 x 1000
+        # A* expands ~8e5 cells; the browser gets at most MAX_DISPLAY_CELLS^2 points).
+        step = display_step(expanded.shape)
+        blocks = np.argwhere(block_any(expanded, step))
+        if len(blocks) == 0:
+            return
+        (x0, _), (z0, _) = g.x_range, g.z_range
+        bx, bz = g.dx * step, g.dz * step
+        x = x0 + (blocks[:, 0] + 0.5) * bx
+        z = z0 + (blocks[:, 1] + 0.5) * bz
+        if step > 1:
+            # Partial blocks at the far edges: keep the point inside the plane.
+            x = np.minimum(x, g.x_range[1] - 0.5 * g.dx)
+            z = np.minimum(z, g.z_range[1] - 0.5 * g.dz)
         y = self.scene.rail_m - LIFT_GRID_M * 1.5
-        pts = np.stack([xz[:, 0], np.full(len(xz), y), xz[:, 1]], axis=-1).astype(np.float32)
+        pts = np.stack([x, np.full(len(x), y), z], axis=-1).astype(np.float32)
         self.nodes["expanded"] = self.server.scene.add_point_cloud(
             "/plane/expanded",
             pts,
             colors=EXPANDED_COLOUR,
-            point_size=0.22 * min(g.dx, g.dz),
+            point_size=0.22 * min(bx, bz),
             point_shape="circle",
         )
 
