@@ -350,9 +350,32 @@ def fk_planar(arm: CarryArm, q: np.ndarray) -> np.ndarray:
 def cup_xyz(arm: CarryArm, q: np.ndarray) -> np.ndarray:
     """(..., 3) world cup-face position for q (..., 4)."""
     q = np.asarray(q, dtype=float)
-    xz = fk_planar(arm, q)[..., 3, :2]
-    y = arm.plane_y_offset_m + arm.rail_sign * q[..., 0]
-    return np.stack([xz[..., 0], y, xz[..., 1]], axis=-1)
+    if q.shape[-1] != 4:
+        raise ValueError(f"q must have shape (..., 4), got {q.shape}")
+    flat = np.ascontiguousarray(q.reshape(-1, 4))
+    out = _cup_kernel(
+        flat, arm.shoulder_xz_m, arm.origin_xz_m, arm.origin_theta_rad, arm.axis_sign,
+        arm.plane_y_offset_m, arm.rail_sign,
+    )  # fmt: skip
+    return out.reshape((*q.shape[:-1], 3))
+
+
+@numba.njit(cache=True)
+def _cup_kernel(q, shoulder, oxz, oth, sign, y0, rail_sign):  # noqa: ANN001, ANN202
+    """``fk_planar``'s cup row, compiled (the same operations in the same order)."""
+    out = np.empty((q.shape[0], 3))
+    for i in range(q.shape[0]):
+        th = oth[0] + sign[0] * q[i, 1]
+        px, pz = shoulder[0], shoulder[1]
+        for k in range(1, 4):
+            c, s = math.cos(th), math.sin(th)
+            px, pz = px + (c * oxz[k, 0] - s * oxz[k, 1]), pz + (s * oxz[k, 0] + c * oxz[k, 1])
+            if k < 3:
+                th = th + oth[k] + sign[k] * q[i, k + 1]
+        out[i, 0] = px
+        out[i, 1] = y0 + rail_sign * q[i, 0]
+        out[i, 2] = pz
+    return out
 
 
 def rail_for_plane(arm: CarryArm, rail_m: float) -> float:

@@ -79,17 +79,31 @@ def _dedupe(path_xz: np.ndarray) -> np.ndarray:
 def densify_polyline(path_xz_m: np.ndarray, max_step_m: float = MAX_CUP_STEP_M) -> np.ndarray:
     """(k, 2) polyline -> (n, 2) points with at most ``max_step_m`` between neighbours,
     keeping every original vertex."""
-    p = np.asarray(path_xz_m, dtype=float)
+    p = np.ascontiguousarray(path_xz_m, dtype=float)
     if len(p) < 2:
         return p.copy()
-    d = np.diff(p, axis=0)
-    n = np.maximum(1, np.ceil(np.sqrt((d * d).sum(axis=1)) / max_step_m)).astype(np.int64)
-    # Point k (1..n_i) of segment i is p[i] + (k / n_i) (p[i+1] - p[i]), all at once.
-    seg = np.repeat(np.arange(len(n)), n)
-    k = np.arange(1, len(seg) + 1) - (np.cumsum(n) - n)[seg]
-    out = np.empty((len(seg) + 1, 2))
+    return _densify_polyline_kernel(p, float(max_step_m))
+
+
+@numba.njit(cache=True)
+def _densify_polyline_kernel(p, max_step_m):  # noqa: ANN001, ANN202
+    """Point k (1..n_i) of segment i is p[i] + (k / n_i) (p[i+1] - p[i])."""
+    counts = np.empty(p.shape[0] - 1, dtype=np.int64)
+    total = 1
+    for i in range(p.shape[0] - 1):
+        dx, dz = p[i + 1, 0] - p[i, 0], p[i + 1, 1] - p[i, 1]
+        counts[i] = max(1, math.ceil(math.sqrt(dx * dx + dz * dz) / max_step_m))
+        total += counts[i]
+    out = np.empty((total, 2))
     out[0] = p[0]
-    out[1:] = p[seg] + (k / n[seg])[:, None] * d[seg]
+    m = 1
+    for i in range(p.shape[0] - 1):
+        n = counts[i]
+        for k in range(1, n + 1):
+            t = k / n
+            out[m, 0] = p[i, 0] + t * (p[i + 1, 0] - p[i, 0])
+            out[m, 1] = p[i, 1] + t * (p[i + 1, 1] - p[i, 1])
+            m += 1
     return out
 
 
@@ -191,6 +205,9 @@ def _x_max(i, xcap, two_d, qs, qss, alim, kmax_next):  # noqa: ANN001, ANN202
         for g, xu in ((i, 0.0), (i + 1, two_d)):
             if abs(qs[g, k] + qss[g, k] * xu) <= 1e-12 and qss[g, k] != 0.0:
                 xcap = min(xcap, alim[k] / abs(qss[g, k]))
+    lo, hi, s_lo, s_hi = _u_range(xcap, i, two_d, qs, qss, alim, kmax_next)
+    if lo <= hi:
+        return xcap  # the usual case: the velocity limit decides
     lo, hi, s_lo, s_hi = _u_range(0.0, i, two_d, qs, qss, alim, kmax_next)
     if hi < lo:
         return -1.0
