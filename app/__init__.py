@@ -7,10 +7,21 @@ Public API::
     p.path_cells, p.expansions, p.trajectory
 """
 
-from app.errors import ExportError, IkError, NarrowspaceError, NoPathError, RobotError, SceneError
-from app.plan import Plan, Planner, plan
-from app.scene import Scene, load_scene, parse_scene
-from app.search import SearchResult, astar
+from app._numba_cache import ensure_cache_dir
+
+ensure_cache_dir()  # before any module that compiles with cache=True is imported
+
+from app.errors import (  # noqa: E402
+    ExportError,
+    IkError,
+    NarrowspaceError,
+    NoPathError,
+    RobotError,
+    SceneError,
+)
+from app.plan import Plan, Planner, plan  # noqa: E402
+from app.scene import Scene, load_scene, parse_scene  # noqa: E402
+from app.search import SearchResult, astar  # noqa: E402
 
 __all__ = [
     "ExportError",

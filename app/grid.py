@@ -78,6 +78,11 @@ class Grid:
         area, clipped to the grid; i_lo > i_hi (or j_lo > j_hi) when it overlaps none."""
         xmin, zmin, xmax, zmax = (float(v) for v in rect_m)
         x0, z0 = self.origin_m
+        # Clip to one cell beyond the plane first: the result is the same, and a huge
+        # coordinate (1e306 m is a valid float) cannot overflow the division to inf.
+        (xa, xb), (za, zb) = self.x_range, self.z_range
+        xmin, xmax = (min(max(v, xa - self.dx), xb + self.dx) for v in (xmin, xmax))
+        zmin, zmax = (min(max(v, za - self.dz), zb + self.dz) for v in (zmin, zmax))
         i_lo = math.floor((xmin - x0) / self.dx + _EDGE_TOL)
         i_hi = math.ceil((xmax - x0) / self.dx - _EDGE_TOL) - 1
         j_lo = math.floor((zmin - z0) / self.dz + _EDGE_TOL)

@@ -145,6 +145,23 @@ def build_cost_field(
     return costmod.paper_cost(geom.dmin, scene.weights, geom.occupied, spec.C, spec.combine)
 
 
+def _search_inputs(
+    scene: Scene,
+    geom: Geometry,
+    start: tuple[int, int],
+    goal: tuple[int, int],
+    feasible: np.ndarray | None,
+) -> tuple[costmod.CostField, np.ndarray, np.ndarray]:
+    """(cost field, blocked mask, search costs: G with inf on blocked cells)."""
+    field = build_cost_field(scene, geom, start, goal)
+    blocked = geom.occupied.copy() if feasible is None else geom.occupied | ~feasible
+    for a in (field.G, blocked):
+        a.setflags(write=False)  # shared by every plan made from this cache entry
+    costs = np.where(blocked, np.inf, field.G)
+    costs.setflags(write=False)
+    return field, blocked, costs
+
+
 class Planner:
     """Plans scenes, caching geometry and arm feasibility across calls. Thread-safe."""
 
@@ -155,6 +172,7 @@ class Planner:
         self._geoms: OrderedDict[Any, Geometry] = OrderedDict()
         self._feas: OrderedDict[Any, Any] = OrderedDict()
         self._ctg: OrderedDict[Any, CostToGo] = OrderedDict()
+        self._fields: OrderedDict[Any, Any] = OrderedDict()
         self._last_field_key: Any = None
         self._size = cache_size
 
@@ -168,7 +186,9 @@ class Planner:
                 self._robot = load_robot(self.urdf_path)
             return self._robot
 
-    def _cached(self, store: OrderedDict[Any, Any], key: Any, make: Any) -> Any:
+    def _cached(
+        self, store: OrderedDict[Any, Any], key: Any, make: Any, size: int | None = None
+    ) -> Any:
         with self._lock:
             if key in store:
                 store.move_to_end(key)
@@ -176,12 +196,16 @@ class Planner:
         value = make()
         with self._lock:
             store[key] = value
-            while len(store) > self._size:
+            while len(store) > (size or self._size):
                 store.popitem(last=False)
         return value
 
+    @staticmethod
+    def _geom_key(scene: Scene) -> Any:
+        return (scene.origin_m, scene.size_m, scene.shape, tuple(o.rect_m for o in scene.obstacles))
+
     def geometry(self, scene: Scene) -> Geometry:
-        key = (scene.origin_m, scene.size_m, scene.shape, tuple(o.rect_m for o in scene.obstacles))
+        key = self._geom_key(scene)
         return self._cached(self._geoms, key, lambda: build_geometry(scene.grid, scene.rects_m))
 
     def feasibility(self, scene: Scene) -> Any:
@@ -219,8 +243,6 @@ class Planner:
         grid = geom.grid
         start = scene.start.cell_in(grid)
         goal = scene.goal.cell_in(grid)
-        field = build_cost_field(scene, geom, start, goal)
-        blocked = geom.occupied.copy()
         feasible = None
         if scene.search.arm_constraints:
             fm = self.feasibility(scene)
@@ -233,8 +255,17 @@ class Planner:
                         f"({_why_infeasible(fm, cell)}); pick another cell or set "
                         "search.arm_constraints: false",
                     )
-            blocked |= ~feasible
-        costs = np.where(blocked, np.inf, field.G)
+        # The cost field, the search mask and the search costs depend on the geometry,
+        # the feasibility map and the cost spec, not on the start (except the empirical
+        # field's G = 0 there): a start-only change reuses them (1000 x 1000: ~20 ms).
+        fkey = (
+            self._geom_key(scene), scene.rail_m, scene.search.arm_constraints,
+            scene.search.arm_margin_m, scene.cost, tuple(o.weight for o in scene.obstacles),
+            (start, goal) if scene.cost.method == "empirical" else None,
+        )  # fmt: skip
+        field, blocked, costs = self._cached(
+            self._fields, fkey, lambda: _search_inputs(scene, geom, start, goal, feasible), 2
+        )
         result = self._reuse(scene, costs, start, goal) if reuse else None
         pending = result is not None
         if result is None:

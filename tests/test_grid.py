@@ -65,3 +65,9 @@ def test_cell_of_contains_the_point_and_far_edges_map_to_last_cells():
 def test_cell_centre_round_trips(i, j):
     xz = G.centres_of(np.array([i, j]))
     assert G.cell_of((float(xz[0]), float(xz[1]))) == (i, j)
+
+
+def test_huge_coordinates_are_clipped_not_overflowed():
+    """A rectangle reaching 1e306 m past the plane still rasterizes (to the plane's edge)."""
+    m = rasterize(G, np.array([[0.95, -8.09e306, 1e306, 0.2]]))[0]
+    assert np.argwhere(m).tolist() == [[18, 0], [18, 1], [18, 2], [19, 0], [19, 1], [19, 2]]
