@@ -1,0 +1,55 @@
+"""Print the README speed tables from the JSON that bench_astar.py and bench_replan.py write.
+
+python benchmarks/bench_astar.py --sizes 20 100 500 1000 --repeats 7 --json docs/bench/astar.json
+python benchmarks/bench_replan.py --repeats 11 --json docs/bench/replan.json
+python benchmarks/readme_tables.py
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+d = json.loads(Path("docs/bench/astar.json").read_text())
+rows = d["rows"]
+by = {}
+for r in rows:
+    by[(r["grid"], r["n"], r["method"])] = r
+out = [
+    "| grid | n² | ours (ms) | expansions | ns/exp | pyastar2d | skimage MCP | scipy csgraph | networkx |",
+    "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+]
+
+
+def cell(g, n, m):
+    r = by.get((g, n, m))
+    if r is None or r.get("median_ms") is None:
+        return "–"
+    return f"{r['median_ms']:.3g} ({r['ours_over_this']:.2f}×)"
+
+
+for g in ("box", "random"):
+    for n in (20, 100, 500, 1000):
+        o = by[(g, n, "narrowspace")]
+        out.append(
+            f"| {g} | {n} | {o['median_ms']:.3g} | {o['expansions']:,} | {o['ns_per_expansion']:.0f} | "
+            + " | ".join(
+                cell(g, n, m) for m in ("pyastar2d", "skimage MCP", "scipy csgraph", "networkx")
+            )
+            + " |"
+        )
+print("\n".join(out))
+print()
+r = json.loads(Path("docs/bench/replan.json").read_text())
+rows = r if isinstance(r, list) else r["rows"]
+print(
+    "| grid | path cells | weight change (target) | start-only (target) | start-only + trajectory | publish to the browser (target) | first plan at a new size |"
+)
+print("|---|---:|---:|---:|---:|---:|---:|")
+tgt = {20: "2", 200: "25", 1000: "300"}
+for x in rows:
+    n = x["n"]
+    pub = f"{x['publish_ms']:.1f}" + (" (≤ 50)" if n == 1000 else "")
+    print(
+        f"| {n}² | {x['path_cells']} | {x['weight_change_ms']:.2f} ms (≤ {tgt[n]}) | {x['start_only_ms']:.2f} ms (≤ 1) | {x['start_only_trajectory_ms'] + x['start_only_ms']:.2f} ms | {pub} ms | {x['first_plan_ms']:.0f} ms |"
+    )
