@@ -173,7 +173,7 @@ def load_robot(urdf_path: str | None = None) -> CarryArm:
         # below turn what matters into RobotError.
         logger = logging.getLogger("yourdfpy")
         old = logger.level
-        logger.setLevel(logging.ERROR)
+        logger.setLevel(logging.CRITICAL)  # its parse errors are logged at ERROR
         try:
             urdf = yourdfpy.URDF.load(path, load_meshes=False, build_scene_graph=True)
         finally:

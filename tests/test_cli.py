@@ -112,7 +112,7 @@ def test_broken_urdf_file_is_one_line_exit_2(tmp_path):
     bad = tmp_path / "bad.urdf"
     bad.write_text("<robot name='x'><link name='a'/></robot")
     r = run("plan", "--urdf", str(bad))
-    assert r.returncode == 2 and str(bad) in r.stderr and "Traceback" not in r.stderr
+    assert r.returncode == 2 and str(bad) in r.stderr and r.stderr.count("\n") == 1, r.stderr
 
 
 def test_arm_scene_without_trajectory_refuses_export(tmp_path):
