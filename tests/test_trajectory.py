@@ -243,3 +243,60 @@ def test_unwritable_path_raises_export_error(arm, traj, tmp_path):
         write_json(tmp_path / "missing_dir" / "t.json", _doc(traj, arm))
     with pytest.raises(ExportError):
         write_csv(tmp_path / "missing_dir" / "t.csv", traj)
+
+
+def _shipped_arm_scenes() -> list[str]:
+    from app.scene import builtin_scenes
+    from app.scene import load_scene as load
+
+    return sorted(n for n, p in builtin_scenes().items() if load(p).search.arm_constraints)
+
+
+@pytest.mark.parametrize("name", _shipped_arm_scenes())
+def test_exported_trajectory_of_every_shipped_scene_replays_in_yourdfpy(arm, name, tmp_path):
+    """Plan a shipped scene, export it, read the file back, and replay its joint values
+    through yourdfpy (not our FK): the cup is level and at the exported end-effector
+    path, the joints stay inside the URDF limits, and no carry-arm collision element
+    crosses an obstacle."""
+    from app.plan import plan
+    from app.scene import builtin_scenes
+    from app.scene import load_scene as load
+
+    scene = load(builtin_scenes()[name])
+    p = plan(scene)
+    out = tmp_path / "t.json"
+    write_json(out, trajectory_to_dict(p.trajectory, plan_info=p.info(), scene_name=scene.name,
+                                       urdf_path=arm.urdf_path))  # fmt: skip
+    doc = load_trajectory(out)
+    assert doc["joint_names"] == list(arm.joint_names)
+    u = yourdfpy.URDF.load(doc["urdf"], load_meshes=False)
+    rects = scene.rects_m
+    q_all = np.array([pt["positions"] for pt in doc["points"]])
+    assert np.all(q_all >= arm.lower - 1e-9) and np.all(q_all <= arm.upper + 1e-9)
+    step = max(1, len(q_all) // 60)
+    for q, cup in zip(q_all[::step], doc["end_effector_path"][::step], strict=True):
+        u.update_cfg(arm.full_cfg(q))
+        T = u.get_transform("carry_cup")
+        np.testing.assert_allclose(T[:3, 2], [0, 0, -1], atol=1e-9)
+        np.testing.assert_allclose(T[:3, 3], cup, atol=1e-9)
+        for link in ("carry_upper_arm", "carry_forearm", "carry_wrist_link", "carry_cup"):
+            Tl = u.get_transform(link)
+            for col in u.link_map[link].collisions:
+                Tc = Tl @ col.origin
+                g = col.geometry
+                if g.cylinder is not None:
+                    h = g.cylinder.length / 2
+                    a, b, r = (
+                        (Tc @ [0, 0, -h, 1])[[0, 2]],
+                        (Tc @ [0, 0, h, 1])[[0, 2]],
+                        g.cylinder.radius,
+                    )
+                else:
+                    a = b = Tc[[0, 2], 3]
+                    r = g.sphere.radius
+                for rect in rects:
+                    assert _cap_rect_brute(a, b, r, rect) > 0, (name, link, rect)
+    start = np.array(doc["end_effector_path"][0])[[0, 2]]
+    goal = np.array(doc["end_effector_path"][-1])[[0, 2]]
+    np.testing.assert_allclose(start, p.path_xz_m[0], atol=1e-9)
+    np.testing.assert_allclose(goal, p.path_xz_m[-1], atol=1e-9)
