@@ -424,3 +424,25 @@ def test_serve_prints_url_warns_off_loopback_and_stops_on_ctrl_c():
     assert f"open http://127.0.0.1:{port}" in out
     assert "narrowspace: stopped" in out
     assert "anyone who can reach this machine" in err
+
+
+def test_cup_path_of_the_trajectory_is_drawn_and_hidden_with_the_plan(tmp_path):
+    """The executed (smoothed) cup path is drawn beside the cell path, and hidden when
+    the scene has no collision-free trajectory."""
+    app = start_app()
+    try:
+        node = app.view.nodes["cup"]
+        assert node.visible
+        np.testing.assert_allclose(
+            node.points[0, 0, [0, 2]], app.outcome.plan.trajectory.cup_xyz_m[0, [0, 2]]
+        )
+    finally:
+        app.stop()
+    from app.scene import builtin_scenes
+
+    app = start_app(builtin_scenes()["tight_gap"])
+    try:
+        assert app.outcome.plan.trajectory is None
+        assert "cup" not in app.view.nodes or not app.view.nodes["cup"].visible
+    finally:
+        app.stop()

@@ -40,6 +40,7 @@ from app.scene import (
 from app.ui import controls
 from app.ui.scene_view import (
     CAMERA_FOV_RAD,
+    CUP_PATH_COLOUR,
     PATH_COLOUR,
     PINNED_COLOUR,
     SceneView,
@@ -369,6 +370,7 @@ class NarrowspaceApp:
                 self._redraw_heat()
                 if out.plan is None:
                     view.show_path("path", None, PATH_COLOUR)
+                    view.show_path("cup", None, CUP_PATH_COLOUR)
                     view.show_expanded(None, False)
                     h.result.content = f"**no path**: {out.error}"
                     h.chart.visible = False
@@ -376,6 +378,8 @@ class NarrowspaceApp:
                 else:
                     p = out.plan
                     view.show_path("path", p.path_xz_m, PATH_COLOUR)
+                    cup = None if p.trajectory is None else p.trajectory.cup_xyz_m[:, [0, 2]]
+                    view.show_path("cup", cup, CUP_PATH_COLOUR)
                     view.show_expanded(p, h.show_expanded.value)
                     self._show_result()
                     self._show_chart(p)

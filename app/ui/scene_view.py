@@ -37,6 +37,8 @@ START_COLOUR = (40, 180, 60)
 GOAL_COLOUR = (250, 210, 20)
 PATH_COLOUR = (200, 0, 0)
 PINNED_COLOUR = (120, 120, 120)
+CUP_PATH_COLOUR = (255, 150, 0)
+"""The cup's executed path (the smoothed, timed trajectory), drawn thin over the cell path."""
 EXPANDED_COLOUR = (30, 30, 30)
 INFEASIBLE_COLOUR = np.array([205, 205, 205], dtype=np.float64)
 MAX_DISPLAY_CELLS = 200
@@ -362,6 +364,8 @@ class SceneView:
         thickness = max(0.006, 0.2 * min(g.dx, g.dz))
         if name == "pinned":
             thickness *= 0.8
+        elif name == "cup":
+            thickness *= 0.45
         if node is not None:
             node.remove()
         self.nodes[name] = self.server.scene.add_line_segments(
