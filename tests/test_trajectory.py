@@ -93,24 +93,30 @@ def test_trajectory_replayed_in_yourdfpy(arm, traj, scene_path):
         d = min(_point_seg(p, a, b) for a, b in zip(poly[:-1], poly[1:], strict=True))
         assert d < 1e-3, d
         for name in links:
-            Tl = u.get_transform(name)
-            for col in u.link_map[name].collisions:
-                Tc = Tl @ col.origin
-                g = col.geometry
-                if g.cylinder is not None:
-                    h = g.cylinder.length / 2
-                    a = (Tc @ [0, 0, -h, 1])[[0, 2]]
-                    b = (Tc @ [0, 0, h, 1])[[0, 2]]
-                    r = g.cylinder.radius
-                else:
-                    a = b = Tc[[0, 2], 3]
-                    r = g.sphere.radius
+            for a, b, r in _urdf_capsules(u, name):
                 for rect in rects:
                     assert _cap_rect_brute(a, b, r, rect) > -1e-6, (name, rect)
     assert traj.min_clearance_m > 0
     # Start and goal are where the path says.
     np.testing.assert_allclose(traj.cup_xyz_m[0, [0, 2]], path[0], atol=1e-9)
     np.testing.assert_allclose(traj.cup_xyz_m[-1, [0, 2]], path[-1], atol=1e-9)
+
+
+def _urdf_capsules(u, link):
+    """(a, b, radius) in the x-z plane of every collision element of a link, as yourdfpy
+    places it (cylinders as capsules' cores, spheres as points)."""
+    out = []
+    for col in u.link_map[link].collisions:
+        Tc = u.get_transform(link) @ col.origin
+        g = col.geometry
+        if g.cylinder is not None:
+            h = g.cylinder.length / 2
+            out.append(
+                ((Tc @ [0, 0, -h, 1])[[0, 2]], (Tc @ [0, 0, h, 1])[[0, 2]], g.cylinder.radius)
+            )
+        else:
+            out.append((Tc[[0, 2], 3], Tc[[0, 2], 3], g.sphere.radius))
+    return out
 
 
 def _point_seg(p, a, b):
@@ -280,20 +286,7 @@ def test_exported_trajectory_of_every_shipped_scene_replays_in_yourdfpy(arm, nam
         np.testing.assert_allclose(T[:3, 2], [0, 0, -1], atol=1e-9)
         np.testing.assert_allclose(T[:3, 3], cup, atol=1e-9)
         for link in ("carry_upper_arm", "carry_forearm", "carry_wrist_link", "carry_cup"):
-            Tl = u.get_transform(link)
-            for col in u.link_map[link].collisions:
-                Tc = Tl @ col.origin
-                g = col.geometry
-                if g.cylinder is not None:
-                    h = g.cylinder.length / 2
-                    a, b, r = (
-                        (Tc @ [0, 0, -h, 1])[[0, 2]],
-                        (Tc @ [0, 0, h, 1])[[0, 2]],
-                        g.cylinder.radius,
-                    )
-                else:
-                    a = b = Tc[[0, 2], 3]
-                    r = g.sphere.radius
+            for a, b, r in _urdf_capsules(u, link):
                 for rect in rects:
                     assert _cap_rect_brute(a, b, r, rect) > 0, (name, link, rect)
     start = np.array(doc["end_effector_path"][0])[[0, 2]]
