@@ -214,14 +214,7 @@ class Planner:
 
         robot = self.robot
         margin = scene.search.arm_margin_m
-        key = (
-            scene.origin_m,
-            scene.size_m,
-            scene.shape,
-            tuple(o.rect_m for o in scene.obstacles),
-            scene.rail_m,
-            margin,
-        )
+        key = (self._geom_key(scene), scene.rail_m, margin)
         return self._cached(
             self._feas,
             key,
@@ -266,7 +259,7 @@ class Planner:
         field, blocked, costs = self._cached(
             self._fields, fkey, lambda: _search_inputs(scene, geom, start, goal, feasible), 2
         )
-        result = self._reuse(scene, costs, start, goal) if reuse else None
+        result = self._reuse(scene, fkey, costs, start, goal) if reuse else None
         pending = result is not None
         if result is None:
             result = self._search(scene, costs, start, goal)
@@ -307,7 +300,12 @@ class Planner:
             raise NoPathError(f"{e}{why}") from None
 
     def _reuse(
-        self, scene: Scene, costs: np.ndarray, start: tuple[int, int], goal: tuple[int, int]
+        self,
+        scene: Scene,
+        field_key: Any,
+        costs: np.ndarray,
+        start: tuple[int, int],
+        goal: tuple[int, int],
     ) -> SearchResult | None:
         """A path from a cached cost-to-go, or None when there is none for this field.
 
@@ -319,11 +317,8 @@ class Planner:
         if scene.cost.method == "empirical" or scene.search.heuristic_weight != 1.0:
             return None
         conn = scene.search.connectivity
-        key = (
-            scene.origin_m, scene.size_m, scene.shape, tuple(o.rect_m for o in scene.obstacles),
-            scene.rail_m, scene.search.arm_constraints, scene.cost.method, scene.cost.combine,
-            scene.cost.C, tuple(o.weight for o in scene.obstacles), goal, conn,
-        )  # fmt: skip
+        # the search costs' own cache key, plus what the reverse search adds
+        key = (field_key, goal, conn)
         with self._lock:
             ctg = self._ctg.get(key)
             second = ctg is None and key == self._last_field_key

@@ -107,3 +107,17 @@ def test_every_builtin_scene_plans_and_arm_scenes_get_a_clear_trajectory(name):
         assert p.trajectory is None and "touches an obstacle" in (p.trajectory_error or "")
         with pytest.raises(NarrowspaceError, match="not reachable by the carry arm|touches"):
             plan(dataclasses.replace(s, search=dataclasses.replace(s.search, arm_constraints=True)))
+
+
+def test_arm_margin_change_never_reuses_a_stale_cost_to_go():
+    """The margin changes the arm-feasible cells, hence the search costs: no reuse."""
+    planner = Planner()
+    for s in ("[0.10, 0.30]", "[0.12, 0.36]"):
+        planner.plan(load_scene(None, [f"start={s}"]), with_trajectory=False, reuse=True)
+    p = planner.plan(
+        load_scene(None, ["start=[0.10, 0.33]", "search.arm_margin=0.02"]),
+        with_trajectory=False,
+        reuse=True,
+    )
+    assert not p.expansions_pending
+    assert p.path_cost == pytest.approx(plan(p.scene, with_trajectory=False).path_cost, rel=1e-12)
