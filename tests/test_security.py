@@ -26,7 +26,7 @@ import viser._viser
 import websockets.asyncio.client
 import websockets.asyncio.server
 import websockets.exceptions
-import zstandard
+from scripted_client import decode_frame
 from viser import infra
 
 from app.ui import security
@@ -112,23 +112,13 @@ def _handshake_headers(host: str, origin: str | None) -> dict[str, str]:
     return headers
 
 
-def _decode_frame(frame: bytes) -> list[dict[str, Any]]:
-    """Decode one server->client frame (see viser.infra._infra._message_producer)."""
-    inner_len = int.from_bytes(frame[0:8], "little")
-    compressed_len = int.from_bytes(frame[8:16], "little")
-    inner = zstandard.ZstdDecompressor().decompress(
-        frame[16 : 16 + compressed_len], max_output_size=inner_len
-    )
-    return list(msgspec.msgpack.decode(inner)["messages"])
-
-
 async def _read_until_replay_done(ws: websockets.asyncio.client.ClientConnection) -> list[str]:
     types: list[str] = []
     async with asyncio.timeout(5):
         while "ReplayDoneMessage" not in types:
             frame = await ws.recv()
             assert isinstance(frame, bytes)
-            types.extend(m["type"] for m in _decode_frame(frame))
+            types.extend(m["type"] for m in decode_frame(frame))
     return types
 
 
