@@ -128,3 +128,39 @@ def test_a_motion_the_3d_check_refuses_is_not_played_or_exported(free_port, monk
             app.export_bytes("trajectory")
     finally:
         app.stop()
+
+
+def test_a_first_run_opens_the_page_at_once_and_compiles_in_the_worker(free_port, monkeypatch):
+    """With no compiled kernels (simulated: the cache reads as cold and compiling waits
+    for a gate) the page answers and says it is compiling, the robot is hidden rather
+    than drawn in an unchecked pose, and the first plan follows the compile."""
+    import threading
+    import urllib.request
+
+    import app.kernels as kernels
+
+    gate = threading.Event()
+    compiled = threading.Event()
+
+    def slow_warm() -> float:
+        gate.wait(30)
+        compiled.set()
+        return 0.0
+
+    monkeypatch.setattr(kernels, "cache_is_warm", lambda: False)
+    monkeypatch.setattr(kernels, "warm", slow_warm)
+    app = NarrowspaceApp(None, "127.0.0.1", free_port()).start()
+    try:
+        with urllib.request.urlopen(app.url, timeout=10) as r:
+            assert r.status == 200
+        assert app.compiling and app.outcome is None
+        assert "compiling the planner's kernels (first run only" in app.handles.result.content
+        assert not app.view.urdf_vis.show_visual
+        gate.set()
+        assert app.wait_idle(30)
+        assert compiled.is_set() and not app.compiling
+        assert app.outcome.plan is not None and app.outcome.plan.certificate.ok
+        assert app.view.urdf_vis.show_visual
+    finally:
+        gate.set()
+        app.stop()

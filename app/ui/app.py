@@ -69,6 +69,12 @@ logger = logging.getLogger(__name__)
 
 SLOW_FIRST_PLAN_S = 2.0
 """A first plan slower than this gets a word on why (numba compiling, on a first run)."""
+FIRST_PLAN_WAIT_S = 600.0
+"""serve() reports the first plan's time if it comes within this (it always should)."""
+COMPILING_NOTE = (
+    "compiling the planner's kernels (first run only, about 10 s on 2 cores; numba "
+    "caches them for every later start)..."
+)
 
 Field = tuple[np.ndarray, np.ndarray, "np.ndarray | None"]
 """What the heat map draws: G (nx, nz), obstacle masks (q, nx, nz), arm feasibility
@@ -116,12 +122,17 @@ class NarrowspaceApp:
         self.planner = Planner(urdf_path=urdf_path)
         self.robot_ok = False
         self.robot_note: str | None = None
+        self.compiling = False
+        """The planner's kernels are being compiled (a first run): no plan, no rest pose
+        yet; the page says so."""
         self.outcome: Outcome | None = None
         """The last published outcome (plan or failure)."""
         self._field: Field | None = None
         self.notifications: list[tuple[str, str]] = []
         """Every (title, body) notification shown, newest last (tests read this)."""
         self._min_request_id = 0
+        self.first_published = threading.Event()
+        """Set once the first outcome (a plan or why there is none) is on the page."""
         self._server: viser.ViserServer | None = None
         self._slow: threading.Timer | None = None
         self.view: SceneView | None = None
@@ -169,15 +180,20 @@ class NarrowspaceApp:
         return f"http://{host}:{self.port}"
 
     def start(self) -> NarrowspaceApp:
+        from app.kernels import cache_is_warm
         from app.search import warm_up
         from app.ui.security import harden
 
-        warm_up()  # compile the A* kernel now, not on the first slider move
+        # A first run has no compiled kernels: the page opens at once and says so, and
+        # the worker compiles them before its first plan (app.kernels.warm).
+        self.compiling = not cache_is_warm()
         self._load_robot()
-        # The arm's rest pose (a clearance search) before the port opens: the first page
-        # must not show the arm anywhere else, and Ctrl-C right after the URL is printed
-        # must find start() done.
-        self.playback.rest_for_scene()
+        if not self.compiling:
+            warm_up()  # load the A* kernel now, not on the first slider move
+            # The arm's rest pose (a clearance search) before the port opens: the first
+            # page must not show the arm anywhere else, and Ctrl-C right after the URL
+            # is printed must find start() done.
+            self.playback.rest_for_scene()
         server = viser.ViserServer(host=self.host, port=self.requested_port, verbose=False)
         harden(server, allowed_hosts=self.allowed_hosts)
         self._server = server
@@ -199,6 +215,8 @@ class NarrowspaceApp:
             self._wire()
             self.playback.set_trajectory(None, ("planning...", "the first plan is being computed"))
             self.picking.show_endpoints()
+            if self.compiling:
+                self.results.show_waiting(COMPILING_NOTE)
         server.on_client_connect(self._on_connect)
         server.on_client_disconnect(self.labels.detach)
         self.worker.start()
@@ -369,6 +387,12 @@ class NarrowspaceApp:
             controls.sync_from_scene(self.handles, self.scene)
 
     def _plan(self, scene: Scene) -> Plan:
+        if self.compiling:
+            from app.kernels import warm
+
+            warm()
+            with self._lock:
+                self.compiling = False
         if not self.robot_ok:
             scene = replace(scene, search=replace(scene.search, arm_constraints=False))
             return self.planner.plan(scene, with_trajectory=False, reuse=True)
@@ -508,6 +532,7 @@ class NarrowspaceApp:
         if out.plan is None:
             title = "Planning failed" if out.internal else "No path"
             self.notify(None, title, out.error or "planning failed")
+        self.first_published.set()
 
     def _why_still(self, p: Plan) -> tuple[str, str] | None:
         """(a few words, a sentence): why a plan has no arm motion to play (None when
@@ -903,8 +928,16 @@ def serve(
             file=sys.stderr,
         )
     try:
+        t0 = time.perf_counter()
         app.start()
         print(f"narrowspace: open {app.url}  (Ctrl-C to stop)", flush=True)
+        if app.compiling:
+            print("narrowspace: first run: compiling the planner (about 10 s)...", flush=True)
+        if app.first_published.wait(FIRST_PLAN_WAIT_S):
+            print(
+                f"narrowspace: first plan shown ({time.perf_counter() - t0:.1f} s after start)",
+                flush=True,
+            )
         while True:
             time.sleep(3600)
     except KeyboardInterrupt:

@@ -254,6 +254,10 @@ class Playback:
             self.why_still = why_still
         if view is None or view.urdf_vis is None or not self.app.robot_ok:
             return
+        if self.app.compiling:  # the rest pose's search waits for the kernels
+            view.urdf_vis.show_visual = False
+            self._show_note(None)
+            return
         rest = self.rest_for_scene()
         if rest is None:
             return
