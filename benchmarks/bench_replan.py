@@ -5,6 +5,9 @@
 
 Per grid size n x n of the built-in product box:
 
+Every plan is timed as the browser app first shows it: without the 3-D certificate,
+which follows in the background (``benchmarks/bench_certify.py`` times it).
+
 - first plan: Planner.plan() on a fresh Planner (rasterization, distance fields, the arm
   feasibility map, A*, trajectory): what the first plan at a new resolution costs.
 - new size (targets in TARGETS_MS): Planner.plan() of a grid size the planner has not
@@ -71,7 +74,7 @@ def bench(n: int, repeats: int, traj: bool = True) -> dict[str, Any]:
     base = _scene(n)
     w0 = float(base.obstacles[0].weight)
     weights = [_scene(n, f"obstacles[0].weight={w0 * f}") for f in (1.0, 1.5)]
-    cold, first = _timed(lambda: planner.plan(weights[0], traj))
+    cold, first = _timed(lambda: planner.plan(weights[0], traj, certify=False))
     # A second start: a third of the way along the path, a cell the arm surely reaches.
     s2 = tuple(int(v) for v in first.path_cells[len(first.path_cells) // 3])
     x2 = first.grid.centres_of(np.array([s2]))[0]
@@ -80,12 +83,12 @@ def bench(n: int, repeats: int, traj: bool = True) -> dict[str, Any]:
     conn = base.search.connectivity
 
     t_w, t_reuse, t_traj, t_desc, t_ctg, lengths = [], [], [], [], [], []
-    planner.plan(weights[1], traj)  # warm both weights
+    planner.plan(weights[1], traj, certify=False)  # warm both weights
     # Two reuse calls for one field build its cost-to-go (the Planner's rule).
     for sc in starts:
         planner.plan(sc, with_trajectory=False, reuse=True)
     for rep in range(repeats):
-        dt, p = _timed(lambda rep=rep: planner.plan(weights[(rep + 1) % 2], traj))
+        dt, p = _timed(lambda rep=rep: planner.plan(weights[(rep + 1) % 2], traj, certify=False))
         t_w.append(dt)
         lengths.append(len(p.path_cells))
         sc = starts[(rep + 1) % 2]
@@ -180,7 +183,7 @@ def bench_new_size(n: int, repeats: int) -> dict[str, Any]:
     t_plan, t_map, t_brute = [], [], []
     for rep in range(repeats):
         scene = _scene(n + rep)
-        t_plan.append(_timed(lambda scene=scene: planner.plan(scene))[0])
+        t_plan.append(_timed(lambda scene=scene: planner.plan(scene, certify=False))[0])
         args = (
             planner.collision_model(scene),
             scene.grid.centres(),

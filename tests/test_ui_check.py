@@ -8,16 +8,11 @@ import dataclasses
 
 import numpy as np
 import pytest
+from test_ui_server import start_app
 
 from app.certify import Certifier
 from app.errors import NarrowspaceError
 from app.ui.app import NarrowspaceApp
-
-
-def start_app(port: int) -> NarrowspaceApp:
-    app = NarrowspaceApp(None, "127.0.0.1", port).start()
-    assert app.wait_idle(30), "the first plan did not finish"
-    return app
 
 
 @pytest.fixture
