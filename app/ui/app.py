@@ -489,37 +489,17 @@ class NarrowspaceApp:
             self.results.failure = None
             if out.compiled:
                 self.results.compiled = (out.request_id, out.compiled)
-            with self.server.atomic():
-                self.outcome = out
-                view.set_grid_shape(out.scene, h.show_grid.value)
-                view.show_endpoints(out.scene)
-                self._field = self._field_of(out)
-                self._redraw_heat()
-                if out.plan is None:
-                    view.show_path("path", None, PATH_COLOUR)
-                    view.show_path("cup", None, CUP_PATH_COLOUR)
-                    view.show_expanded(None, False)
-                    self.results.show_no_path(out.error)
-                    self.playback.set_trajectory(None, ("no path", f"no path ({out.error})"))
-                else:
-                    p = out.plan
-                    view.show_path("path", p.path_xz_m, PATH_COLOUR)
-                    cup = None if p.trajectory is None else p.trajectory.cup_xyz_m[:, [0, 2]]
-                    view.show_path("cup", cup, CUP_PATH_COLOUR)
-                    view.show_expanded(p, h.show_expanded.value)
-                    self.results.show_table()
-                    self.results.show_chart(p)
-                    # The second publish (A* metrics, the 3-D check) keeps the
-                    # trajectory: playback goes on.
-                    if p.trajectory is not self.playback.traj or p.trajectory is None:
-                        self.playback.set_trajectory(p.trajectory, self._why_still(p))
-                    self.playback.certificate = p.certificate
-                    self.playback.show_closest()
-                    self.results.show_check_chart(p)
-                    if p.C_used is not None:
-                        with self._programmatic():
-                            if h.weights.auto_c.value:
-                                controls.set_value(h.weights.c_value, controls.c_text(p.C_used))
+            refined = (
+                prev is not None
+                and prev.request_id == out.request_id
+                and prev.plan is not None
+                and out.plan is not None
+            )
+            if refined:
+                assert prev is not None and prev.plan is not None
+                self._publish_refined(prev.plan, out)
+            else:
+                self._publish_new(out)
         if out.compiled and out.plan is not None:
             self.notify(
                 None,
@@ -533,6 +513,62 @@ class NarrowspaceApp:
             title = "Planning failed" if out.internal else "No path"
             self.notify(None, title, out.error or "planning failed")
         self.first_published.set()
+
+    def _publish_new(self, out: Outcome) -> None:
+        """A new plan (or why there is none): everything it shows is drawn."""
+        view, h = self.view, self.handles
+        assert view is not None and h is not None
+        with self.server.atomic():
+            self.outcome = out
+            view.set_grid_shape(out.scene, h.show_grid.value)
+            view.show_endpoints(out.scene)
+            self._field = self._field_of(out)
+            self._redraw_heat()
+            if out.plan is None:
+                view.show_path("path", None, PATH_COLOUR)
+                view.show_path("cup", None, CUP_PATH_COLOUR)
+                view.show_expanded(None, False)
+                self.results.show_no_path(out.error)
+                self.playback.set_trajectory(None, ("no path", f"no path ({out.error})"))
+            else:
+                p = out.plan
+                view.show_path("path", p.path_xz_m, PATH_COLOUR)
+                cup = None if p.trajectory is None else p.trajectory.cup_xyz_m[:, [0, 2]]
+                view.show_path("cup", cup, CUP_PATH_COLOUR)
+                view.show_expanded(p, h.show_expanded.value)
+                self.results.show_table()
+                self.results.show_chart(p)
+                # A plan served from the caches can bring the trajectory being played:
+                # playback then goes on.
+                if p.trajectory is not self.playback.traj or p.trajectory is None:
+                    self.playback.set_trajectory(p.trajectory, self._why_still(p))
+                self.playback.certificate = p.certificate
+                self.playback.show_closest()
+                self.results.show_check_chart(p)
+                if p.C_used is not None:
+                    with self._programmatic():
+                        if h.weights.auto_c.value:
+                            controls.set_value(h.weights.c_value, controls.c_text(p.C_used))
+
+    def _publish_refined(self, before: Plan, out: Outcome) -> None:
+        """The worker's second publish of a request (the A* metrics of a reused path,
+        the 3-D check): the same path and field, so only what changed is sent; the
+        browser re-renders the panel, not the heat map and the paths."""
+        view, h = self.view, self.handles
+        assert view is not None and h is not None and out.plan is not None
+        p = out.plan
+        with self.server.atomic():
+            self.outcome = out
+            if p.trajectory is not before.trajectory:  # refused by the 3-D check
+                cup = None if p.trajectory is None else p.trajectory.cup_xyz_m[:, [0, 2]]
+                view.show_path("cup", cup, CUP_PATH_COLOUR)
+                self.playback.set_trajectory(p.trajectory, self._why_still(p))
+            if p.search is not before.search and h.show_expanded.value:
+                view.show_expanded(p, True)
+            self.results.show_table()
+            self.playback.certificate = p.certificate
+            self.playback.show_closest()
+            self.results.show_check_chart(p)
 
     def _why_still(self, p: Plan) -> tuple[str, str] | None:
         """(a few words, a sentence): why a plan has no arm motion to play (None when
