@@ -159,3 +159,14 @@ def test_a_first_run_opens_the_page_at_once_and_compiles_in_the_worker(free_port
     finally:
         gate.set()
         app.stop()
+
+
+def test_the_panel_says_when_the_motion_ends_at_a_cell_centre(app):
+    """A goal point the arm cannot reach clear (at the edge of its cell, by the front
+    wall) is served by its cell's centre, and the Result panel says so and by how much."""
+    assert app.edit(lambda d: d.__setitem__("goal", [0.1495, 0.7075]))
+    assert app.wait_idle(20)
+    p = app.outcome.plan
+    assert p.trajectory is not None and p.endpoint_offsets_m[1] > 0
+    want = f"the motion ends {p.endpoint_offsets_m[1] * 1e3:.1f} mm from the requested goal"
+    assert want in app.handles.result.content

@@ -42,6 +42,19 @@ def metrics(plan: Plan) -> dict[str, str]:
     }
 
 
+def snapped_note(plan: Plan) -> str:
+    """Where the motion does not end at the requested start or goal point (the point is
+    not reachable clear, so its cell's centre was used): by how much."""
+    parts = [
+        f"the motion {verb} {d * 1e3:.1f} mm from the requested {what} (its cell's centre)"
+        for what, verb, d in zip(
+            ("start", "goal"), ("starts", "ends"), plan.endpoint_offsets_m, strict=True
+        )
+        if d > 0
+    ]
+    return "".join(f"\n\n{s}" for s in parts)
+
+
 def check_text(plan: Plan) -> str:
     """The 3-D check in a few words: its clearance, the closest pair and when, or that
     it is still running, or what it refused."""
@@ -93,6 +106,8 @@ class Results:
         p = out.plan
         if p.trajectory is None and p.trajectory_error and app.robot_ok:
             note = f"\n\nno arm trajectory: {p.trajectory_error}"
+        if p.trajectory is not None:
+            note += snapped_note(p)
         if app.robot_note:
             note += f"\n\n_{app.robot_note}_"
         if self.failure:

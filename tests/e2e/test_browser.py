@@ -50,7 +50,7 @@ def pixel_of(app, client, page, cell: tuple[int, int]) -> tuple[float, float]:
         float(client.camera.fov),
         (box["width"], box["height"]),
     )
-    # viser 1.1.1: a click lands half a pixel off (VISER-NOTES).
+    # viser 1.1.1 places a click half a pixel off the pointer position.
     return box["x"] + u - 0.5, box["y"] + v - 0.5
 
 
