@@ -9,7 +9,8 @@ playing its trajectory: the app on a free loopback port, Debian's /usr/bin/chrom
 ``presses`` times: ArrowRight / ArrowLeft (alternately, one slider step), and the time
 from the key press until the Result table's text in the page has changed (the plan is
 published: websocket in, viser's throttle, plan, publish, websocket out, React render).
-Each press waits for the app to settle (the 3-D check included) before the next.
+Each press waits for the app to settle (the 3-D check included) before the next; the
+first WARM_PRESSES presses, while the page is still settling, are not timed.
 """
 
 from __future__ import annotations
@@ -31,6 +32,8 @@ import yaml
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "e2e"))
 from browser_helpers import CHROMIUM, CHROMIUM_ARGS, gui_row, wait_for  # noqa: E402
 
+WARM_PRESSES = 4
+"""Presses before the timed ones: the page's first renders are still settling."""
 TARGETS_MS = {20: 150.0, 200: 250.0}
 """Median targets, idle and playing."""
 CHANGED = """([old]) => {
@@ -71,17 +74,18 @@ def bench(n: int, playing: bool, presses: int, folder: Path) -> dict[str, Any]:
                 page.goto(app.url)
                 page.wait_for_function(RESULT, timeout=60_000)
                 wait_for(lambda: app.server.get_clients(), 20, "the tab's websocket")
-                time.sleep(1.0)
+                time.sleep(3.0)
                 slider = gui_row(page, app.scene.obstacles[0].name).get_by_role("slider")
                 slider.focus()
-                for k in range(presses):
+                for k in range(-WARM_PRESSES, presses):  # the first ones are not timed
                     assert app.wait_idle(60)
                     time.sleep(0.2)  # the last publish rendered
                     old = page.evaluate(RESULT)
                     t0 = time.perf_counter()
                     page.keyboard.press("ArrowRight" if k % 2 == 0 else "ArrowLeft")
                     page.wait_for_function(CHANGED, arg=[old], polling=5, timeout=30_000)
-                    latencies.append(time.perf_counter() - t0)
+                    if k >= 0:
+                        latencies.append(time.perf_counter() - t0)
             finally:
                 browser.close()
     finally:
