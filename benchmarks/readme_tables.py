@@ -77,3 +77,33 @@ if isinstance(r, dict) and r.get("new_size"):
         print(
             f"| {x['n']}² | {x['new_size_plan_ms']:.0f} ms{t} | {x['map_ms']:.1f} ms | {x['brute_map_ms']:.1f} ms | {x['brute_over_map']:.1f}× |"
         )
+
+start = Path("docs/bench/startup.json")
+if start.exists():
+    s = json.loads(start.read_text())
+    print()
+    print("| start-up | cold (fresh numba cache) | warm | target (cold, warm) |")
+    print("|---|---:|---:|---|")
+
+    def fmt(k: str) -> str:
+        v = s[k]
+        return f"{v['median_s']:.2f} s ({v['min_s']:.2f}–{v['max_s']:.2f})"
+
+    print(f"| `narrowspace plan` | {fmt('plan_cold')} | {fmt('plan_warm')} | ≤ 6 s, ≤ 1 s |")
+    print(
+        f"| `serve`: the page answers | {fmt('serve_page_cold')} | {fmt('serve_page_warm')} | ≤ 3 s, – |"
+    )
+    print(
+        f"| `serve`: the first plan on the page | {fmt('serve_first_plan_cold')} | "
+        f"{fmt('serve_first_plan_warm')} | ≤ 8 s, – |"
+    )
+
+browser = Path("docs/bench/browser.json")
+if browser.exists():
+    print()
+    print("| grid | arm | key press → Result panel, median (target) | p95 |")
+    print("|---|---|---:|---:|")
+    for x in json.loads(browser.read_text()):
+        t = {20: " (≤ 150)", 200: " (≤ 250)"}.get(x["n"], "")
+        arm = "playing" if x["playing"] else "resting"
+        print(f"| {x['n']}² | {arm} | {x['median_ms']:.0f} ms{t} | {x['p95_ms']:.0f} ms |")
