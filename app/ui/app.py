@@ -9,8 +9,9 @@ which plans the newest one and calls :meth:`NarrowspaceApp._publish` inside
 
 This module is the composition root: it owns the lifecycle, the document, publishing and
 the wiring of controls to callbacks. The rooms of the panel keep their own state and
-callbacks: :mod:`app.ui.playback`, :mod:`app.ui.picking`, :mod:`app.ui.results` and
-:mod:`app.ui.export`.
+callbacks: :mod:`app.ui.playback`, :mod:`app.ui.picking`, :mod:`app.ui.results`,
+:mod:`app.ui.export`, :mod:`app.ui.editor` (obstacles, undo / redo) and
+:mod:`app.ui.upload` (meshes from the browser).
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ from app.scene import (
     read_scene_document,
 )
 from app.ui import controls
+from app.ui.editor import Editor
 from app.ui.entries import Entries
 from app.ui.export import Export
 from app.ui.labels import Labels
@@ -58,12 +60,14 @@ from app.ui.scene_view import (
     camera_view,
 )
 from app.ui.state import Outcome, PlanWorker
+from app.ui.upload import MAX_UPLOAD_BYTES, Upload, upload_hint
 
 if TYPE_CHECKING:
     import yourdfpy
 
     from app.kinematics import CarryArm
     from app.plan import Plan
+    from app.shapes import Footprint
 
 logger = logging.getLogger(__name__)
 
@@ -135,6 +139,9 @@ class NarrowspaceApp:
         self.labels = Labels(self)
         self.entries = Entries(self)
         """Reviews of typed values once the typing pauses (refused, clamped, unusual)."""
+        self.editor = Editor(self)
+        self.upload = Upload(self)
+        self.upload.note_scene(self.scene)
 
     def _name_for(self, path: str) -> str:
         for name, p in self.scene_paths.items():
@@ -170,7 +177,7 @@ class NarrowspaceApp:
 
     def start(self) -> NarrowspaceApp:
         from app.search import warm_up
-        from app.ui.security import harden
+        from app.ui.security import harden, limit_uploads
 
         warm_up()  # compile the A* kernel now, not on the first slider move
         self._load_robot()
@@ -181,6 +188,7 @@ class NarrowspaceApp:
         server = viser.ViserServer(host=self.host, port=self.requested_port, verbose=False)
         harden(server, allowed_hosts=self.allowed_hosts)
         self._server = server
+        limit_uploads(server, MAX_UPLOAD_BYTES, self.upload.refused)
         # harden() resets the theme; every configure_theme call must hide the Share button.
         server.gui.configure_theme(
             show_share_button=False, control_width="medium", brand_color=(31, 95, 168)
@@ -190,13 +198,19 @@ class NarrowspaceApp:
         with server.atomic():
             urdf_vis = add_robot(server, self._urdf) if self._urdf is not None else None
             self.view = SceneView(
-                server, self.scene, urdf_vis=urdf_vis, has_collision=self._has_collision()
+                server,
+                self.scene,
+                urdf_vis=urdf_vis,
+                has_collision=self._has_collision(),
+                footprints=self.footprints(self.scene),
+                on_obstacle_click=self.editor.clicked,
             )
             self.view.build()
             self.handles = controls.build(
-                server, self.scene, list(self.scene_paths), self.scene_name
+                server, self.scene, list(self.scene_paths), self.scene_name, upload_hint()
             )
             self._wire()
+            self.editor.sync()
             self.playback.set_trajectory(None, ("planning...", "the first plan is being computed"))
             self.picking.show_endpoints()
         server.on_client_connect(self._on_connect)
@@ -222,10 +236,12 @@ class NarrowspaceApp:
         if self._slow is not None:
             self._slow.cancel()
         self.entries.stop()
+        self.editor.stop()
         self.playback.stop()
         self.worker.stop()
         if self._server is not None:
             self._server.stop()
+        self.upload.stop()
 
     def wait_idle(self, timeout: float = 10.0) -> bool:
         """Block until the worker has planned and published every request."""
@@ -325,23 +341,59 @@ class NarrowspaceApp:
     def _quiet(self) -> bool:
         return bool(getattr(self._local, "quiet", False))
 
-    def try_edit(self, mutate: Callable[[dict[str, Any]], None]) -> str | None:
+    def try_edit(
+        self, mutate: Callable[[dict[str, Any]], None], *, replay: bool = False
+    ) -> str | None:
         """Apply ``mutate`` to a copy of the document and plan it if valid; the
-        SceneError's one-line message if not (nothing changes, nobody is told)."""
+        SceneError's one-line message if not (nothing changes, nobody is told).
+
+        Valid: the document parses, with its mesh files confined to the scene's folders
+        and the upload folder, and, when it moves obstacles, the start or the goal, it
+        passes the planner's checks that need the arm's slab (start and goal on free
+        cells, every mesh meets the slab): an edit cannot break a scene that plans. (A
+        scene that fails them already, as loaded, is not held to them: the plan says
+        what is wrong, and the user may fix it one edit at a time.) Accepted edits go
+        into the editor's history; ``replay``: a document from that history (undo,
+        redo), parsed but neither checked again nor recorded.
+        """
         with self._lock:
             doc = copy.deepcopy(self.doc)
             mutate(doc)
             if doc == self.doc:
                 return None  # e.g. a queued callback re-applying the newest value
+            before = self.scene
             try:
-                scene = parse_scene(doc, source=self.scene.source)
+                scene = parse_scene(
+                    doc, source=self.scene.source, mesh_roots=self.upload.mesh_roots()
+                )
+                if not replay and _moves_geometry(before, scene) and self._passes_checks(before):
+                    self.planner.check(scene)
             except SceneError as e:
                 return str(e)
+            if not replay:
+                self.editor.history.record(self.doc, doc)
             self.doc = doc
             self.scene = scene
             self.picking.show_endpoints()
+            self.editor.after_edit(before)
             self._request()
             return None
+
+    def _passes_checks(self, scene: Scene) -> bool:
+        """Whether a scene passes :meth:`Planner.check` (its geometry is cached)."""
+        try:
+            self.planner.check(scene)
+        except NarrowspaceError:  # SceneError, or no robot model to take the slab from
+            return False
+        return True
+
+    def footprints(self, scene: Scene) -> tuple[Footprint, ...]:
+        """Each obstacle's section over the arm's slab (cached by the planner); none
+        when the planner cannot take the slab (no robot model)."""
+        try:
+            return self.planner.geometry(scene).footprints
+        except NarrowspaceError:
+            return ()
 
     def edit(
         self, mutate: Callable[[dict[str, Any]], None], client: viser.ClientHandle | None = None
@@ -367,6 +419,16 @@ class NarrowspaceApp:
         assert self.handles is not None
         with self._programmatic():
             controls.sync_from_scene(self.handles, self.scene)
+        self.editor.sync()
+
+    def rebuild_weights(self) -> None:
+        """A slider per obstacle again (a scene switch, an obstacle added or deleted)."""
+        h = self.handles
+        assert h is not None
+        self.entries.flush()  # reviews of the old sliders run while those still exist
+        h.weights.folder.remove()
+        h.weights = controls.build_weights(self.server.gui, self.scene)
+        self._wire_weights()
 
     def _plan(self, scene: Scene) -> Plan:
         if not self.robot_ok:
@@ -403,6 +465,7 @@ class NarrowspaceApp:
                     controls.set_value(self.handles.scene, self.scene_name)
                 return False
             self.doc, self.scene, self.scene_name = doc, scene, name
+            self.upload.note_scene(scene)
             self.outcome = None
             self._field = None
             self.entries.stop()  # the boxes they would review are about to go
@@ -416,13 +479,14 @@ class NarrowspaceApp:
                     scene,
                     urdf_vis=self.view.urdf_vis,
                     has_collision=self._has_collision(),
+                    footprints=self.footprints(scene),
+                    on_obstacle_click=self.editor.clicked,
                 )
                 self.view.build()
                 self.labels.rebuild()
                 h.title.content = controls.title_html(name)
-                h.weights.folder.remove()
-                h.weights = controls.build_weights(self.server.gui, scene)
-                self._wire_weights()
+                self.rebuild_weights()
+                self.editor.reset()
                 self.results.reset()
                 self._sync_controls()
                 self.picking.show_endpoints()
@@ -564,6 +628,7 @@ class NarrowspaceApp:
         h = self.handles
         assert h is not None
         self._wire_weights()
+        self.editor.wire()
 
         def on(
             handle: viser.GuiInputHandle[Any],
@@ -837,6 +902,17 @@ class NarrowspaceApp:
         nothing to export.
         """
         return self.export.file(what)
+
+
+def _moves_geometry(before: Scene, after: Scene) -> bool:
+    """Whether an edit changes what Planner.check looks at: the obstacles' shapes, the
+    plane, the grid, the start or the goal (not weights, names or the cost)."""
+    return (
+        [o.shape for o in before.obstacles] != [o.shape for o in after.obstacles]
+        or (before.origin_m, before.size_m, before.plane_y_m, before.shape)
+        != (after.origin_m, after.size_m, after.plane_y_m, after.shape)
+        or (before.start, before.goal) != (after.start, after.goal)
+    )
 
 
 def _may_continue(typed: Any, value: float) -> bool:

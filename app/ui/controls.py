@@ -43,7 +43,7 @@ CONNECTIVITY_OPTIONS = tuple(str(c) for c in CONNECTIVITIES)
 T = TypeVar("T")
 
 # Explicit folder order, so that rebuilding the Weights folder keeps its place.
-ORDER_SCENE, ORDER_WEIGHTS, ORDER_PLANNER, ORDER_ENDS = 0.0, 10.0, 20.0, 30.0
+ORDER_SCENE, ORDER_EDITOR, ORDER_WEIGHTS, ORDER_PLANNER, ORDER_ENDS = 0.0, 5.0, 10.0, 20.0, 30.0
 ORDER_RESULT, ORDER_PLAYBACK, ORDER_EXPORT, ORDER_VIEW = 40.0, 50.0, 60.0, 70.0
 
 
@@ -66,6 +66,108 @@ class WeightHandles:
     weighting: viser.GuiDropdownHandle[str]
 
 
+NO_OBSTACLE = "(none)"
+"""The Obstacle dropdown's entry for "nothing selected"."""
+RECT_LABELS = ("x min (m)", "z min (m)", "x max (m)", "z max (m)")
+"""The rectangle's number boxes, in the order of ``rect: [xmin, zmin, xmax, zmax]``."""
+DEPTH_LABELS = ("y min (m)", "y max (m)")
+
+
+def obstacle_option(r: int, name: str) -> str:
+    """The Obstacle dropdown's entry for obstacle r (numbered: names may look alike)."""
+    return f"{r + 1}: {name}"
+
+
+@dataclass
+class EditorHandles:
+    """The Editor folder (:mod:`app.ui.editor`)."""
+
+    folder: viser.GuiFolderHandle
+    obstacle: viser.GuiDropdownHandle[str]
+    """Which obstacle the handles in 3-D and the boxes below edit."""
+    info: viser.GuiMarkdownHandle
+    """What the selected obstacle is, and how to move it."""
+    name: viser.GuiTextHandle
+    weight: viser.GuiNumberHandle[float]
+    rect: list[viser.GuiNumberHandle[float]]
+    """x min, z min, x max, z max of a rectangle, metres (hidden for other shapes)."""
+    bounded: viser.GuiCheckboxHandle
+    """The obstacle has a depth along the rail (unticked: it spans the whole rail)."""
+    depth: list[viser.GuiNumberHandle[float]]
+    """y min, y max of a rectangle's or polygon's depth, metres."""
+    add_rect: viser.GuiButtonHandle
+    delete: viser.GuiButtonHandle
+    undo: viser.GuiButtonHandle
+    redo: viser.GuiButtonHandle
+    upload: viser.GuiUploadButtonHandle
+    undo_key: viser.CommandHandle
+    """Ctrl+Z (a command-palette entry with that hotkey)."""
+    redo_key: viser.CommandHandle
+    """Ctrl+Shift+Z."""
+
+
+def build_editor(gui: viser.GuiApi, upload_hint: str) -> EditorHandles:
+    """The Editor folder, collapsed, with nothing selected."""
+    with gui.add_folder("Editor", order=ORDER_EDITOR, expand_by_default=False) as folder:
+        obstacle = gui.add_dropdown(
+            "Obstacle",
+            (NO_OBSTACLE,),
+            initial_value=NO_OBSTACLE,
+            hint="the obstacle to edit (clicking one in 3-D selects it too): drag its "
+            "handles in the plane to move it, or a rectangle's corners to resize it",
+        )
+        info = gui.add_markdown("")
+        name = gui.add_text("Name", initial_value="", visible=False)
+        weight = gui.add_number(
+            "Weight ω", 1.0, step=0.05, visible=False, hint="ω_r of equation (2), > 0"
+        )
+        rect = [
+            gui.add_number(label, 0.0, step=0.001, visible=False, hint="rect corner, metres")
+            for label in RECT_LABELS
+        ]
+        bounded = gui.add_checkbox(
+            "Depth along rail",
+            initial_value=False,
+            visible=False,
+            hint="ticked: the obstacle spans y min to y max along the rail; unticked: the "
+            "whole rail",
+        )
+        depth = [
+            gui.add_number(label, 0.0, step=0.001, visible=False, hint="depth, metres")
+            for label in DEPTH_LABELS
+        ]
+        add_rect = gui.add_button("Add rectangle", hint="a new rectangle on free cells")
+        delete = gui.add_button("Delete obstacle", color="red", disabled=True)
+        undo = gui.add_button("Undo", icon=viser.Icon.ARROW_BACK_UP, disabled=True, hint="Ctrl+Z")
+        redo = gui.add_button(
+            "Redo", icon=viser.Icon.ARROW_FORWARD_UP, disabled=True, hint="Ctrl+Shift+Z"
+        )
+        upload = gui.add_upload_button("Load mesh", icon=viser.Icon.UPLOAD, hint=upload_hint)
+    undo_key = gui.add_command(
+        "Undo", description="undo the last change of the scene", hotkey="Z", modifier="cmd/ctrl"
+    )
+    redo_key = gui.add_command(
+        "Redo", description="redo what was undone", hotkey="Z", modifier="cmd/ctrl+shift"
+    )
+    return EditorHandles(
+        folder=folder,
+        obstacle=obstacle,
+        info=info,
+        name=name,
+        weight=weight,
+        rect=rect,
+        bounded=bounded,
+        depth=depth,
+        add_rect=add_rect,
+        delete=delete,
+        undo=undo,
+        redo=redo,
+        upload=upload,
+        undo_key=undo_key,
+        redo_key=redo_key,
+    )
+
+
 @dataclass
 class Handles:
     """Every GUI handle of the app, folder by folder."""
@@ -76,6 +178,7 @@ class Handles:
     scene: viser.GuiDropdownHandle[str]
     camera: viser.GuiButtonGroupHandle
     """Camera presets (scene_view.CAMERA_VIEWS), for the tab that clicks."""
+    editor: EditorHandles
     weights: WeightHandles
     # Planner
     method: viser.GuiDropdownHandle[str]
@@ -380,7 +483,11 @@ def _add_chart(gui: viser.GuiApi) -> viser.GuiUplotHandle:
 
 
 def build(
-    server: viser.ViserServer, scene: Scene, scene_names: list[str], scene_name: str
+    server: viser.ViserServer,
+    scene: Scene,
+    scene_names: list[str],
+    scene_name: str,
+    upload_hint: str = "",
 ) -> Handles:
     """Create every folder of the panel, in order, with the scene's values."""
     gui = server.gui
@@ -393,6 +500,7 @@ def build(
             hint="face the working plane; look in from the box's open front; see the "
             "whole robot and its rail",
         )
+    editor = build_editor(gui, upload_hint)
     weights = build_weights(gui, scene)
     with gui.add_folder("Planner", order=ORDER_PLANNER):
         method = gui.add_dropdown("Method", METHODS, initial_value=scene.cost.method)
@@ -464,6 +572,7 @@ def build(
         title=title,
         scene=scene_dd,
         camera=camera,
+        editor=editor,
         weights=weights,
         method=method,
         connectivity=connectivity,
@@ -502,8 +611,10 @@ def sync_from_scene(h: Handles, scene: Scene) -> None:
     range rather than show a clamped one.
     """
     w = h.weights
+    w.legend.content = legend_html(scene)
     for r, (slider, o) in enumerate(zip(w.weights, scene.obstacles, strict=False)):
         show_number(slider, float(o.weight), WEIGHT_RANGE)
+        slider.label = o.name  # a rename in the Editor
         slider.hint = weight_hint(r, o.name, scene.cost.weighting)
     set_value(w.weighting, WEIGHTING_OPTIONS[scene.cost.weighting])
     set_value(w.auto_c, scene.cost.C is None)

@@ -1,23 +1,67 @@
 """The Export room: the current trajectory as JSON, or the scene as YAML, downloaded.
 
 The trajectory file has the format of ``narrowspace plan --json``; the scene file plans
-to the same path when loaded again.
+to the same path when loaded again. A scene with mesh obstacles is a .zip instead: the
+YAML at its top and every mesh file it names in ``meshes/``, named relative to the YAML,
+so that it loads and plans the same on another machine.
 """
 
 from __future__ import annotations
 
+import io
 import json
 import re
+import zipfile
 from datetime import datetime
+from pathlib import Path
 from typing import TYPE_CHECKING
 
+import yaml
+
 from app.errors import NarrowspaceError
-from app.scene import dump_scene
+from app.scene import Scene, dump_scene, scene_to_dict
+from app.shapes import MeshShape
 
 if TYPE_CHECKING:
     import viser
 
     from app.ui.app import NarrowspaceApp
+
+
+MESH_FOLDER = "meshes"
+"""The folder of a scene zip that holds its mesh files."""
+
+
+def scene_zip(scene: Scene, stem: str) -> bytes:
+    """A zip of the scene's YAML (``<stem>.yaml``) and its mesh files (``meshes/``), the
+    YAML naming them relative to itself. Raises NarrowspaceError when a mesh file
+    cannot be read any more."""
+    doc = scene_to_dict(scene)
+    names: dict[str, str] = {}
+    files: dict[str, bytes] = {}
+    for entry, o in zip(doc["obstacles"], scene.obstacles, strict=True):
+        if not isinstance(o.shape, MeshShape):
+            continue
+        source = o.shape.source
+        if source not in names:
+            base = re.sub(r"[^A-Za-z0-9_.-]+", "_", Path(source).name).strip("._") or "mesh"
+            arc, k = f"{MESH_FOLDER}/{base}", 2
+            while arc in files:
+                arc, k = f"{MESH_FOLDER}/{Path(base).stem}_{k}{Path(base).suffix}", k + 1
+            try:
+                files[arc] = Path(source).read_bytes()
+            except OSError as e:
+                raise NarrowspaceError(
+                    f"the mesh of obstacle {o.name!r} cannot be read any more: {e.strerror}"
+                ) from None
+            names[source] = arc
+        entry["mesh"] = names[source]
+    out = io.BytesIO()
+    with zipfile.ZipFile(out, "w", compression=zipfile.ZIP_DEFLATED) as z:
+        z.writestr(f"{stem}.yaml", yaml.safe_dump(doc, sort_keys=False, default_flow_style=None))
+        for arc, data in files.items():
+            z.writestr(arc, data)
+    return out.getvalue()
 
 
 def download_name(scene_name: str, what: str, ext: str, when: datetime | None = None) -> str:
@@ -36,16 +80,18 @@ class Export:
 
     def file(self, what: str) -> tuple[str, bytes]:
         """(filename, content) of the trajectory JSON (``what="trajectory"``) or the
-        scene YAML (``what="scene"``).
+        scene (``what="scene"``): YAML, or a zip of the YAML and its meshes.
 
         Raises NarrowspaceError when there is nothing to export.
         """
         app = self.app
         with app._lock:
             if what == "scene":
-                return download_name(app.scene_name, "scene", "yaml"), dump_scene(
-                    app.scene
-                ).encode()
+                scene = app.scene
+                if any(isinstance(o.shape, MeshShape) for o in scene.obstacles):
+                    name = download_name(app.scene_name, "scene", "zip")
+                    return name, scene_zip(scene, name.removesuffix(".zip"))
+                return download_name(app.scene_name, "scene", "yaml"), dump_scene(scene).encode()
             out = app.outcome
             if out is None or out.plan is None:
                 raise NarrowspaceError(

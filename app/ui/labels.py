@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from app.shapes import RectShape
+from app.ui.solids import anchor_of
 
 if TYPE_CHECKING:
     import viser
@@ -129,18 +129,10 @@ def spread_labels(
 
 
 def anchors_of(scene: Scene) -> tuple[list[int], np.ndarray]:
-    """(obstacle indices, (n, 3) anchors): the top centre of each box obstacle's near
-    face (the face towards the default camera, at the low end of its depth)."""
-    rows: list[int] = []
-    pts = []
-    for r, o in enumerate(scene.obstacles):
-        if not isinstance(o.shape, RectShape):
-            continue
-        xmin, _, xmax, zmax = o.shape.rect_m
-        depth = o.shape.depth_m
-        ymin = depth[0] if depth is not None else scene.plane_y_m - 0.2
-        rows.append(r)
-        pts.append(((xmin + xmax) / 2, ymin, zmax + 0.01))
+    """(obstacle indices, (n, 3) anchors): every obstacle's label anchor, the top centre
+    of its near face (:func:`app.ui.solids.anchor_of`)."""
+    rows = list(range(len(scene.obstacles)))
+    pts = [anchor_of(o.shape, scene.plane_y_m) for o in scene.obstacles]
     return rows, np.array(pts, dtype=np.float64).reshape(-1, 3)
 
 

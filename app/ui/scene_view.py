@@ -11,14 +11,16 @@ import contextlib
 import functools
 import logging
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import viser
 
-from app.scene import Scene
-from app.shapes import RectShape
+from app.scene import Obstacle, Scene
+from app.shapes import Footprint, Shape
+from app.ui.solids import look_of
 
 if TYPE_CHECKING:
     import yourdfpy
@@ -67,6 +69,8 @@ TARGET_IMAGE_PX = 480
 # so they do not z-fight with each other.
 LIFT_HEAT_M = 0.001
 LIFT_GRID_M = 0.002
+LIFT_OUTLINE_M = 0.004
+"""The obstacles' footprint outlines: above the grid, under the paths."""
 LIFT_PATH_M = 0.006
 
 
@@ -319,20 +323,6 @@ def dash_segments(xz: np.ndarray, y: float, dash_m: float) -> np.ndarray:
     return np.concatenate(pieces).astype(np.float32)
 
 
-def box_edges(lo: tuple[float, float, float], hi: tuple[float, float, float]) -> np.ndarray:
-    """(12, 2, 3) edges of the axis-aligned box [lo, hi]."""
-    corners = np.array(
-        [
-            [(lo, hi)[a][0], (lo, hi)[b][1], (lo, hi)[c][2]]
-            for a in (0, 1)
-            for b in (0, 1)
-            for c in (0, 1)
-        ]
-    )
-    pairs = [(i, j) for i in range(8) for j in range(i + 1, 8) if bin(i ^ j).count("1") == 1]
-    return np.array([[corners[i], corners[j]] for i, j in pairs], dtype=np.float32)
-
-
 def grid_segments(scene: Scene) -> np.ndarray:
     """(nx+1 + nz+1, 2, 3) cell boundary lines of the working plane."""
     g = scene.grid
@@ -374,6 +364,15 @@ class SceneView:
     nodes: dict[str, Any] = field(default_factory=dict)
     """Scene handles by role ("heat" an image, "path" line segments, "start" a sphere,
     ...): one dict for removal on a scene switch, so the value type stays loose."""
+    footprints: tuple[Footprint, ...] = ()
+    """Each obstacle's section over the carry arm's slab (outlined in the plane); empty
+    when the planner could not say (no robot model)."""
+    on_obstacle_click: Callable[[int, viser.ClientHandle], None] | None = None
+    """Called with (obstacle index, tab) when an obstacle's solid is clicked."""
+    _drawn: list[tuple[Shape, tuple[bytes, ...] | None]] = field(default_factory=list)
+    _generation: int = 0
+    """Numbers the obstacles' scene nodes (see _draw_obstacle)."""
+    """What each obstacle's drawing shows, by index: only changed ones are sent again."""
 
     # ------------------------------------------------------------------ static content
 
@@ -383,29 +382,7 @@ class SceneView:
         s = self.scene
         g = s.grid
         (x0, x1), (z0, z1) = g.x_range, g.z_range
-        for r, o in enumerate(s.obstacles):
-            if not isinstance(o.shape, RectShape):
-                continue
-            xmin, zmin, xmax, zmax = o.shape.rect_m
-            depth = o.shape.depth_m
-            ymin, ymax = depth if depth is not None else (s.plane_y_m - 0.2, s.plane_y_m + 0.2)
-            col = obstacle_colour(r)
-            # Solid only behind the working plane, edges only in front of it: a full
-            # (even translucent) box would cover the plane the user clicks on.
-            y_cut = float(np.clip(s.plane_y_m + LIFT_HEAT_M, ymin, ymax))
-            if y_cut < ymax:
-                self.nodes[f"obstacle{r}"] = sc.add_box(
-                    f"/obstacles/{r}",
-                    color=col,
-                    dimensions=(xmax - xmin, ymax - y_cut, zmax - zmin),
-                    position=((xmin + xmax) / 2, (y_cut + ymax) / 2, (zmin + zmax) / 2),
-                )
-            self.nodes[f"edges{r}"] = sc.add_line_segments(
-                f"/obstacle_edges/{r}",
-                box_edges((xmin, ymin, zmin), (xmax, ymax, zmax)),
-                colors=(int(col[0] * 0.7), int(col[1] * 0.7), int(col[2] * 0.7)),
-                thickness=0.003,
-            )
+        self.show_obstacles(s.obstacles, self.footprints)
         outline = np.array([[x0, z0], [x1, z0], [x1, z1], [x0, z1], [x0, z0]], dtype=np.float64)
         self.nodes["outline"] = sc.add_line_segments(
             "/plane/outline",
@@ -439,7 +416,80 @@ class SceneView:
             "/plane/goal", radius=r_marker, color=GOAL_COLOUR, visible=False
         )
 
+    def show_obstacles(
+        self, obstacles: Sequence[Obstacle], footprints: Sequence[Footprint] = ()
+    ) -> None:
+        """Draw each obstacle as what it is (:mod:`app.ui.solids`) under its own frame
+        ``/obstacles/<r>`` (moved as a whole by :meth:`preview_move`), with its footprint
+        outlined in the plane; an obstacle drawn the same way already is not sent again."""
+        for r, o in enumerate(obstacles):
+            fp = footprints[r] if r < len(footprints) else None
+            key = (o.shape, None if fp is None else tuple(p.tobytes() for p in fp.pieces))
+            if r < len(self._drawn) and self._drawn[r] == key:
+                continue
+            self._draw_obstacle(r, o, fp)
+            if r < len(self._drawn):
+                self._drawn[r] = key
+            else:
+                self._drawn.append(key)
+        for r in range(len(obstacles), len(self._drawn)):
+            node = self.nodes.pop(f"obstacle{r}", None)
+            if node is not None:
+                node.remove()
+        del self._drawn[len(obstacles) :]
+
+    def _draw_obstacle(self, r: int, o: Obstacle, fp: Footprint | None) -> None:
+        sc = self.server.scene
+        y = self.scene.plane_y_m
+        old = self.nodes.pop(f"obstacle{r}", None)
+        if old is not None:
+            old.remove()
+        look = look_of(o.shape, fp, y, y + LIFT_HEAT_M, y - LIFT_OUTLINE_M)
+        col = obstacle_colour(r)
+        dark = (int(col[0] * 0.7), int(col[1] * 0.7), int(col[2] * 0.7))
+        # A new name for every drawing: viser 1.1.1 keeps pose messages sent to a node
+        # name (the frame moved by preview_move) and applies them to a later node of the
+        # same name, which then showed the redrawn obstacle moved twice.
+        self._generation += 1
+        root = f"/obstacles/{r}-{self._generation}"
+        self.nodes[f"obstacle{r}"] = sc.add_frame(root, show_axes=False)
+        solid: Any = None
+        if look.box is not None:
+            lo, hi = np.array(look.box[0]), np.array(look.box[1])
+            solid = sc.add_box(
+                f"{root}/solid", color=col, dimensions=tuple(hi - lo), position=tuple((lo + hi) / 2)
+            )
+        elif look.solid is not None:
+            solid = sc.add_mesh_simple(
+                f"{root}/solid",
+                look.solid.vertices,
+                look.solid.faces,
+                color=col,
+                flat_shading=True,
+                side="double",
+            )
+        if solid is not None and self.on_obstacle_click is not None:
+            on_click = self.on_obstacle_click
+            solid.on_click(lambda e, r=r: on_click(r, e.client))
+        if len(look.edges):
+            sc.add_line_segments(f"{root}/edges", look.edges, colors=dark, thickness=0.003)
+        if len(look.outline):
+            sc.add_line_segments(
+                f"{root}/footprint",
+                look.outline,
+                colors=(int(col[0] * 0.45), int(col[1] * 0.45), int(col[2] * 0.45)),
+                thickness=0.004,
+            )
+
+    def preview_move(self, r: int, dxz: tuple[float, float] | None) -> None:
+        """Show obstacle r moved by (dx, dz) metres in the plane while a handle is
+        dragged (None: back where it is); nothing is redrawn, its frame moves."""
+        node = self.nodes.get(f"obstacle{r}")
+        if node is not None:
+            node.position = (0.0, 0.0, 0.0) if dxz is None else (float(dxz[0]), 0.0, float(dxz[1]))
+
     def remove(self) -> None:
+        self._drawn.clear()
         for node in self.nodes.values():
             with contextlib.suppress(Exception):  # already gone with its parent
                 node.remove()

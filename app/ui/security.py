@@ -43,6 +43,15 @@ sends a matching Host header can too. No TLS. Plain HTTP GETs with no Origin (to
 navigation) are checked on Host only. The page must be opened on the server's own port:
 an SSH/port forward to a *different* local port is refused (Host/Origin port mismatch).
 
+3. **Upload cap** (:func:`limit_uploads`, called by the app after ``harden``). viser 1.1.1
+   buffers a file upload in memory, part by part, for as many bytes as the client says
+   it will send: there is no total cap, only one websocket message's (50 MiB). The
+   server-side handlers of ``FileTransferStartUpload`` and ``FileTransferPart`` are
+   wrapped: a transfer that declares more than the cap (or absurdly many parts, or
+   arrives while others are still in flight) is refused at its first message, before a
+   byte is buffered, and one whose parts add up to more than it declared is dropped at
+   the part that crosses the line.
+
 If a viser upgrade moves the internals this relies on, :func:`harden` raises
 :class:`ViserInternalsChanged` (and stops the server) instead of running unprotected;
 ``tests/test_security.py`` checks the same internals.
@@ -68,10 +77,12 @@ from websockets.http11 import Request, Response
 
 __all__ = [
     "LOOPBACK_HOSTS",
+    "MAX_UPLOADS_IN_FLIGHT",
     "REVIEWED_VISER_VERSION",
     "ShareTunnelDisabledError",
     "ViserInternalsChanged",
     "harden",
+    "limit_uploads",
 ]
 
 logger = logging.getLogger(__name__)
@@ -355,6 +366,127 @@ def harden(server: viser.ViserServer, *, allowed_hosts: Sequence[str] = ()) -> N
     logger.info(
         "viser server hardened: share tunnel off, Host/Origin allowed for %s",
         sorted(policy.host_values),
+    )
+
+
+# --------------------------------------------------------------------------------------
+# Upload cap
+# --------------------------------------------------------------------------------------
+
+MAX_UPLOADS_IN_FLIGHT = 2
+"""Transfers buffered at once, over every tab: a third waits its turn (refused, with a
+word), so no client can multiply the cap by starting many."""
+UPLOAD_PART_BYTES = 512 * 1024
+"""The part size viser 1.1.1's browser client sends (UploadButton.tsx, ``chunkSize``)."""
+UPLOAD_TOAST_PREFIX = "upload-"
+"""viser 1.1.1's browser shows an upload's progress in a notification with the id
+``"upload-" + transfer_uuid``; a refused transfer removes it (it would spin forever)."""
+
+UploadRefused = Callable[["viser.ClientHandle | None", str, str], None]
+"""Told (tab, uploaded file name, one-line reason) when a transfer is refused."""
+
+
+def _bound_handler(
+    ws: infra.WebsockServer, message_cls: type[Any], owner: object, name: str
+) -> Any:
+    """The one handler viser registered for ``message_cls``: ``owner.<name>``."""
+    handlers = ws._incoming_handlers.get(message_cls)
+    expected = getattr(owner, name, None)
+    if (
+        not isinstance(handlers, list)
+        or len(handlers) != 1
+        or getattr(handlers[0], "__func__", None) is not getattr(expected, "__func__", None)
+        or getattr(handlers[0], "__self__", None) is not owner
+    ):
+        _internals_changed(f"the {message_cls.__name__} handler is not GuiApi.{name}")
+    return handlers[0]
+
+
+def limit_uploads(server: viser.ViserServer, max_bytes: int, on_refused: UploadRefused) -> None:
+    """Refuse every upload to ``server`` of more than ``max_bytes`` (see the module
+    docstring, item 3). ``on_refused`` runs on viser's event loop: it must not block.
+
+    A refused browser upload gets an acknowledgement of every byte, so that its button
+    works again, and its progress notification is removed (``on_refused`` says why).
+
+    Raises:
+        ViserInternalsChanged: viser's upload handling moved (the server is not stopped:
+            the caller decides; without the cap an upload is unbounded).
+    """
+    ws = _websock_server(server)
+    gui = server.gui
+    states = getattr(gui, "_current_file_upload_states", None)
+    if not isinstance(states, dict):
+        _internals_changed("GuiApi._current_file_upload_states is not a dict")
+    start_inner = _bound_handler(
+        ws, viser._messages.FileTransferStartUpload, gui, "_handle_file_transfer_start"
+    )
+    part_inner = _bound_handler(
+        ws, viser._messages.FileTransferPart, gui, "_handle_file_transfer_part"
+    )
+    max_parts = -(-max_bytes // UPLOAD_PART_BYTES) + 1
+
+    def client_of(client_id: int) -> viser.ClientHandle | None:
+        return server.get_clients().get(client_id)
+
+    def start(client_id: int, message: Any) -> None:
+        size, parts = message.size_bytes, message.part_count
+        why = None
+        if size > max_bytes:
+            why = f"the file is {size:,} bytes; at most {max_bytes:,} bytes can be uploaded"
+        elif size < 0 or parts < 0 or parts > max(max_parts, 1) or (size > 0) != (parts > 0):
+            why = f"the transfer declares {parts} parts for {size:,} bytes"
+        elif len(states) >= MAX_UPLOADS_IN_FLIGHT:
+            why = "other uploads are still in progress; try again once they are done"
+        if why is None:
+            start_inner(client_id, message)
+            return
+        logger.warning(
+            "Refused upload of %r from client %s: %s", message.filename[:100], client_id, why
+        )
+        client = client_of(client_id)
+        _release_refused(client, message)
+        on_refused(client, message.filename, why)
+
+    def part(client_id: int, message: Any) -> None:
+        state = states.get(message.transfer_uuid)
+        if state is not None:
+            declared = min(int(state["total_bytes"]), max_bytes)
+            if int(state["transferred_bytes"]) + len(message.content) > declared:
+                states.pop(message.transfer_uuid, None)
+                why = f"its parts add up to more than the {declared:,} bytes it declared"
+                logger.warning(
+                    "Dropped upload of %r from client %s: %s",
+                    str(state["filename"])[:100],
+                    client_id,
+                    why,
+                )
+                on_refused(client_of(client_id), str(state["filename"]), why)
+                return
+        part_inner(client_id, message)
+
+    ws._incoming_handlers[viser._messages.FileTransferStartUpload] = [start]
+    ws._incoming_handlers[viser._messages.FileTransferPart] = [part]
+
+
+def _release_refused(
+    client: viser.ClientHandle | None, message: viser._messages.FileTransferStartUpload
+) -> None:
+    """Tell the tab its refused transfer is over: its upload button is disabled until
+    every byte is acknowledged, and its progress notification would stay."""
+    conn = getattr(client, "_websock_connection", None)
+    if conn is None or not hasattr(conn, "queue_message"):
+        return
+    conn.queue_message(
+        viser._messages.FileTransferPartAck(
+            source_component_uuid=message.source_component_uuid,
+            transfer_uuid=message.transfer_uuid,
+            transferred_bytes=message.size_bytes,
+            total_bytes=message.size_bytes,
+        )
+    )
+    conn.queue_message(
+        viser._messages.RemoveNotificationMessage(UPLOAD_TOAST_PREFIX + message.transfer_uuid)
     )
 
 
