@@ -1,6 +1,7 @@
 """A scripted viser client: a raw websocket that speaks viser 1.1.1's protocol like a tab.
 
-Used by tests/test_load.py and tests/test_faults.py. It connects with the server's own
+Used by tests/test_load.py, tests/test_faults.py, tests/test_editor.py and
+tests/test_upload.py. It connects with the server's own
 Origin (app/ui/security.py refuses any other), reads the replay, sends the first
 ``ViewerCameraMessage`` (viser registers a client, and runs GUI callbacks for it, only
 after that message), then keeps reading in a background task: the latest value of every
@@ -133,6 +134,8 @@ class ScriptedClient:
         """(title, body) of every NotificationShowMessage received, in order."""
         self.downloads: list[str] = []
         """Filenames of FileTransferStartDownload messages received."""
+        self.transfer: list[dict[str, Any]] = []
+        """Upload acknowledgements and notification removals received, in order."""
         self.update_times: dict[str, list[float]] = {}
         """GUI uuid -> time.perf_counter() of every GuiUpdateMessage received for it."""
         self.messages = 0
@@ -243,3 +246,5 @@ class ScriptedClient:
             self.notifications.append((m["props"]["title"], m["props"]["body"]))
         elif kind == "FileTransferStartDownload":
             self.downloads.append(m["filename"])
+        elif kind in ("FileTransferPartAck", "RemoveNotificationMessage"):
+            self.transfer.append(m)

@@ -374,9 +374,9 @@ class NarrowspaceApp:
                 self.editor.history.record(self.doc, doc)
             self.doc = doc
             self.scene = scene
+            self._request()  # first: the worker starts while the changes are drawn
             self.picking.show_endpoints()
             self.editor.after_edit(before)
-            self._request()
             return None
 
     def _passes_checks(self, scene: Scene) -> bool:

@@ -113,10 +113,13 @@ def corner_points(rect: tuple[float, float, float, float]) -> list[tuple[float, 
     return [(rect[ix], rect[iz]) for ix, iz in CORNERS]
 
 
-def free_square(scene: Scene, occupied: np.ndarray) -> list[float] | None:
+def free_square(
+    scene: Scene, occupied: np.ndarray, avoid: np.ndarray | None = None
+) -> list[float] | None:
     """``rect`` of a square of about NEW_RECT_FRACTION of the plane, on whole cells that
-    are free, one cell away from every obstacle, the start and the goal, as near the
-    plane's centre as there is room; None when there is no such room."""
+    are free, one cell away from every obstacle, the start, the goal and the ``avoid``
+    cells ((k, 2) cell indices: the current path), as near the plane's centre as there
+    is room; None when there is no such room."""
     g = scene.grid
     nx, nz = g.shape
     side = max(2, round(NEW_RECT_FRACTION * min(g.size_m) / min(g.dx, g.dz)))
@@ -125,6 +128,9 @@ def free_square(scene: Scene, occupied: np.ndarray) -> list[float] | None:
     bad = np.array(occupied, dtype=bool)
     for ep in (scene.start, scene.goal):
         bad[ep.cell_in(g)] = True
+    if avoid is not None and len(avoid):
+        cells = np.asarray(avoid, dtype=np.int64).reshape(-1, 2)
+        bad[cells[:, 0], cells[:, 1]] = True
     # One cell of room around: a cell is bad when any neighbour is.
     pad = np.pad(bad, 1)
     grown = np.zeros_like(bad)
@@ -157,8 +163,9 @@ def kind_of(o: Obstacle) -> str:
     )
 
 
-def describe(o: Obstacle) -> str:
-    """The folder's line about the selected obstacle: what it is, how it moves."""
+def describe(o: Obstacle, mesh_name: str | None = None) -> str:
+    """The folder's line about the selected obstacle: what it is, how it moves
+    (``mesh_name``: what to call a mesh's file, default its file name)."""
     shape = o.shape
     if isinstance(shape, RectShape):
         x0, z0, x1, z1 = shape.rect_m
@@ -168,9 +175,9 @@ def describe(o: Obstacle) -> str:
         )
     if isinstance(shape, PolygonShape):
         return f"polygon of {len(shape.vertices_m)} vertices: drag its handle to move it"
-    src = shape.source.replace("\\", "/").rsplit("/", 1)[-1]
+    src = mesh_name or shape.source.replace("\\", "/").rsplit("/", 1)[-1]
     scale = f", scale {shape.scale:g}" if shape.scale != 1.0 else ""
-    return f"mesh `{src}`{scale}: drag its handle to move it (its pose.xyz)"
+    return f"mesh from {src}{scale}: drag its handle to move it (its pose.xyz)"
 
 
 # ---------------------------------------------------------------------------- room
@@ -321,7 +328,12 @@ class Editor:
             h.info.content = (
                 "Pick an obstacle above, or click one in 3-D, to move or resize it."
                 if o is None
-                else describe(o)
+                else describe(
+                    o,
+                    app.upload.shown_name(o.shape.source)
+                    if isinstance(o.shape, MeshShape)
+                    else None,
+                )
             )
             for handle in (h.name, h.weight):
                 handle.visible = o is not None
@@ -480,11 +492,15 @@ class Editor:
         return self.app.edit(mutate, client)
 
     def add_rectangle(self, client: viser.ClientHandle | None = None) -> bool:
-        """A new rectangle on free cells near the plane's centre, selected."""
+        """A new rectangle on free cells near the plane's centre, off the current path,
+        selected. (It may still keep the arm from a cell it reached: its links sweep
+        more than the path's cells. Move it, or undo.)"""
         app = self.app
         with app._lock:
             scene = app.scene
-            rect = free_square(scene, app.planner.geometry(scene).occupied)
+            plan = app.outcome.plan if app.outcome is not None else None
+            path = plan.path_cells if plan is not None else None
+            rect = free_square(scene, app.planner.geometry(scene).occupied, path)
             if rect is None:
                 app.notify(
                     client, "No room", "no free square of the plane is left for a new rectangle"
@@ -730,6 +746,7 @@ class Editor:
             if drag is None:
                 return
             r, dx, dz = drag
+            self._dragged = True  # the handles are made anew, wherever they end up
             if math.hypot(dx, dz) < 10.0**-DIGITS:
                 self.sync()  # a click on the handle, no drag
                 return

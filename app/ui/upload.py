@@ -92,6 +92,8 @@ class Upload:
         self._lock = threading.Lock()
         """Guards the folder's creation and the file numbers (uploads may overlap)."""
         self._scene_roots: tuple[Path, ...] = ()
+        self._uploaded_as: dict[str, str] = {}
+        """Part file written here -> how the user knows it ("'box.stl', part 2")."""
 
     # ----------------------------------------------------------------- confinement
 
@@ -120,6 +122,11 @@ class Upload:
         if self._folder is None:
             return 0
         return sum(p.stat().st_size for p in self._folder.iterdir() if p.is_file())
+
+    def shown_name(self, source: str) -> str | None:
+        """What to call a mesh file in the panel: an uploaded part by the file it came
+        from (the server's own file name means nothing to the user), else None."""
+        return self._uploaded_as.get(source)
 
     def stop(self) -> None:
         """Remove the upload folder (the app is stopping)."""
@@ -224,6 +231,8 @@ class Upload:
                     "mesh": str(part_path),
                     "weight": 1.0,
                 }
+                part = f", {q.name}" if len(parts) > 1 else ""
+                self._uploaded_as[str(part_path)] = f"the upload {_shown(filename)}{part}"
                 if scale != 1.0:
                     entry["scale"] = scale
                 new.append(entry)
