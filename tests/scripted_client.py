@@ -122,6 +122,27 @@ def watch_problems(monkeypatch: Any) -> Iterator[Problems]:
         root.removeHandler(handler)
 
 
+async def until(predicate: Callable[[], bool], timeout: float, what: str) -> None:
+    """Poll ``predicate`` on the event loop until it holds; fail naming ``what``."""
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what}")
+        await asyncio.sleep(0.02)
+
+
+async def connected_tab(app: Any, name: str = "tab") -> ScriptedClient:
+    """A scripted tab of a running NarrowspaceApp, once the server has registered it."""
+    c = ScriptedClient(app.port, name)
+    await c.connect()
+    await until(
+        lambda: c.closed_error is None and len(app.server.get_clients()) >= 1,
+        10,
+        "a registered tab",
+    )
+    return c
+
+
 class ScriptedClient:
     """One tab. ``async with ScriptedClient(port) as c:`` connects and registers."""
 

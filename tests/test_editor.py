@@ -12,7 +12,6 @@ import asyncio
 import io
 import time
 import zipfile
-from collections.abc import Callable, Iterator
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -22,7 +21,7 @@ import pytest
 import viser
 import viser._messages as vm
 import yaml
-from scripted_client import Problems, ScriptedClient, watch_problems
+from scripted_client import ScriptedClient, connected_tab, until
 
 from app.scene import default_scene_path, parse_scene, parse_scene_text, read_scene_document
 from app.shapes import MeshShape
@@ -35,28 +34,8 @@ OUTER, INNER, BACK, CEILING, BOTTOM = range(5)
 
 
 @pytest.fixture
-def problems(monkeypatch: pytest.MonkeyPatch) -> Iterator[Problems]:
-    with watch_problems(monkeypatch) as p:
-        yield p
-
-
-@pytest.fixture(scope="module")
-def server_app(free_port: Callable[[], int]) -> Iterator[NarrowspaceApp]:
-    a = NarrowspaceApp(None, "127.0.0.1", free_port(), autoplay=False).start()
-    try:
-        assert a.wait_idle(60), "the first plan did not finish"
-        yield a
-    finally:
-        a.stop()
-
-
-@pytest.fixture
-def app(server_app: NarrowspaceApp) -> NarrowspaceApp:
-    """The module's server with the product box as in its file (no history)."""
-    assert server_app.switch_scene("product_box")
-    assert server_app.wait_idle(30)
-    server_app.notifications.clear()
-    return server_app
+def app(box_app: NarrowspaceApp) -> NarrowspaceApp:
+    return box_app
 
 
 def select(app: NarrowspaceApp, r: int) -> None:
@@ -74,21 +53,6 @@ def path_of(app: NarrowspaceApp) -> list[list[int]]:
         assert time.monotonic() < deadline, "the plan of the scene in force"
     assert app.outcome.plan is not None, app.outcome.error
     return app.outcome.plan.path_cells.tolist()
-
-
-async def until(predicate: Any, timeout: float, what: str) -> None:
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what}")
-        await asyncio.sleep(0.02)
-
-
-async def tab(app: NarrowspaceApp) -> ScriptedClient:
-    c = ScriptedClient(app.port, "tab")
-    await c.connect()
-    await until(lambda: len(app.server.get_clients()) >= 1, 10, "a registered client")
-    return c
 
 
 async def drag(c: ScriptedClient, gizmo: Any, to: np.ndarray, steps: int = 8) -> None:
@@ -207,7 +171,7 @@ def test_dragging_the_move_handle_moves_the_rectangle_replans_and_exports_it(app
     target = np.asarray(gizmo.position) + np.array([0.0, 0.0, -0.1])
 
     async def scenario() -> None:
-        c = await tab(app)
+        c = await connected_tab(app)
         try:
             await drag(c, gizmo, target)
             await until(lambda: app.scene.obstacles[OUTER].shape.rect_m != rect0, 10, "the move")
@@ -238,7 +202,7 @@ def test_dragging_a_corner_resizes_the_rectangle(app, problems):
     target = np.asarray(gizmo.position) + np.array([0.03, 0.0, -0.08])
 
     async def scenario() -> None:
-        c = await tab(app)
+        c = await connected_tab(app)
         try:
             await drag(c, gizmo, target)
             await until(lambda: app.scene.obstacles[INNER].shape.rect_m[2] != x1, 10, "the resize")
@@ -262,7 +226,7 @@ def test_a_drag_over_the_goal_is_refused_and_the_handles_snap_back(app, problems
     anchor = np.asarray(gizmo.position).copy()
 
     async def scenario() -> None:
-        c = await tab(app)
+        c = await connected_tab(app)
         try:
             await drag(c, gizmo, anchor + np.array([0.0, 0.0, 0.05]))
             await c.wait_for(
@@ -291,7 +255,7 @@ def test_a_release_without_a_move_changes_nothing(app):
     gizmo = app.editor._gizmos["move"]
 
     async def scenario() -> None:
-        c = await tab(app)
+        c = await connected_tab(app)
         try:
             await drag(c, gizmo, np.asarray(gizmo.position), steps=1)
             await until(lambda: app.editor._gizmos.get("move") is not gizmo, 10, "the release")
@@ -327,7 +291,7 @@ def test_undo_and_redo_step_through_every_change_of_the_document(app, problems):
     assert not app.editor.undo() and app.notifications[-1][0] == "Nothing to undo"
 
     async def scenario() -> None:
-        c = await tab(app)
+        c = await connected_tab(app)
         try:
             await c.send(vm.CommandTriggerMessage(h.redo_key._impl.uuid))
             await until(lambda: app.doc == doc1, 10, "Ctrl+Shift+Z")

@@ -10,10 +10,8 @@ from __future__ import annotations
 
 import asyncio
 import io
-import time
 import uuid
 import zipfile
-from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +19,7 @@ import pytest
 import trimesh
 import viser
 import viser._messages as vm
-from scripted_client import Problems, ScriptedClient, watch_problems
+from scripted_client import ScriptedClient, connected_tab, until
 
 from app.scene import parse_scene, read_scene_document
 from app.ui.app import NarrowspaceApp
@@ -38,27 +36,8 @@ CAD_GLB = Path(__file__).resolve().parents[1] / "scenes" / "cad_box" / "cad_box.
 
 
 @pytest.fixture
-def problems(monkeypatch: pytest.MonkeyPatch) -> Iterator[Problems]:
-    with watch_problems(monkeypatch) as p:
-        yield p
-
-
-@pytest.fixture(scope="module")
-def server_app(free_port: Callable[[], int]) -> Iterator[NarrowspaceApp]:
-    a = NarrowspaceApp(None, "127.0.0.1", free_port(), autoplay=False).start()
-    try:
-        assert a.wait_idle(60), "the first plan did not finish"
-        yield a
-    finally:
-        a.stop()
-
-
-@pytest.fixture
-def app(server_app: NarrowspaceApp) -> NarrowspaceApp:
-    assert server_app.switch_scene("product_box")
-    assert server_app.wait_idle(30)
-    server_app.notifications.clear()
-    return server_app
+def app(box_app: NarrowspaceApp) -> NarrowspaceApp:
+    return box_app
 
 
 def boxes_stl(*centres_mm: tuple[float, float, float], size=(50.0, 200.0, 100.0)) -> bytes:
@@ -77,14 +56,6 @@ TWO_BOXES = boxes_stl((100.0, 0.0, 950.0), (250.0, 0.0, 950.0))
 
 def unchanged(app: NarrowspaceApp, doc: dict[str, Any]) -> bool:
     return app.doc == doc and not app.editor.history.can_undo
-
-
-async def until(predicate: Any, timeout: float, what: str) -> None:
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what}")
-        await asyncio.sleep(0.02)
 
 
 # ------------------------------------------------------------------- good files
@@ -265,10 +236,8 @@ def test_a_file_sent_as_the_browser_sends_it_is_loaded(app, problems):
     cad = CAD_GLB.read_bytes()
 
     async def scenario() -> None:
-        c = ScriptedClient(app.port)
-        await c.connect()
+        c = await connected_tab(app)
         try:
-            await until(lambda: len(app.server.get_clients()) >= 1, 10, "the tab")
             await send_file(c, button_of(app), "box.stl", box)
             await until(lambda: len(app.scene.obstacles) == n + 1, 20, "the part")
             await c.wait_for(
@@ -296,10 +265,8 @@ def test_a_transfer_declared_too_big_is_refused_before_a_byte_is_kept(app, probl
     doc = app.doc
 
     async def scenario() -> None:
-        c = ScriptedClient(app.port)
-        await c.connect()
+        c = await connected_tab(app)
         try:
-            await until(lambda: len(app.server.get_clients()) >= 1, 10, "the tab")
             size = MAX_UPLOAD_BYTES + 1
             tid = str(uuid.uuid4())
             parts = -(-size // UPLOAD_PART_BYTES)
@@ -339,10 +306,8 @@ def test_a_client_that_sends_more_than_it_declared_is_dropped_at_that_part(app, 
     doc = app.doc
 
     async def scenario() -> None:
-        c = ScriptedClient(app.port)
-        await c.connect()
+        c = await connected_tab(app)
         try:
-            await until(lambda: len(app.server.get_clients()) >= 1, 10, "the tab")
             tid = await send_file(
                 c, button_of(app), "liar.stl", b"", declared=1000, parts=[b"x" * 600, b"x" * 600]
             )
@@ -365,10 +330,8 @@ def test_a_client_that_sends_more_than_it_declared_is_dropped_at_that_part(app, 
 
 def test_transfers_in_flight_are_capped_and_a_lie_about_parts_is_refused(app, problems):
     async def scenario() -> None:
-        c = ScriptedClient(app.port)
-        await c.connect()
+        c = await connected_tab(app)
         try:
-            await until(lambda: len(app.server.get_clients()) >= 1, 10, "the tab")
             b = button_of(app)
             started = [str(uuid.uuid4()) for _ in range(MAX_UPLOADS_IN_FLIGHT)]
             for tid in started:  # started, never finished

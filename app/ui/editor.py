@@ -432,17 +432,9 @@ class Editor:
         self.app._sync_controls()  # the Weights folder's slider shows it too
 
     def _on_rect(self, k: int, v: Any, client: viser.ClientHandle | None) -> None:
-        key, r = self._entry_key(), self.selected
-        if key is None or r is None or not isinstance(self.app.scene.obstacles[r].shape, RectShape):
-            return
-        value = _m(_finite(v))
-
-        def mutate(d: dict[str, Any]) -> None:
-            rect = list(d["obstacles"][r]["rect"])
-            rect[k] = value
-            d["obstacles"][r]["rect"] = rect
-
-        self._edit(f"{key}.rect[{k}]", v, client, mutate)
+        r = self.selected
+        if r is not None and isinstance(self.app.scene.obstacles[r].shape, RectShape):
+            self._set_number("rect", k, v, client)
 
     def _on_bounded(self, v: Any, client: viser.ClientHandle | None) -> None:
         r = self.selected
@@ -462,20 +454,23 @@ class Editor:
         self.app.edit(mutate, client)
 
     def _on_depth(self, k: int, v: Any, client: viser.ClientHandle | None) -> None:
-        key, r = self._entry_key(), self.selected
-        if key is None or r is None:
-            return
-        shape = self.app.scene.obstacles[r].shape
-        if isinstance(shape, MeshShape) or shape.depth_m is None:
-            return
+        r = self.selected
+        shape = None if r is None else self.app.scene.obstacles[r].shape
+        if shape is not None and not isinstance(shape, MeshShape) and shape.depth_m is not None:
+            self._set_number("depth", k, v, client)
+
+    def _set_number(self, field: str, k: int, v: Any, client: viser.ClientHandle | None) -> None:
+        """Number k of the selected obstacle's list ``field`` (``rect``, ``depth``)."""
+        r = self.selected
+        assert r is not None
         value = _m(_finite(v))
 
         def mutate(d: dict[str, Any]) -> None:
-            depth = list(d["obstacles"][r]["depth"])
-            depth[k] = value
-            d["obstacles"][r]["depth"] = depth
+            values = list(d["obstacles"][r][field])
+            values[k] = value
+            d["obstacles"][r][field] = values
 
-        self._edit(f"{key}.depth[{k}]", v, client, mutate)
+        self._edit(f"obstacles[{r}].{field}[{k}]", v, client, mutate)
 
     def move(self, r: int, dx: float, dz: float, client: viser.ClientHandle | None = None) -> bool:
         """Move obstacle r by (dx, dz) metres in the plane (its move handle's drag)."""
