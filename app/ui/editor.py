@@ -192,8 +192,8 @@ class Editor:
         self.selected: int | None = None
         """Index of the obstacle being edited, or None."""
         self._selected_name: str | None = None
-        """Its name when selected: a drag that ends after another tab renamed or
-        deleted it does nothing."""
+        """Its name: the selection follows it when another tab deletes an obstacle
+        before it (the indices shift)."""
         self._gizmos: dict[str, Any] = {}
         """"move", "corner0" ... "corner3": the transform controls of the selection."""
         self._anchors: dict[str, np.ndarray] = {}
@@ -203,6 +203,7 @@ class Editor:
         self._dragged = False
         """A handle was released: the handles are made anew (see _make_gizmos)."""
         self._generation = 0
+        """Numbers the handles' scene nodes (a new name for each, see _make_gizmos)."""
         self._preview: Any = None
         """The outline of a rectangle being resized, while its corner is dragged."""
         self._queue = concurrent.futures.ThreadPoolExecutor(
@@ -265,7 +266,7 @@ class Editor:
         return self.app.handles.editor
 
     def stop(self) -> None:
-        self._queue.shutdown(wait=False, cancel_futures=True)
+        self._queue.shutdown(wait=True, cancel_futures=True)
 
     # ------------------------------------------------------------------ selection
 

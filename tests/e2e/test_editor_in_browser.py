@@ -144,10 +144,14 @@ def test_dragging_an_obstacle_moves_it_replans_exports_it_and_ctrl_z_undoes_it(a
     face_plane(app, client)
     open_editor_and_select(app, page, OUTER)
     anchor = app.editor._anchors["move"]
-    start = find_square(page, client, app.editor._gizmos["move"], "editor_selected")
+    gizmo = app.editor._gizmos["move"]
+    start = find_square(page, client, gizmo, "editor_selected")
     scale = px_per_m(page, client, anchor)
     mouse_drag(page, start, (0.0, 0.1 * scale))  # screen down = -z
     wait_for(lambda: app.scene.obstacles[OUTER].shape.rect_m != rect0, 10, "the move")
+    # Where the browser last put the handle: in the plane's y (the y arrow is off).
+    assert gizmo.position[1] == pytest.approx(anchor[1], abs=1e-6)
+    assert gizmo.position[2] == pytest.approx(anchor[2] - 0.1, abs=0.01)
     x0, z0, x1, z1 = app.scene.obstacles[OUTER].shape.rect_m
     assert z0 - rect0[1] == pytest.approx(-0.1, abs=0.01)
     assert z1 - z0 == pytest.approx(rect0[3] - rect0[1], abs=1e-6)  # moved, not resized
@@ -175,10 +179,12 @@ def test_dragging_a_corner_square_resizes_the_rectangle(app, page):
     face_plane(app, client)
     open_editor_and_select(app, page, INNER)
     anchor = app.editor._anchors["corner2"]  # upper right
-    start = find_square(page, client, app.editor._gizmos["corner2"], "editor_corner")
+    gizmo = app.editor._gizmos["corner2"]
+    start = find_square(page, client, gizmo, "editor_corner")
     scale = px_per_m(page, client, anchor)
     mouse_drag(page, start, (0.04 * scale, 0.08 * scale))  # right and down
     wait_for(lambda: app.scene.obstacles[INNER].shape.rect_m[2] != x1, 10, "the resize")
+    assert gizmo.position[1] == pytest.approx(anchor[1], abs=1e-6)
     nx0, nz0, nx1, nz1 = app.scene.obstacles[INNER].shape.rect_m
     assert (nx0, nz0) == pytest.approx((x0, z0))  # the opposite corner stays
     assert nx1 - x1 == pytest.approx(0.04, abs=0.01)
