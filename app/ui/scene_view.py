@@ -20,7 +20,7 @@ import viser
 
 from app.scene import Obstacle, Scene
 from app.shapes import Footprint, Shape
-from app.ui.solids import look_of
+from app.ui.solids import box_edges, look_of
 
 if TYPE_CHECKING:
     import yourdfpy
