@@ -413,6 +413,76 @@ def walk(w: Walk, gate: threading.Event) -> None:
         gui_row(page, "Arm slab").locator("input[type=checkbox]").first.click()
         wait_for(lambda: "slab" not in app.view.nodes, 10, "the slab hidden")
 
+    def editor() -> None:
+        from app.ui import controls
+
+        w.scroll_to("Editor")
+        if not gui_row(page, "Obstacle").first.is_visible():
+            page.get_by_text("Editor", exact=True).first.click()
+        w.camera("Face the plane")
+        w.choose("Obstacle", controls.obstacle_option(0, app.scene.obstacles[0].name))
+        wait_for(lambda: app.editor.selected == 0, 10, "obstacle 1 selected")
+        w.shot("editor_selected", "Editor: the outer front side selected, its handles drawn")
+        rect0 = app.scene.obstacles[0].shape.rect_m
+        w.type_into("z max (m)", f"{rect0[3] - 0.05:.3f}")
+        wait_for(lambda: app.scene.obstacles[0].shape.rect_m != rect0, 10, "the typed edit")
+        w.idle()
+        got = app.scene.obstacles[0].shape.rect_m[3]
+        w.check(abs(got - (rect0[3] - 0.05)) < 1e-6, f"z max typed: {rect0[3]:.3f} -> {got:.3f}")
+        w.shot("editor_typed", "the outer front side 5 cm lower, the path replanned")
+        w.button("Undo").click()
+        wait_for(lambda: app.scene.obstacles[0].shape.rect_m == rect0, 10, "undo")
+        w.check(True, "Undo puts the rectangle back")
+        w.button("Redo").click()
+        wait_for(lambda: app.scene.obstacles[0].shape.rect_m != rect0, 10, "redo")
+        w.check(True, "Redo moves it again")
+        page.keyboard.press("Control+z")
+        wait_for(lambda: app.scene.obstacles[0].shape.rect_m == rect0, 10, "Ctrl+Z")
+        w.check(True, "Ctrl+Z undoes")
+        w.idle()
+        # An x max left of x min is refused and the rectangle stays.
+        w.type_into("x max (m)", f"{rect0[0] - 0.05:.3f}")
+        refused = w.toast("Change refused")
+        w.check(refused, f"x max < x min: 'Change refused' ({app.notifications[-1][1]!r})")
+        w.check(app.scene.obstacles[0].shape.rect_m == rect0, "the rectangle is unchanged")
+        w.shot("editor_refused", "the refusal, and the number box back at the old value")
+        w.close_toasts()
+        n = len(app.scene.obstacles)
+        w.button("Add rectangle").click()
+        wait_for(lambda: len(app.scene.obstacles) == n + 1, 10, "a rectangle added")
+        w.idle()
+        w.shot("editor_added", "Add rectangle: a new obstacle on free cells, selected")
+        w.button("Delete obstacle").click()
+        wait_for(lambda: len(app.scene.obstacles) == n, 10, "the rectangle deleted")
+        w.idle()
+        w.check(True, "Add rectangle then Delete obstacle")
+        import tempfile
+
+        import trimesh
+
+        block = trimesh.creation.box(extents=(60.0, 200.0, 80.0))  # millimetres
+        x0, x1 = app.scene.grid.x_range
+        z1 = app.scene.grid.z_range[1]
+        block.apply_translation((1000 * (x0 + 0.1 * (x1 - x0)), 0.0, 1000 * z1 - 60.0))
+        path = Path(tempfile.mkdtemp()) / "bracket.stl"
+        path.write_bytes(block.export(file_type="stl"))
+        with page.expect_file_chooser() as chooser:
+            w.button("Load mesh").click()
+        chooser.value.set_files(str(path))
+        wait_for(lambda: len(app.scene.obstacles) == n + 1, 20, "the mesh on the server")
+        w.check(w.toast("Mesh loaded"), "Load mesh: 'Mesh loaded'")
+        w.idle()
+        w.camera("From the front")
+        w.shot("editor_mesh", "Load mesh: an STL bracket drawn as a mesh, planned around")
+        with page.expect_download(timeout=15_000) as info:
+            w.button("Export scene").click()
+        name = info.value.suggested_filename
+        w.check(name.endswith(".zip"), f"Export scene with a mesh obstacle -> {name}")
+        w.button("Undo").click()
+        wait_for(lambda: len(app.scene.obstacles) == n, 10, "the mesh undone")
+        w.idle()
+        page.get_by_text("Editor", exact=True).first.click()  # fold it again
+
     def downloads() -> None:
         w.scroll_to("Export")
         for button, ext in (("Export trajectory", "json"), ("Export scene", "yaml")):
@@ -435,6 +505,7 @@ def walk(w: Walk, gate: threading.Event) -> None:
     w.step("playback", playback)
     w.step("the 3-D check", check_3d)
     w.step("scenes", scenes)
+    w.step("the editor", editor)
     w.step("downloads", downloads)
 
 

@@ -339,6 +339,24 @@ def test_add_rectangle_then_delete_it_rebuilds_the_weights_and_labels(app):
     path_of(app)
 
 
+def test_an_added_rectangle_leaves_the_current_motion_clear(app):
+    """The nearest-centre free square blocks the arm on the way to the default goal (its
+    forearm sweeps over it); Add rectangle passes it over for one the motion clears, and
+    the replan still reaches the goal along the same cells."""
+    from app.ui.editor import free_square
+
+    before = path_of(app)
+    plan = app.outcome.plan
+    occupied = app.planner.geometry(app.scene).occupied
+    nearest = free_square(app.scene, occupied, plan.path_cells)
+    assert not app.editor._motion_clears(plan.trajectory, nearest)  # the case this is for
+    assert app.editor.add_rectangle()
+    added = app.scene.obstacles[-1].shape.rect_m
+    assert list(added) != nearest
+    assert app.editor._motion_clears(plan.trajectory, list(added))
+    assert path_of(app) == before
+
+
 def test_rename_follows_the_selection_and_a_taken_name_is_refused(app):
     h = app.handles.editor
     select(app, OUTER)

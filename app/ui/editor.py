@@ -37,15 +37,16 @@ from __future__ import annotations
 import concurrent.futures
 import copy
 import functools
+import itertools
 import logging
 import math
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from app.shapes import MeshShape, PolygonShape, RectShape
+from app.shapes import Footprint, MeshShape, PolygonShape, RectShape
 from app.ui import controls
 from app.ui.history import History
 from app.ui.solids import xz_bounds
@@ -54,6 +55,7 @@ if TYPE_CHECKING:
     import viser
 
     from app.scene import Obstacle, Scene
+    from app.trajectory import Trajectory
     from app.ui.app import NarrowspaceApp
 
 logger = logging.getLogger(__name__)
@@ -69,6 +71,8 @@ NEW_RECT_FRACTION = 0.08
 cells)."""
 NEW_RECT_DEPTH_M = 0.3
 """An added rectangle's depth either side of the plane (as the product box's walls)."""
+ADD_TRIES = 64
+"""Squares tried by *Add rectangle* against the current motion (a few ms each)."""
 DIGITS = 6
 """Metres are written with this many decimals (a micrometre): edited files stay tidy."""
 CORNERS = ((0, 1), (2, 1), (2, 3), (0, 3))
@@ -120,11 +124,18 @@ def free_square(
     are free, one cell away from every obstacle, the start, the goal and the ``avoid``
     cells ((k, 2) cell indices: the current path), as near the plane's centre as there
     is room; None when there is no such room."""
+    return next(free_squares(scene, occupied, avoid), None)
+
+
+def free_squares(
+    scene: Scene, occupied: np.ndarray, avoid: np.ndarray | None = None
+) -> Iterator[list[float]]:
+    """Every such square (see :func:`free_square`), nearest the plane's centre first."""
     g = scene.grid
     nx, nz = g.shape
     side = max(2, round(NEW_RECT_FRACTION * min(g.size_m) / min(g.dx, g.dz)))
     if side + 2 > min(nx, nz):
-        return None
+        return
     bad = np.array(occupied, dtype=bool)
     for ep in (scene.start, scene.goal):
         bad[ep.cell_in(g)] = True
@@ -140,17 +151,15 @@ def free_square(
     s = np.pad(np.cumsum(np.cumsum(grown, axis=0), axis=1), ((1, 0), (1, 0)))
     window = s[side:, side:] - s[:-side, side:] - s[side:, :-side] + s[:-side, :-side]
     ok = np.argwhere(window == 0)
-    if len(ok) == 0:
-        return None
     centre = (np.array([nx, nz]) - side) / 2
-    i, j = ok[np.argmin(np.abs(ok - centre).sum(axis=1))]
     (x0, _), (z0, _) = g.x_range, g.z_range
-    return [
-        _m(x0 + i * g.dx),
-        _m(z0 + j * g.dz),
-        _m(x0 + (i + side) * g.dx),
-        _m(z0 + (j + side) * g.dz),
-    ]
+    for i, j in ok[np.argsort(np.abs(ok - centre).sum(axis=1), kind="stable")]:
+        yield [
+            _m(x0 + i * g.dx),
+            _m(z0 + j * g.dz),
+            _m(x0 + (i + side) * g.dx),
+            _m(z0 + (j + side) * g.dz),
+        ]
 
 
 def kind_of(o: Obstacle) -> str:
@@ -489,14 +498,25 @@ class Editor:
 
     def add_rectangle(self, client: viser.ClientHandle | None = None) -> bool:
         """A new rectangle on free cells near the plane's centre, off the current path,
-        selected. (It may still keep the arm from a cell it reached: its links sweep
-        more than the path's cells. Move it, or undo.)"""
+        selected. Of the first ADD_TRIES such squares, the nearest the centre that the
+        arm's current motion clears by the margin (its links sweep more than the path's
+        cells): adding one leaves the motion as it was. With none of them clear, the
+        nearest; the replan then says what it blocks. Move it, or undo."""
         app = self.app
         with app._lock:
             scene = app.scene
             plan = app.outcome.plan if app.outcome is not None else None
             path = plan.path_cells if plan is not None else None
-            rect = free_square(scene, app.planner.geometry(scene).occupied, path)
+            candidates = list(
+                itertools.islice(
+                    free_squares(scene, app.planner.geometry(scene).occupied, path), ADD_TRIES
+                )
+            )
+            traj = plan.trajectory if plan is not None and plan.scene == scene else None
+            rect = next(
+                (r for r in candidates if traj is None or self._motion_clears(traj, r)),
+                candidates[0] if candidates else None,
+            )
             if rect is None:
                 app.notify(
                     client, "No room", "no free square of the plane is left for a new rectangle"
@@ -516,6 +536,20 @@ class Editor:
                 return False
             self.select(len(app.scene.obstacles) - 1, client)
             return True
+
+    def _motion_clears(self, traj: Trajectory, rect: list[float]) -> bool:
+        """Whether the arm's motion ``traj`` clears a new rectangle ``rect`` (of the
+        default depth) by the scene's margin, in the in-plane model."""
+        from app.collision import collision_model, swept_clearance
+
+        scene = self.app.scene
+        x0, z0, x1, z1 = rect
+        square = np.array([[x0, z0], [x1, z0], [x1, z1], [x0, z1]])
+        fp = Footprint(pieces=(square,), y_range_m=self._default_depth(), axis_aligned=(True,))
+        model = collision_model(self.app.planner.robot, scene.plane_y_m, [fp], ["new"])
+        margin = scene.search.arm_margin_m
+        sweep = swept_clearance(model, traj.positions, stop_below=margin)
+        return sweep.min_clearance_m >= margin
 
     def delete(self, client: viser.ClientHandle | None = None) -> bool:
         """Remove the selected obstacle."""
