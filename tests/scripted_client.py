@@ -159,6 +159,8 @@ class ScriptedClient:
         """Upload acknowledgements and notification removals received, in order."""
         self.update_times: dict[str, list[float]] = {}
         """GUI uuid -> time.perf_counter() of every GuiUpdateMessage received for it."""
+        self.lights: list[tuple[bool, bool]] = []
+        """(enabled, cast_shadow) of every EnableLightsMessage received, in order."""
         self.messages = 0
         self._ws: websockets.asyncio.client.ClientConnection | None = None
         self._reader: asyncio.Task[None] | None = None
@@ -265,6 +267,8 @@ class ScriptedClient:
                 state["value"] = m["value"]
         elif kind == "NotificationShowMessage":
             self.notifications.append((m["props"]["title"], m["props"]["body"]))
+        elif kind == "EnableLightsMessage":
+            self.lights.append((m["enabled"], m["cast_shadow"]))
         elif kind == "FileTransferStartDownload":
             self.downloads.append(m["filename"])
         elif kind in ("FileTransferPartAck", "RemoveNotificationMessage"):

@@ -4,10 +4,12 @@ time, the closest pair during playback); a refused motion is never played or exp
 
 from __future__ import annotations
 
+import asyncio
 import dataclasses
 
 import numpy as np
 import pytest
+from scripted_client import connected_tab
 from test_ui_server import start_app
 
 from app.certify import Certifier
@@ -99,6 +101,24 @@ def test_the_arm_slab_is_drawn_on_demand(app):
     assert pts[:, 1].min() == pytest.approx(y0) and pts[:, 1].max() == pytest.approx(y1)
     app.handles.show_slab.value = False
     assert "slab" not in app.view.nodes
+
+
+def test_shadows_start_off_for_every_tab_and_view_turns_them_on(app):
+    """A new tab gets the lights without shadows (software rendering pays for them in
+    every frame); View > Shadows sends them on to every tab, and off again."""
+
+    async def walk() -> None:
+        tab = await connected_tab(app)
+        try:
+            assert tab.lights and tab.lights[-1] == (True, False)
+            app.handles.shadows.value = True
+            await tab.wait_for(lambda: tab.lights[-1] == (True, True), 10, "shadows on")
+            app.handles.shadows.value = False
+            await tab.wait_for(lambda: tab.lights[-1] == (True, False), 10, "shadows off")
+        finally:
+            await tab.close()
+
+    asyncio.run(walk())
 
 
 def test_a_motion_the_3d_check_refuses_is_not_played_or_exported(free_port, monkeypatch):

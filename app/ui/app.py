@@ -210,6 +210,10 @@ class NarrowspaceApp:
             show_share_button=False, control_width="medium", brand_color=(31, 95, 168)
         )
         server.scene.set_up_direction("+z")
+        # Shadows off (View > Shadows): with software rendering (no GPU, headless
+        # Chromium) they make each frame about 1.7x as long, and GUI updates that come
+        # with a 3-D change wait for those frames.
+        server.scene.configure_default_lights(cast_shadow=False)
         self._set_initial_camera()
         with server.atomic():
             urdf_vis = add_robot(server, self._urdf) if self._urdf is not None else None
@@ -764,6 +768,7 @@ class NarrowspaceApp:
         on(h.show_pinned, lambda v, c: self._with_atomic(self.results.redraw_pinned))
         on(h.show_closest, lambda v, c: self._with_atomic(self.playback.show_closest))
         on(h.show_slab, lambda v, c: self._with_atomic(self._redraw_slab))
+        on(h.shadows, lambda v, c: self.server.scene.configure_default_lights(cast_shadow=bool(v)))
 
     def _redraw_slab(self) -> None:
         assert self.view is not None and self.handles is not None

@@ -221,6 +221,7 @@ class Handles:
     show_pinned: viser.GuiCheckboxHandle
     show_closest: viser.GuiCheckboxHandle
     show_slab: viser.GuiCheckboxHandle
+    shadows: viser.GuiCheckboxHandle
 
 
 def set_value(handle: viser.GuiInputHandle[T], value: T) -> None:
@@ -609,6 +610,12 @@ def build(
             hint="the y range the carry arm occupies along the rail: obstacles are cut "
             "over it into what blocks the plane",
         )
+        shadows = gui.add_checkbox(
+            "Shadows",
+            initial_value=False,
+            hint="the lights cast shadows; off by default: without a GPU every frame "
+            "with them takes about 1.7x as long, and the panel waits for the frames",
+        )
     return Handles(
         title=title,
         scene=scene_dd,
@@ -645,6 +652,7 @@ def build(
         show_pinned=show_pinned,
         show_closest=show_closest,
         show_slab=show_slab,
+        shadows=shadows,
     )
 
 
