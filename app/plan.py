@@ -14,7 +14,7 @@ import functools
 import threading
 import time
 from collections import OrderedDict
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any, TypeVar
 
@@ -36,6 +36,7 @@ if TYPE_CHECKING:
     from app.trajectory import Trajectory
 
 _T = TypeVar("_T")
+_K = TypeVar("_K", bound=Hashable)
 
 
 @dataclass(frozen=True)
@@ -239,6 +240,19 @@ def _field_key(scene: Scene) -> Scene:
     )
 
 
+def _motion_key(scene: Scene) -> Scene:
+    """... and a timed motion along a given path (the exact endpoints, the trajectory
+    spec and the margin, besides the geometry; not the cost: a weight change that keeps
+    the path keeps its motion)."""
+    return replace(
+        _geometry_key(scene),
+        start=scene.start,
+        goal=scene.goal,
+        search=SearchSpec(arm_margin_m=scene.search.arm_margin_m),
+        trajectory=scene.trajectory,
+    )
+
+
 def _cost_to_go_key(scene: Scene) -> Scene:
     """... and a goal-rooted cost-to-go (the goal and the connectivity as well)."""
     return replace(
@@ -263,6 +277,9 @@ class Planner:
         self._fields: OrderedDict[Scene, tuple[costmod.CostField, np.ndarray, np.ndarray]] = (
             OrderedDict()
         )
+        self._motions: OrderedDict[tuple[Scene, bytes], tuple[Trajectory, tuple[float, float]]] = (
+            OrderedDict()
+        )
         self._last_ctg_key: Scene | None = None
         self._size = cache_size
 
@@ -278,8 +295,8 @@ class Planner:
 
     def _cached(
         self,
-        store: OrderedDict[Scene, _T],
-        key: Scene,
+        store: OrderedDict[_K, _T],
+        key: _K,
         make: Callable[[], _T],
         size: int | None = None,
     ) -> _T:
@@ -619,7 +636,16 @@ class Planner:
         self, scene: Scene, result: SearchResult
     ) -> tuple[Trajectory, tuple[float, float]]:
         """The trajectory along a search's path, through the requested endpoints when
-        that motion holds the margin, else through the cells' centres."""
+        that motion holds the margin, else through the cells' centres. Cached by the
+        path: a replan that finds the same cells (most weight changes) reuses the
+        motion, and the app's playback goes on."""
+        path = np.ascontiguousarray(result.path, dtype=np.int64)
+        key = (_motion_key(scene), path.tobytes() + bytes(str(path.shape), "ascii"))
+        return self._cached(self._motions, key, lambda: self._time_motion(scene, result))
+
+    def _time_motion(
+        self, scene: Scene, result: SearchResult
+    ) -> tuple[Trajectory, tuple[float, float]]:
         from app.trajectory import build_trajectory
 
         model = self.collision_model(scene)

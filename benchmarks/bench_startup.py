@@ -64,6 +64,10 @@ def time_serve(cache: str) -> tuple[float, float]:
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
         text=True,
+        # Ctrl-C must reach it as a KeyboardInterrupt even when this benchmark runs as a
+        # background job (the shell then starts it with SIGINT ignored, and Python keeps
+        # an ignored SIGINT ignored).
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     try:
         page = None

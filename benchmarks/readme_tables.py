@@ -101,9 +101,15 @@ if start.exists():
 browser = Path("docs/bench/browser.json")
 if browser.exists():
     print()
-    print("| grid | arm | key press → Result panel, median (target) | p95 |")
-    print("|---|---|---:|---:|")
+    print(
+        "| grid | arm | key press → Result panel, median (target) | p95 | the server has it "
+        "| published | arrived in the page |"
+    )
+    print("|---|---|---:|---:|---:|---:|---:|")
     for x in json.loads(browser.read_text()):
         t = {20: " (≤ 150)", 200: " (≤ 250)"}.get(x["n"], "")
         arm = "playing" if x["playing"] else "resting"
-        print(f"| {x['n']}² | {arm} | {x['median_ms']:.0f} ms{t} | {x['p95_ms']:.0f} ms |")
+        print(
+            f"| {x['n']}² | {arm} | {x['median_ms']:.0f} ms{t} | {x['p95_ms']:.0f} ms "
+            f"| {x['server_ms']:.0f} ms | {x['published_ms']:.0f} ms | {x['arrived_ms']:.0f} ms |"
+        )

@@ -75,8 +75,10 @@ SLOW_FIRST_PLAN_S = 2.0
 """A first plan slower than this gets a word on why (numba compiling, on a first run)."""
 FIRST_PLAN_WAIT_S = 600.0
 """serve() reports the first plan's time if it comes within this (it always should)."""
+SIGNAL_POLL_S = 0.25
+"""How often the main thread of ``serve`` wakes to take a Ctrl-C, seconds."""
 COMPILING_NOTE = (
-    "compiling the planner's kernels (first run only, about 10 s on 2 cores; numba "
+    "compiling the planner's kernels (first run only, about 12 s on 2 cores; numba "
     "caches them for every later start)..."
 )
 
@@ -1049,14 +1051,20 @@ def serve(
         app.start()
         print(f"narrowspace: open {app.url}  (Ctrl-C to stop)", flush=True)
         if app.compiling:
-            print("narrowspace: first run: compiling the planner (about 10 s)...", flush=True)
-        if app.first_published.wait(FIRST_PLAN_WAIT_S):
+            print("narrowspace: first run: compiling the planner (about 12 s)...", flush=True)
+        # Short waits: Ctrl-C's SIGINT may land on another thread, and then only the
+        # main thread's next return to Python raises KeyboardInterrupt (a long sleep or
+        # wait would keep it asleep).
+        deadline = t0 + FIRST_PLAN_WAIT_S
+        while not app.first_published.wait(SIGNAL_POLL_S) and time.perf_counter() < deadline:
+            pass
+        if app.first_published.is_set():
             print(
                 f"narrowspace: first plan shown ({time.perf_counter() - t0:.1f} s after start)",
                 flush=True,
             )
         while True:
-            time.sleep(3600)
+            time.sleep(SIGNAL_POLL_S)
     except KeyboardInterrupt:
         pass
     finally:
