@@ -91,6 +91,13 @@ class Reading:
     again (implementations without a closed check). Only matters when h is not
     consistent: epsilon > 1, the ``C`` heuristics, or ``unscaled`` on a field with a G
     below 1 (the empirical zeros)."""
+    lazy: bool = False
+    """True: a popped entry is expanded, with its own g, unless its cell was already
+    expanded with a smaller g; a cell pushed twice before its first expansion can then
+    be expanded from its older entry first (when float rounding makes both entries'
+    f equal and FIFO ties pop the older), and again from the newer one. networkx's
+    astar_path checks staleness only for explored nodes, so it does this. False: an
+    entry whose g is no longer the cell's best is skipped."""
     steps: Steps = "expanded"
     """What a "step" is: ``expanded`` cells taken off the open list and expanded, goal
     included; ``generated`` entries pushed onto the open list, start included;
@@ -108,6 +115,10 @@ class Reading:
             raise ValueError(f"reading {self.name}: connectivity must be 4 or 8")
         if self.ties not in _TIES:
             raise ValueError(f"reading {self.name}: unknown ties {self.ties!r}")
+        if self.lazy and not self.reopen:
+            raise ValueError(
+                f"reading {self.name}: lazy needs reopen (an expanded cell may be expanded again)"
+            )
         if self.g == "entered" and self.reopen:
             # A smaller G alone is not a shorter path: reopening on it can re-parent a
             # cell to one of its own descendants, and the parent links form a cycle.
@@ -156,6 +167,7 @@ READINGS: tuple[Reading, ...] = (
         heuristic="unscaled",
         ties="fifo",
         reopen=True,
+        lazy=True,
     ),
     Reading(
         "redblob",
@@ -288,7 +300,9 @@ _FOUND, _NO_PATH, _HEAP_FULL = 0, 1, 2
 
 
 @nb.njit(cache=True)
-def _kernel(cost, W, start, goal, conn8, eps, hk, slack, entered, tie, reopen, parent, hf, hn, hg):
+def _kernel(
+    cost, W, start, goal, conn8, eps, hk, slack, entered, tie, reopen, lazy, parent, hf, hn, hg
+):
     """Best-first search on a padded (border = inf) flat cost array with row stride W.
 
     f = g + eps * max(0, hk * d - slack), d the Manhattan (octile) distance to the
@@ -330,13 +344,19 @@ def _kernel(cost, W, start, goal, conn8, eps, hk, slack, entered, tie, reopen, p
                     s = c
                 else:
                     break
-        if closed[u] or ug != g[u]:
-            continue
+        if lazy:
+            # closed: ever expanded (never reset); only such a cell's entries go stale.
+            if closed[u] and ug > g[u]:
+                continue
+            gu = ug
+        else:
+            if closed[u] or ug != g[u]:
+                continue
+            gu = g[u]
         closed[u] = True
         expanded += 1
         if u == goal:
             return _FOUND, expanded, generated, pops
-        gu = g[u]
         for k in range(8 if conn8 else 4):
             if k < 4:
                 v = u + orth[k]
@@ -356,7 +376,8 @@ def _kernel(cost, W, start, goal, conn8, eps, hk, slack, entered, tie, reopen, p
                     return _HEAP_FULL, expanded, generated, pops
                 g[v] = ng
                 parent[v] = u
-                closed[v] = False
+                if not lazy:
+                    closed[v] = False
                 _push(hf, hn, hg, size, generated, v, ng, W, gi, gj, conn8, eps, hk, slack, tie)
                 size += 1
                 generated += 1
@@ -466,7 +487,8 @@ def _run(
         hf, hn, hg = np.empty((cap, 3)), np.empty(cap, dtype=np.int64), np.empty(cap)
         status, expanded, generated, pops = _kernel(
             prep.pad, W, ps, pt, reading.connectivity == 8, float(reading.epsilon), hk, slack,
-            reading.g == "entered", _TIES.index(reading.ties), reading.reopen, parent, hf, hn, hg,
+            reading.g == "entered", _TIES.index(reading.ties), reading.reopen, reading.lazy,
+            parent, hf, hn, hg,
         )  # fmt: skip
         if status != _HEAP_FULL:
             break
@@ -941,7 +963,8 @@ class _Searcher:
         """The reading's step count only: no path is reconstructed."""
         key = (
             method, reading.heuristic if (reading.heuristic != "C" or method == "paper") else "min-G",
-            reading.epsilon, reading.g, reading.ties, reading.reopen, reading.connectivity,
+            reading.epsilon, reading.g, reading.ties, reading.reopen, reading.lazy,
+            reading.connectivity,
             reading.empirical_zero if method == "empirical" else True,
         )  # fmt: skip
         counts = self._memo.get(key)

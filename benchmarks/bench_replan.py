@@ -17,7 +17,9 @@ which follows in the background (``benchmarks/bench_certify.py`` times it).
   compiled kernels), with their ratio.
 - weight change (targets in TARGETS_MS): Planner.plan() after obstacle 0's weight
   changes (x1 and x1.5 alternate), geometry and feasibility cached: cost field + A* +
-  IK + trajectory.
+  IK + trajectory. The planner caches timed motions by path, so when both weights find
+  the same cells the motion is reused; "motion redone" times the same call with that
+  cache emptied first (what a weight change that moves the path costs).
 - start-only (targets in TARGETS_MS): Planner.plan(reuse=True) with the start moving between two
   cells, goal and weights fixed (the browser app's call). Reported without the
   trajectory (cost field, masks, descent of the cached cost-to-go), the trajectory on
@@ -82,7 +84,7 @@ def bench(n: int, repeats: int, traj: bool = True) -> dict[str, Any]:
     costs = np.where(first.blocked, np.inf, first.cost_field)
     conn = base.search.connectivity
 
-    t_w, t_reuse, t_traj, t_desc, t_ctg, lengths = [], [], [], [], [], []
+    t_w, t_w_new, t_reuse, t_traj, t_desc, t_ctg, lengths = [], [], [], [], [], [], []
     planner.plan(weights[1], traj, certify=False)  # warm both weights
     # Two reuse calls for one field build its cost-to-go (the Planner's rule).
     for sc in starts:
@@ -91,12 +93,15 @@ def bench(n: int, repeats: int, traj: bool = True) -> dict[str, Any]:
         dt, p = _timed(lambda rep=rep: planner.plan(weights[(rep + 1) % 2], traj, certify=False))
         t_w.append(dt)
         lengths.append(len(p.path_cells))
+        planner._motions.clear()
+        w = weights[rep % 2]
+        t_w_new.append(_timed(lambda w=w: planner.plan(w, traj, certify=False))[0])
         sc = starts[(rep + 1) % 2]
         dt, p = _timed(lambda sc=sc: planner.plan(sc, with_trajectory=False, reuse=True))
         assert p.expansions_pending, "start-only change did not reuse the cost-to-go"
         t_reuse.append(dt)
         if traj:
-            t_traj.append(_timed(lambda p=p, sc=sc: planner._timed_motion(sc, p.search))[0])
+            t_traj.append(_timed(lambda p=p, sc=sc: planner._time_motion(sc, p.search))[0])
         dt, ctg = _timed(lambda: cost_to_go(costs, first.goal_cell, conn))
         t_ctg.append(dt)
         start = first.start_cell if rep % 2 == 0 else s2
@@ -109,6 +114,7 @@ def bench(n: int, repeats: int, traj: bool = True) -> dict[str, Any]:
         "path_cells": int(statistics.median(lengths)),
         "first_plan_ms": cold * 1e3,
         "weight_change_ms": _median_ms(t_w),
+        "weight_change_new_motion_ms": _median_ms(t_w_new),
         "start_only_ms": reuse_ms,
         "start_only_trajectory_ms": traj_ms,
         "start_only_total_ms": reuse_ms + traj_ms,
@@ -227,6 +233,7 @@ def main(argv: list[str]) -> int:
     cols = [
         ("first_plan_ms", "first plan"),
         ("weight_change_ms", "weight change"),
+        ("weight_change_new_motion_ms", "motion redone"),
         ("start_only_ms", "start-only"),
         ("start_only_trajectory_ms", "+ trajectory"),
         ("descend_ms", "descend"),

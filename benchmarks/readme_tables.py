@@ -55,15 +55,15 @@ print()
 r = json.loads(Path("docs/bench/replan.json").read_text())
 rows = r if isinstance(r, list) else r["replan"]
 print(
-    "| grid | path cells | weight change (target) | start-only (target) | start-only + trajectory | publish to the browser (target) | first plan at a new size |"
+    "| grid | path cells | weight change, same cells (target) | weight change, motion redone | start-only (target) | start-only + trajectory | publish to the browser (target) | first plan at a new size |"
 )
-print("|---|---:|---:|---:|---:|---:|---:|")
+print("|---|---:|---:|---:|---:|---:|---:|---:|")
 tgt = {20: "2", 200: "25", 1000: "300"}
 for x in rows:
     n = x["n"]
     pub = f"{x['publish_ms']:.1f}" + (" (≤ 50)" if n == 1000 else "")
     print(
-        f"| {n}² | {x['path_cells']} | {x['weight_change_ms']:.2f} ms (≤ {tgt[n]}) | {x['start_only_ms']:.2f} ms (≤ 1) | {x['start_only_trajectory_ms'] + x['start_only_ms']:.2f} ms | {pub} ms | {x['first_plan_ms']:.0f} ms |"
+        f"| {n}² | {x['path_cells']} | {x['weight_change_ms']:.2f} ms (≤ {tgt[n]}) | {x['weight_change_new_motion_ms']:.2f} ms | {x['start_only_ms']:.2f} ms (≤ 1) | {x['start_only_trajectory_ms'] + x['start_only_ms']:.2f} ms | {pub} ms | {x['first_plan_ms']:.0f} ms |"
     )
 
 if isinstance(r, dict) and r.get("new_size"):

@@ -238,33 +238,76 @@ def test_g_entered_on_uniform_cost_is_greedy_best_first_search(problem):
     assert o.path.tolist() == [list(c) for c in path[::-1]]
 
 
-@given(problems(min_cost=1.0, methods=("uniform", "paper", "random")), st.sampled_from([1, 5]))
-def test_networkx_reading_is_networkx_astar_path_expansion_for_expansion(problem, scale):
-    """networkx's astar_path on the same grid (entering costs as edge weights): the
-    same path and the same cells explored, re-explorations included (scale 5 makes h
-    inconsistent, so closed cells reopen)."""
+def expansions_by_networkx(costs, start, goal, scale):
+    """(path, cells expanded, goal included) of networkx's astar_path on the grid
+    (entering costs as edge weights, h = scale * Manhattan)."""
     nx = pytest.importorskip("networkx")
-    costs, start, goal, _ = problem
     G = nx.DiGraph()
     for i, j in np.argwhere(np.isfinite(costs)):
         u = (int(i), int(j))
         G.add_node(u)
         for v, c in neighbours(costs, u, 4):
             G.add_edge(u, v, weight=float(c))
-    calls = []
+    expansions = []
 
-    def weight(u, v, d):
-        calls.append(u)
-        return d["weight"]
+    class Adjacency(dict):
+        """astar_path reads ``G._adj[node]`` once per expansion: count those reads (a
+        count by weight calls would merge a cell expanded twice in a row)."""
 
+        def __getitem__(self, u):
+            expansions.append(u)
+            return super().__getitem__(u)
+
+    G._adj = Adjacency(G._adj)
     path = nx.astar_path(
-        G, start, goal, heuristic=lambda u, t: scale * distance(u, t, 4), weight=weight
+        G, start, goal, heuristic=lambda u, t: scale * distance(u, t, 4), weight="weight"
     )
-    explored = sum(1 for k, u in enumerate(calls) if k == 0 or calls[k - 1] != u) + 1
+    return path, len(expansions) + 1  # the goal: returned when popped, not expanded
+
+
+@given(problems(min_cost=1.0, methods=("uniform", "paper", "random")), st.sampled_from([1, 5]))
+def test_networkx_reading_is_networkx_astar_path_expansion_for_expansion(problem, scale):
+    """networkx's astar_path on the same grid: the same path and the same cells
+    explored, re-explorations included (scale 5 makes h inconsistent, so closed cells
+    reopen; with float rounding even scale 1 can pop a cell's older entry first, which
+    networkx expands too)."""
+    costs, start, goal, _ = problem
+    path, explored = expansions_by_networkx(costs, start, goal, scale)
     reading = dataclasses.replace(rd.reading_by_name(["networkx"])[0], epsilon=float(scale))
     o = rd.search(costs, start, goal, reading)
     assert o.path.tolist() == [list(c) for c in path]
     assert o.expanded == explored
+
+
+# Costs one ulp above 1.5 and 3 (the paper's formula after rounding): two entries of a cell whose f
+# round to the same float, the older (larger g) first in FIFO order.
+ROUNDING_TIE = (
+    "ab11bbaa1",
+    "1abbaa11a",
+    "aaaa11aab",
+    "1111aabb1",
+    "aaaabb111",
+    "bbbbbb11b",
+    "b11baabba",
+    "abba11aa1",
+    "1abbaabba",
+    "ab11bb11b",
+)
+
+
+def test_networkx_expands_a_cells_older_entry_when_float_rounding_ties_it():
+    """On this grid networkx pops a cell's older entry first (equal f after rounding,
+    FIFO) and expands it; the ``networkx`` reading does the same (``lazy``), a reading
+    that skips the stale entry expands fewer cells."""
+    letters = {"1": 1.0, "b": 1.5000000000000002, "a": 3.0000000000000004}
+    costs = np.array([[letters[ch] for ch in row] for row in ROUNDING_TIE])
+    start, goal = (6, 5), (0, 0)
+    path, explored = expansions_by_networkx(costs, start, goal, 1)
+    reading = rd.reading_by_name(["networkx"])[0]
+    o = rd.search(costs, start, goal, reading)
+    assert o.expanded == explored and o.path.tolist() == [list(c) for c in path]
+    strict = rd.search(costs, start, goal, dataclasses.replace(reading, lazy=False))
+    assert strict.expanded < explored
 
 
 @given(problems(methods=("uniform", "empirical", "paper", "random")))

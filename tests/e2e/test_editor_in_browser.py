@@ -119,6 +119,8 @@ def open_editor_and_select(app, page, r: int) -> None:
     option = controls.obstacle_option(r, app.scene.obstacles[r].name)
     page.get_by_role("option", name=option, exact=True).click()
     wait_for(lambda: app.editor.selected == r, 10, f"obstacle {r} selected on the server")
+    with app._lock:  # held by the selection until its handles are made
+        assert app.editor._gizmos, "the selection's handles"
 
 
 def planned(app) -> list[list[int]]:
