@@ -13,7 +13,7 @@ import math
 import os
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from typing import Any
 
 import pytest
@@ -33,23 +33,13 @@ def problems(monkeypatch: pytest.MonkeyPatch) -> Iterator[Problems]:
         yield p
 
 
-@pytest.fixture(scope="module")
-def server_app(free_port: Callable[[], int]) -> Iterator[NarrowspaceApp]:
-    a = NarrowspaceApp(None, "127.0.0.1", free_port(), autoplay=False).start()
-    try:
-        assert a.wait_idle(60), "the first plan did not finish"
-        yield a
-    finally:
-        a.stop()
-
-
 @pytest.fixture
-def app(server_app: NarrowspaceApp) -> NarrowspaceApp:
+def app(served_app: NarrowspaceApp) -> NarrowspaceApp:
     """The module's server, reset to the scene file's values."""
-    assert server_app.switch_scene(server_app.scene_name)
-    assert server_app.wait_idle(30)
-    server_app.notifications.clear()
-    return server_app
+    assert served_app.switch_scene(served_app.scene_name)
+    assert served_app.wait_idle(30)
+    served_app.notifications.clear()
+    return served_app
 
 
 def uuid_of(handle: Any) -> str:

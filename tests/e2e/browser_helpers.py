@@ -77,3 +77,20 @@ def project(
     depth = float(rel @ fwd)
     f = (h / 2) / np.tan(fov_rad / 2)
     return (w / 2 + f * float(rel @ right) / depth, h / 2 + f * float(rel @ down) / depth)
+
+
+def aim_camera(app: Any, client: Any, look_at: np.ndarray, offset: np.ndarray) -> None:
+    """Put the camera at look_at + offset looking at look_at; wait for the browser echo."""
+    position = look_at + offset
+    client.camera.up_direction = (0.0, 0.0, 1.0)
+    client.camera.position = position  # position first: its setter moves look_at
+    client.camera.look_at = look_at
+    wait_for(
+        lambda: (
+            np.allclose(client.camera.position, position, atol=1e-3)
+            and np.allclose(client.camera.look_at, look_at, atol=1e-3)
+        ),
+        10,
+        "the browser to echo the camera",
+    )
+    time.sleep(0.3)  # one more render with the new camera

@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 import yaml
-from browser_helpers import gui_row, project, shot, wait_for
+from browser_helpers import aim_camera, gui_row, project, shot, wait_for
 
 pytestmark = pytest.mark.e2e
 
@@ -19,23 +19,6 @@ def client_of(app, index: int = -1):
 
 def canvas_box(page) -> dict:
     return page.locator("canvas").first.bounding_box()
-
-
-def aim_camera(app, client, look_at: np.ndarray, offset: np.ndarray) -> None:
-    """Put the camera at look_at + offset looking at look_at; wait for the browser echo."""
-    position = look_at + offset
-    client.camera.up_direction = (0.0, 0.0, 1.0)
-    client.camera.position = position  # position first: its setter moves look_at
-    client.camera.look_at = look_at
-    wait_for(
-        lambda: (
-            np.allclose(client.camera.position, position, atol=1e-3)
-            and np.allclose(client.camera.look_at, look_at, atol=1e-3)
-        ),
-        10,
-        "the browser to echo the camera",
-    )
-    time.sleep(0.3)  # one more render with the new camera
 
 
 def pixel_of(app, client, page, cell: tuple[int, int]) -> tuple[float, float]:

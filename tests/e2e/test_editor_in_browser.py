@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import trimesh
 import yaml
-from browser_helpers import gui_row, project, shot, wait_for
+from browser_helpers import aim_camera, gui_row, project, shot, wait_for
 
 from app.ui import controls
 from app.ui.upload import MAX_UPLOAD_BYTES
@@ -38,18 +38,7 @@ def face_plane(app, client) -> None:
     s = app.scene
     (x0, x1), (z0, z1) = s.grid.x_range, s.grid.z_range
     look = np.array([(x0 + x1) / 2 + 0.08, s.plane_y_m, (z0 + z1) / 2])
-    eye = look + np.array([0.0, -2.4, 0.0])
-    client.camera.up_direction = (0.0, 0.0, 1.0)
-    client.camera.position = eye  # before look_at: its setter moves look_at
-    client.camera.look_at = look
-    wait_for(
-        lambda: (
-            np.allclose(client.camera.position, eye, atol=1e-3)
-            and np.allclose(client.camera.look_at, look, atol=1e-3)
-        ),
-        10,
-        "the browser to echo the camera",
-    )
+    aim_camera(app, client, look, np.array([0.0, -2.4, 0.0]))
 
 
 def to_screen(page, client, p: np.ndarray) -> tuple[float, float]:
