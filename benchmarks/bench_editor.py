@@ -15,7 +15,8 @@
    product box and a mesh of the CAD box; each move goes 1 mm further, so no run finds
    its geometry cached. ``check`` is the edit's validation on the callback thread
    (parse the document, Planner.check: sectioning and rasterizing the moved scene),
-   which the plan then finds cached.
+   which the plan then finds cached. Plans are timed as the app first shows them,
+   without the 3-D certificate (it follows in the background; bench_certify.py).
 """
 
 from __future__ import annotations
@@ -92,18 +93,20 @@ def bench_move(name: str, r: int, n: int, repeats: int) -> dict[str, Any]:
     doc["grid"] = [n, n]
     planner = Planner()
     base = parse_scene(doc, source=path)
-    planner.plan(base, reuse=True)  # the robot read, the kernels loaded, the box's cache
+    planner.plan(
+        base, reuse=True, certify=False
+    )  # the robot read, the kernels loaded, the box's cache
     w0 = float(base.obstacles[r].weight)
     weighted = []
     for f in (1.5, 1.0):
         d = copy.deepcopy(doc)
         d["obstacles"][r]["weight"] = w0 * f
         weighted.append(parse_scene(d, source=path))
-    planner.plan(weighted[0], reuse=True)
+    planner.plan(weighted[0], reuse=True, certify=False)
     t_weight, t_move, t_check = [], [], []
     for rep in range(repeats):
         sc = weighted[rep % 2]
-        t_weight.append(_timed(lambda sc=sc: planner.plan(sc, reuse=True)))
+        t_weight.append(_timed(lambda sc=sc: planner.plan(sc, reuse=True, certify=False)))
         d = copy.deepcopy(doc)
         move_entry(d["obstacles"][r], 0.0, -0.001 * (rep + 1))
 
@@ -114,7 +117,7 @@ def bench_move(name: str, r: int, n: int, repeats: int) -> dict[str, Any]:
 
         t_check.append(_timed(check))
         moved = parse_scene(d, source=path)
-        t_move.append(_timed(lambda moved=moved: planner.plan(moved, reuse=True)))
+        t_move.append(_timed(lambda moved=moved: planner.plan(moved, reuse=True, certify=False)))
     # The plan after the check finds the geometry cached: what the app pays is the sum.
     move_ms, check_ms, weight_ms = _median_ms(t_move), _median_ms(t_check), _median_ms(t_weight)
     return {
