@@ -27,7 +27,15 @@ import numpy as np
 
 # The browser tests' launch flags and selectors are the one source of truth here.
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "e2e"))
-from browser_helpers import CHROMIUM, CHROMIUM_ARGS, gui_row, project, wait_for
+from browser_helpers import (
+    CHROMIUM,
+    CHROMIUM_ARGS,
+    gui_row,
+    labels_overlap,
+    orbit,
+    project,
+    wait_for,
+)
 
 VIEWPORT = {"width": 1400, "height": 900}
 BOX = "input:not([type=hidden]):not([type=checkbox])"
@@ -165,25 +173,9 @@ def walk(w: Walk, gate: threading.Event) -> None:
             w.camera(name)
             w.shot(name.lower().replace(" ", "_"), f"camera preset {name}")
         w.camera("From the front")
-        box = page.locator("canvas").first.bounding_box()
-        x, y = box["x"] + box["width"] * 0.35, box["y"] + box["height"] * 0.6
-        page.mouse.move(x, y)
-        page.mouse.down()
-        for k in range(1, 13):
-            page.mouse.move(x + 22 * k, y - 5 * k)
-        page.mouse.up()
-        time.sleep(1.0)
-        from app.ui.labels import _overlap, anchors_of, camera_of, label_box
-
-        cam = camera_of(w.client())
-        nodes = app.labels._nodes[w.client().client_id]
-        rows, _ = anchors_of(app.scene)
-        boxes = [
-            label_box(*cam.project(np.asarray(n.position))[:2], app.scene.obstacles[r].name)
-            for n, r in zip(nodes, rows, strict=True)
-        ]
+        orbit(page)
         w.check(
-            not any(_overlap(a, b) for i, a in enumerate(boxes) for b in boxes[i + 1 :]),
+            not labels_overlap(app, w.client()),
             "after an orbit no two obstacle labels overlap on screen",
         )
         w.shot("orbit_labels", "after an orbit: labels apart")

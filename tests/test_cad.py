@@ -142,12 +142,18 @@ def test_bad_shapes_are_one_line_naming_the_key(tmp_path, change, key, words):
     assert msg.startswith(f"{key}:") and words in msg and "\n" not in msg, msg
 
 
-def test_a_mesh_beside_the_arms_slab_is_refused_when_planning(tmp_path):
-    _box_stl(tmp_path / "beside.stl", (350, 400, 190), (400, 700, 620))
+def _box_with_mesh_wall(mesh: str) -> dict:
+    """The product box's document with its first wall given as ``mesh`` (millimetres)."""
     doc = read_scene_document(builtin_scenes()["product_box"])
     o = doc["obstacles"][0]
     o.pop("rect"), o.pop("depth")
-    o.update({"mesh": "beside.stl", "scale": 0.001})
+    o.update({"mesh": mesh, "scale": 0.001})
+    return doc
+
+
+def test_a_mesh_beside_the_arms_slab_is_refused_when_planning(tmp_path):
+    _box_stl(tmp_path / "beside.stl", (350, 400, 190), (400, 700, 620))
+    doc = _box_with_mesh_wall("beside.stl")
     path = tmp_path / "s.yaml"
     path.write_text(yaml.safe_dump(doc))
     scene = load_scene(path)
@@ -159,10 +165,7 @@ def test_meshes_outside_the_scene_folder_are_refused_where_confined(tmp_path):
     inner = tmp_path / "scene"
     inner.mkdir()
     _box_stl(tmp_path / "outside.stl", (350, -300, 190), (400, 300, 620))
-    doc = read_scene_document(builtin_scenes()["product_box"])
-    o = doc["obstacles"][0]
-    o.pop("rect"), o.pop("depth")
-    o.update({"mesh": "../outside.stl", "scale": 0.001})
+    doc = _box_with_mesh_wall("../outside.stl")
     src = inner / "s.yaml"
     src.write_text(yaml.safe_dump(doc))
     assert load_scene(src)  # from the command line: the user's own file tree

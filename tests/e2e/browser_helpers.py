@@ -94,3 +94,32 @@ def aim_camera(app: Any, client: Any, look_at: np.ndarray, offset: np.ndarray) -
         "the browser to echo the camera",
     )
     time.sleep(0.3)  # one more render with the new camera
+
+
+def orbit(page: Any) -> None:
+    """A left-button drag across the canvas, as a user orbits the camera; then a moment
+    for the browser to report the new camera."""
+    box = page.locator("canvas").first.bounding_box()
+    x, y = box["x"] + box["width"] * 0.35, box["y"] + box["height"] * 0.6
+    page.mouse.move(x, y)
+    page.mouse.down()
+    for k in range(1, 13):
+        page.mouse.move(x + 22 * k, y - 5 * k)
+    page.mouse.up()
+    time.sleep(1.0)
+
+
+def labels_overlap(app: Any, client: Any) -> bool:
+    """Whether any two obstacle labels of this tab overlap on its screen (the boxes the
+    app lays them out with, at the camera the tab last reported)."""
+    from app.ui.labels import _overlap, anchors_of, camera_of, label_box
+
+    cam = camera_of(client)
+    assert cam is not None, "the tab has reported no camera"
+    rows, _ = anchors_of(app.scene)
+    nodes = app.labels._nodes[client.client_id]
+    boxes = [
+        label_box(*cam.project(np.asarray(n.position))[:2], app.scene.obstacles[r].name)
+        for n, r in zip(nodes, rows, strict=True)
+    ]
+    return any(_overlap(a, b) for i, a in enumerate(boxes) for b in boxes[i + 1 :])

@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 import pytest
-from browser_helpers import gui_row, project, shot, wait_for
+from browser_helpers import gui_row, labels_overlap, orbit, project, shot, wait_for
 
 pytestmark = pytest.mark.e2e
 
@@ -98,27 +98,9 @@ def test_face_the_plane_preset_looks_straight_at_the_plane(app, page):
 def test_obstacle_labels_stay_apart_after_an_orbit(app, page):
     """From the front and after a drag, the tab's labels were re-laid out for its camera:
     no two of their screen boxes overlap (they piled up before)."""
-    from app.ui.labels import _overlap, anchors_of, camera_of, label_box
-
     preset(app, page, "From the front")
-    box = page.locator("canvas").first.bounding_box()
-    x, y = box["x"] + box["width"] * 0.35, box["y"] + box["height"] * 0.6
-    page.mouse.move(x, y)
-    page.mouse.down()
-    for k in range(1, 13):
-        page.mouse.move(x + 22 * k, y - 5 * k)
-    page.mouse.up()
-    time.sleep(1.0)
-    client = client_of(app)
-    cam = camera_of(client)
-    rows, anchors = anchors_of(app.scene)
-    nodes = app.labels._nodes[client.client_id]
-    names = [app.scene.obstacles[r].name for r in rows]
-    boxes = [
-        label_box(*cam.project(np.asarray(n.position))[:2], t)
-        for n, t in zip(nodes, names, strict=True)
-    ]
-    assert not any(_overlap(a, b) for i, a in enumerate(boxes) for b in boxes[i + 1 :])
+    orbit(page)
+    assert not labels_overlap(app, client_of(app))
     shot(page, "labels_after_orbit")
 
 
