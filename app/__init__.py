@@ -19,9 +19,9 @@ from app.errors import (  # noqa: E402
     RobotError,
     SceneError,
 )
-from app.plan import Plan, Planner, plan  # noqa: E402
+from app.planning.planner import Plan, Planner, plan  # noqa: E402
+from app.planning.search import SearchResult, astar  # noqa: E402
 from app.scene import Scene, load_scene, parse_scene  # noqa: E402
-from app.search import SearchResult, astar  # noqa: E402
 
 __all__ = [
     "ExportError",

@@ -24,7 +24,7 @@ def ensure_cache_dir() -> None:
         return
     if getattr(config, "CACHE_DIR", ""):  # NUMBA_CACHE_DIR set by the user
         return
-    source = os.path.join(os.path.dirname(__file__), "search.py")
+    source = os.path.join(os.path.dirname(__file__), "planning", "search.py")
     try:
         for locator in (caching.InTreeCacheLocator, caching.UserWideCacheLocator):
             if locator.from_function(_probe, source) is not None:

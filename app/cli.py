@@ -41,7 +41,7 @@ def _scene_arg(value: str | None) -> str | None:
 def _cmd_plan(args: argparse.Namespace) -> int:
     from rich.console import Console
 
-    from app.plan import Planner
+    from app.planning.planner import Planner
     from app.scene import load_scene
 
     scene = load_scene(_scene_arg(args.scene), args.set or ())
@@ -53,7 +53,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     p = planner.plan(scene, certify=bool(args.json or args.csv))
     outputs: list[str] = []
     if args.json or args.csv:
-        from app import export
+        from app.planning import export
 
         doc = export.plan_document(p, planner.robot)  # refuses what is not certified
         assert p.trajectory is not None
@@ -112,7 +112,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 def _compile_kernels_once() -> None:
     """On the first run on a machine, compile the kernels (in two processes) and say
     so: otherwise the first plan is ten silent seconds."""
-    from app import kernels
+    from app.tools import kernels
 
     if kernels.cache_is_warm():
         return
@@ -146,8 +146,8 @@ def _cmd_experiments(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.progress import Progress
 
-    from app import experiments as ex
-    from app.plan import Planner
+    from app.paper import experiments as ex
+    from app.planning.planner import Planner
     from app.scene import load_scene
 
     sizes = _parse_sizes(args.sizes)
@@ -182,13 +182,13 @@ def _cmd_experiments(args: argparse.Namespace) -> int:
 
 
 def _experiments_readings(args: argparse.Namespace, scene: Any, sizes: list[int], out: Path) -> int:
-    """``experiments --readings``: the paper's claims under each reading (app.readings)."""
+    """``experiments --readings``: the paper's claims under each reading (app.paper.readings)."""
     import time
 
     from rich.console import Console
     from rich.progress import Progress
 
-    from app import readings as rd
+    from app.paper import readings as rd
 
     t0 = time.perf_counter()
     names = args.readings.split(",") if args.readings != "all" else []
@@ -253,8 +253,8 @@ BENCH_EXTRA = 'pip install "narrowspace[bench]" (from a clone: pip install ".[be
 def _cmd_bench(args: argparse.Namespace) -> int:
     import importlib.util
 
-    from app.bench import PEERS
-    from app.bench import main as bench_main
+    from app.tools.bench import PEERS
+    from app.tools.bench import main as bench_main
 
     missing = sorted(
         {m.module for m in PEERS if m.module and importlib.util.find_spec(m.module) is None}
@@ -272,7 +272,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 def _cmd_import(args: argparse.Namespace) -> int:
     from rich.console import Console
 
-    from app.cad_import import import_mesh
+    from app.tools.cad_import import import_mesh
 
     out = args.out or f"{Path(args.mesh).stem}.yaml"
     path, notes = import_mesh(args.mesh, out, rail=args.rail, scale=args.scale)
@@ -407,7 +407,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv:
         argv = ["serve"]  # bare `narrowspace` opens the app on the built-in scene
-    if argv[0] == "bench":  # its own flags, parsed by app.bench
+    if argv[0] == "bench":  # its own flags, parsed by app.tools.bench
         argv = ["bench", "--", *argv[1:]]
     args = ap.parse_args(argv)
     try:

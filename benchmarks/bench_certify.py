@@ -17,7 +17,7 @@ import statistics
 import time
 from typing import Any
 
-from app.plan import Planner
+from app.planning.planner import Planner
 from app.scene import load_scene
 
 TARGETS_MS = {"certify_ms": {20: 30.0, 200: 100.0}, "replan_ms": {20: 2.0}}

@@ -30,10 +30,10 @@ import sys
 import time
 from typing import Any
 
-from app.plan import Planner
+from app.planning.planner import Planner
+from app.planning.search import warm_up
 from app.scene import builtin_scene_path, load_scene, parse_scene, read_scene_document
-from app.search import warm_up
-from app.shapes import _read_mesh, footprint
+from app.scene.shapes import _read_mesh, footprint
 from app.ui.editor import move_entry
 
 TARGETS_MS = {"cad_box_load_ms": 200.0}
@@ -41,9 +41,9 @@ TARGETS_MS = {"cad_box_load_ms": 200.0}
 _COLD = """
 import time
 t0 = time.perf_counter()
-from app.plan import Planner
+from app.planning.planner import Planner
 from app.scene import builtin_scene_path, load_scene
-from app.shapes import footprint
+from app.scene.shapes import footprint
 scene = load_scene(builtin_scene_path("cad_box"))
 slab = Planner().slab(scene)
 [footprint(o.shape, slab) for o in scene.obstacles]

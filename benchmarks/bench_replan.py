@@ -45,9 +45,9 @@ from typing import Any
 
 import numpy as np
 
-from app.plan import Planner
+from app.planning.planner import Planner
+from app.planning.search import cost_to_go, descend, warm_up
 from app.scene import load_scene
-from app.search import cost_to_go, descend, warm_up
 
 TARGETS_MS = {
     "new_size_plan_ms": {400: 80.0, 1000: 300.0},
@@ -168,15 +168,15 @@ def bench_publish(sizes: list[int], repeats: int) -> dict[int, dict[str, float]]
 
 
 def _map(model: Any, centres: np.ndarray, margin: float, occupied: np.ndarray) -> Any:
-    from app.collision import feasibility_map
+    from app.motion.collision import feasibility_map
 
     return feasibility_map(model, centres, margin, skip=occupied)
 
 
 def _brute_map(model: Any, centres: np.ndarray, margin: float, occupied: np.ndarray) -> Any:
     """IK of every cell, then the exact clearance of every reachable free cell."""
-    from app.collision import clear_enough, clearance
-    from app.kinematics import ik
+    from app.motion.collision import clear_enough, clearance
+    from app.motion.kinematics import ik
 
     sol = ik(model.arm, centres, model.plane_y_m)
     todo = sol.valid & ~occupied[None]

@@ -355,7 +355,7 @@ def walk(w: Walk, gate: threading.Event) -> None:
             if traj is None:
                 text = app.handles.motion.content
                 w.check("No arm motion" in text, f"{name}: Playback says why nothing moves")
-                from app.collision import clearance
+                from app.motion.collision import clearance
 
                 robot = app.planner.robot
                 order = list(robot.urdf_joint_order)

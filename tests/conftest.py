@@ -66,6 +66,6 @@ def box_app(served_app: Any) -> Any:
 @pytest.fixture(scope="session")
 def arm():
     """The built-in robot's carry arm (read once for the whole run)."""
-    from app.kinematics import load_robot
+    from app.motion.kinematics import load_robot
 
     return load_robot()

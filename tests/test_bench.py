@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from app.bench import box_problem, main, random_problem, run
+from app.tools.bench import box_problem, main, random_problem, run
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -11,9 +11,9 @@ import yaml
 
 from app import cli
 from app.errors import SceneError
-from app.plan import Planner
+from app.planning.planner import Planner
 from app.scene import builtin_scenes, load_scene, parse_scene, read_scene_document
-from app.shapes import MeshShape, PolygonShape
+from app.scene.shapes import MeshShape, PolygonShape
 
 SCENES = Path(__file__).resolve().parent.parent / "scenes"
 

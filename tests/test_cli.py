@@ -90,7 +90,7 @@ def test_bench_without_its_extra_says_how_to_install_it(monkeypatch, capsys):
     """Peers that are missing are named with the quoted extra, before the bench runs."""
     import importlib.util
 
-    import app.bench
+    import app.tools.bench
 
     real = importlib.util.find_spec
     monkeypatch.setattr(
@@ -98,7 +98,7 @@ def test_bench_without_its_extra_says_how_to_install_it(monkeypatch, capsys):
         "find_spec",
         lambda name, *a: None if name in ("pyastar2d", "networkx", "skimage") else real(name, *a),
     )
-    monkeypatch.setattr(app.bench, "main", lambda argv: 0)
+    monkeypatch.setattr(app.tools.bench, "main", lambda argv: 0)
     assert main(["bench", "--sizes", "10"]) == 0
     err = capsys.readouterr().err
     assert 'pip install "narrowspace[bench]"' in err and 'pip install ".[bench]"' in err
@@ -122,7 +122,7 @@ def test_experiments_command_on_a_small_size_range(tmp_path):
 
 
 def test_plan_exports_json_and_csv_that_read_back(tmp_path):
-    from app.export import load_trajectory
+    from app.planning.export import load_trajectory
 
     js, cs = tmp_path / "t.json", tmp_path / "t.csv"
     r = run("plan", "--json", str(js), "--csv", str(cs))

@@ -14,8 +14,8 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from app.certify import Certifier
-from app.collision import (
+from app.motion.certify import Certifier
+from app.motion.collision import (
     MAX_CUP_STEP_M,
     MAX_JOINT_STEP_RAD,
     PAIR_SELF,
@@ -31,8 +31,8 @@ from app.collision import (
     segment_clearance,
     swept_clearance,
 )
-from app.kinematics import cup_xyz, fk, ik, ik_one
-from app.shapes import RectShape, footprint
+from app.motion.kinematics import cup_xyz, fk, ik, ik_one
+from app.scene.shapes import RectShape, footprint
 
 SCENES = Path(__file__).resolve().parent.parent / "scenes"
 EVERYWHERE = (-math.inf, math.inf)
@@ -189,7 +189,7 @@ def test_coal_and_the_in_plane_model_agree_on_random_configurations(arm):
         q = rng.uniform(arm.lower, arm.upper)
         q[0] = 0.0
         dist = np.empty(len(model.pairs))
-        from app.collision import _closest, elements_world
+        from app.motion.collision import _closest, elements_world
 
         wv, wc = elements_world(model, q)
         _closest(wv, wc, model.start, model.count, model.radius, model.y_lo, model.y_hi,

@@ -10,7 +10,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from app.cost import empirical_cost, paper_cost, taxicab_distance, uniform_cost
+from app.planning.cost import empirical_cost, paper_cost, taxicab_distance, uniform_cost
 
 
 def brute_dmin(mask: np.ndarray) -> np.ndarray:
@@ -116,7 +116,7 @@ def test_distance_fields_match_scipy_on_large_random_masks():
     obstacle without cells is infinitely far)."""
     from scipy import ndimage
 
-    from app.cost import distance_fields
+    from app.planning.cost import distance_fields
 
     rng = np.random.default_rng(4)
     masks = rng.random((3, 157, 93)) < np.array([0.0005, 0.01, 0.2])[:, None, None]
@@ -133,7 +133,7 @@ def test_path_moves_with_the_weight_as_its_weighting_says(weighting, sign):
     """Outer front side's weight 0.1 -> 10 in the default box (end-effector only): under
     divide (equation 2) the path comes closer to it (4 cells -> 1), under multiply it
     keeps further away."""
-    from app.plan import Planner
+    from app.planning.planner import Planner
     from app.scene import load_scene
 
     planner = Planner()

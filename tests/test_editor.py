@@ -24,7 +24,7 @@ import yaml
 from scripted_client import ScriptedClient, connected_tab, until
 
 from app.scene import default_scene_path, parse_scene, parse_scene_text, read_scene_document
-from app.shapes import MeshShape
+from app.scene.shapes import MeshShape
 from app.ui import controls
 from app.ui.app import NarrowspaceApp
 from app.ui.editor import HANDLE_LIFT_M, free_square, move_entry, with_corner

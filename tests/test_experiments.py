@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from app.experiments import figure8, paper_setting, table1
+from app.paper.experiments import figure8, paper_setting, table1
 from app.scene import load_scene
 
 

@@ -19,10 +19,10 @@ from typing import Any
 import pytest
 from scripted_client import Problems, ScriptedClient, watch_problems
 
-import app.export as trajmod
+import app.planning.export as trajmod
 from app import cli
 from app.errors import ExportError
-from app.plan import plan as plan_scene
+from app.planning.planner import plan as plan_scene
 from app.scene import load_scene
 from app.ui.app import NarrowspaceApp
 
@@ -372,7 +372,7 @@ def test_export_failing_mid_write_leaves_the_old_file_and_no_partial_file(
     target.write_text("previous")
     _fail_mid_write(monkeypatch, exc)
     if fmt == "json":
-        from app.plan import Planner
+        from app.planning.planner import Planner
 
         doc = trajmod.plan_document(planned, Planner().robot)
         call = lambda: trajmod.write_json(target, doc)  # noqa: E731

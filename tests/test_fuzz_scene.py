@@ -9,7 +9,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from app.errors import NarrowspaceError, NoPathError, SceneError
-from app.plan import Planner
+from app.planning.planner import Planner
 from app.scene import parse_scene, read_scene_document
 
 BASE = read_scene_document()

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from app.grid import Grid
+from app.scene.grid import Grid
 
 G = Grid((0.05, 0.10), (1.00, 0.90), (20, 20))  # dx = 0.05, dz = 0.045
 

@@ -14,7 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from app.errors import IkError, RobotError
-from app.kinematics import (
+from app.motion.kinematics import (
     BRANCHES,
     CARRY_JOINTS,
     IK_OUT_OF_REACH,
@@ -25,7 +25,7 @@ from app.kinematics import (
     ik_one,
     load_robot,
 )
-from app.robot_model import default_urdf_path
+from app.motion.robot import default_urdf_path
 
 PLANE_X = (0.05, 1.05)
 PLANE_Z = (0.10, 1.00)

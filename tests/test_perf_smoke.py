@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from app.plan import Planner
+from app.planning.planner import Planner
 from app.scene import load_scene
 
 N = 1000

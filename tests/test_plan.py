@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from app.errors import NarrowspaceError, NoPathError
-from app.plan import Planner, build_cost_field, plan
+from app.planning.planner import Planner, build_cost_field, plan
+from app.planning.search import astar, path_cost
 from app.scene import builtin_scenes, load_scene
-from app.search import astar, path_cost
 
 
 def paper_only(**over):

@@ -12,13 +12,13 @@ from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from app import readings as rd
-from app.cost import empirical_cost, paper_cost, taxicab_distance, uniform_cost
 from app.errors import NoPathError, SceneError
-from app.experiments import FIGURE8_SIZES, TABLE1_METHODS, paper_setting
-from app.plan import Planner
+from app.paper import readings as rd
+from app.paper.experiments import FIGURE8_SIZES, TABLE1_METHODS, paper_setting
+from app.planning.cost import empirical_cost, paper_cost, taxicab_distance, uniform_cost
+from app.planning.planner import Planner
+from app.planning.search import astar
 from app.scene import load_scene
-from app.search import astar
 
 ORTH = ((1, 0), (-1, 0), (0, 1), (0, -1))  # the search's neighbour order
 DIAG = ((1, 1), (1, -1), (-1, 1), (-1, -1))
@@ -133,7 +133,7 @@ def test_epsilon_readings_are_app_search_astar_with_that_heuristic_weight(proble
 
 @given(problems(methods=("paper",)))
 def test_h_c_reading_is_app_search_astar_weighted_by_c_on_the_formulas_field(problem):
-    """With C auto the formula's smallest G is 1, so h = C * distance is app.search's
+    """With C auto the formula's smallest G is 1, so h = C * distance is app.planning.search's
     heuristic with heuristic_weight = C."""
     costs, start, goal, conn = problem
     if rd._min_cost(costs, start, goal) != 1.0:

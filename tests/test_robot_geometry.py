@@ -15,7 +15,7 @@ import trimesh
 from app.robot import make_meshes, make_srdf
 from shapely.geometry import Point, Polygon
 
-from app.kinematics import WELD_PARK_Q, fk, load_robot
+from app.motion.kinematics import WELD_PARK_Q, fk, load_robot
 
 CARRY_MOVING = (
     "carry_carriage",
@@ -462,7 +462,7 @@ def test_upper_arms_cannot_reach_the_rail_beam_within_the_shoulder_limits(model,
 
 
 def test_the_weld_park_pose_and_the_carry_fk_agree_with_yourdfpy(model):
-    """make_srdf places links with yourdfpy; that agrees with app.kinematics.fk, and the
+    """make_srdf places links with yourdfpy; that agrees with app.motion.kinematics.fk, and the
     parked weld arm clears the carry arm at the rail middle."""
     arm = load_robot()
     q_carry = np.array([0.0, 1.2, -2.0, 0.4])

@@ -13,8 +13,8 @@ from hypothesis import strategies as st
 from test_trajectory import _obstacle_solids, replay_distances
 
 from app.errors import NoPathError, SceneError
-from app.export import load_trajectory, plan_document, resolve_robot_file, write_json
-from app.plan import Planner
+from app.planning.export import load_trajectory, plan_document, resolve_robot_file, write_json
+from app.planning.planner import Planner
 from app.scene import TrajectorySpec, builtin_scenes, parse_scene, read_scene_document
 
 _PLANNER = Planner()

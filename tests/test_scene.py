@@ -125,7 +125,7 @@ def test_bad_scene_raises_scene_error_naming_the_key(changes, key, words):
 def test_an_endpoint_inside_an_obstacle_is_refused_when_planning(changes, key):
     """Which cells an obstacle blocks depends on the arm's slab, so the planner checks it
     (Planner.check), still as one SceneError naming the key."""
-    from app.plan import Planner
+    from app.planning.planner import Planner
 
     d = doc_with(**changes)
     if "start_cell" in changes:

@@ -12,9 +12,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from app.cost import empirical_cost, paper_cost, taxicab_distance, uniform_cost
 from app.errors import NoPathError
-from app.search import astar, cost_to_go, path_cost
+from app.planning.cost import empirical_cost, paper_cost, taxicab_distance, uniform_cost
+from app.planning.search import astar, cost_to_go, path_cost
 
 
 def dijkstra(costs: np.ndarray, start, goal, connectivity: int) -> float:
@@ -256,7 +256,7 @@ def test_bad_input_is_refused():
 
 def test_read_only_and_writable_costs_share_one_compiled_kernel():
     """The planner's costs are read-only; numba would otherwise compile the search twice."""
-    from app.search import _solve
+    from app.planning.search import _solve
 
     costs = np.ones((4, 5))
     astar(costs, (0, 0), (3, 4))

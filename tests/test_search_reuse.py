@@ -10,7 +10,7 @@ from hypothesis import given
 from test_search import dijkstra, problems
 
 from app.errors import NoPathError
-from app.search import astar, cost_to_go, descend, path_cost
+from app.planning.search import astar, cost_to_go, descend, path_cost
 
 
 @given(problems())

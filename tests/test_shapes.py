@@ -12,8 +12,8 @@ import trimesh
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from app.grid import EDGE_TOL, Grid
-from app.shapes import (
+from app.scene.grid import EDGE_TOL, Grid
+from app.scene.shapes import (
     PolygonShape,
     RectShape,
     convex_pieces,

@@ -7,7 +7,7 @@ import pytest
 import shapely
 import trimesh
 
-from app.shapes import PolygonShape, RectShape, convex_pieces, footprint, pose_mesh
+from app.scene.shapes import PolygonShape, RectShape, convex_pieces, footprint, pose_mesh
 from app.ui.solids import (
     UNBOUNDED_DRAW_M,
     anchor_of,

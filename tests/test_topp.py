@@ -1,4 +1,4 @@
-"""The compiled time parameterisation (app.topp) against toppra, its oracle."""
+"""The compiled time parameterisation (app.motion.topp) against toppra, its oracle."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
 
-from app.kinematics import load_robot
-from app.topp import Spline, time_parameterize
+from app.motion.kinematics import load_robot
+from app.motion.topp import Spline, time_parameterize
 
 
 def _toppra_duration(q: np.ndarray, vlim: np.ndarray, alim: np.ndarray) -> float:

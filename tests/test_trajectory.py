@@ -15,9 +15,11 @@ import pytest
 import yourdfpy
 from test_collision import load_scene, rect_model, scene_grid
 
-from app.collision import feasibility_map
 from app.errors import ExportError, IkError
-from app.export import (
+from app.motion.collision import feasibility_map
+from app.motion.kinematics import BRANCHES
+from app.motion.trajectory import build_trajectory
+from app.planning.export import (
     FORMAT,
     load_trajectory,
     plan_document,
@@ -25,9 +27,7 @@ from app.export import (
     write_csv,
     write_json,
 )
-from app.kinematics import BRANCHES
 from app.scene import TrajectorySpec
-from app.trajectory import build_trajectory
 
 
 def bfs_path(free, s, g):
@@ -60,7 +60,7 @@ def scene_path(arm, model, request):
     """The default scene's start-goal path as cup positions (k, 2): a shortest BFS path
     over the feasibility map (hugs the walls) and the planner's weighted A* path."""
     if request.param == "astar":
-        from app.plan import plan
+        from app.planning.planner import plan
         from app.scene import load_scene as load
 
         return np.asarray(plan(load()).path_xz_m)
@@ -148,7 +148,7 @@ def test_unreachable_path_raises(arm):
 
 @pytest.fixture(scope="module")
 def planned():
-    from app.plan import Planner
+    from app.planning.planner import Planner
     from app.scene import load_scene as load
 
     planner = Planner()
@@ -282,8 +282,8 @@ def replay_distances(
     between them, sampled by the README's rule: <= 5 mm of cup travel, <= 1 degree of a
     joint), yourdfpy's FK, coal on the URDF primitives; obstacles as (name, coal
     shape, world pose 4x4)."""
-    from app.collision import densify
-    from app.kinematics import load_robot
+    from app.motion.collision import densify
+    from app.motion.kinematics import load_robot
 
     urdf_path = resolve_robot_file(doc["urdf"])
     u = yourdfpy.URDF.load(str(urdf_path), load_meshes=False)
@@ -328,7 +328,7 @@ def replay_distances(
 def _obstacle_solids(scene) -> list[tuple[str, object, np.ndarray]]:
     """The scene's obstacles as coal solids: boxes for rectangles (depth or unbounded),
     the convex hull of each mesh part (the shipped CAD parts are convex)."""
-    from app.shapes import MeshShape
+    from app.scene.shapes import MeshShape
 
     out = []
     for o in scene.obstacles:
@@ -352,7 +352,7 @@ def test_every_shipped_scene_s_export_replays_clear_from_the_file_alone(name, tm
     user would (the URDF and SRDF it names, its other joints, yourdfpy's FK, coal): every
     pair the SRDF does not disable, and every obstacle, keeps the scene's margin; the
     joints stay inside the URDF limits and the cup stays level on the exported path."""
-    from app.plan import Planner
+    from app.planning.planner import Planner
     from app.scene import builtin_scenes
     from app.scene import load_scene as load
 
@@ -382,7 +382,7 @@ def test_every_shipped_scene_s_export_replays_clear_from_the_file_alone(name, tm
 def test_certificate_closest_pair_names_an_obstacle_as_written(name):
     """Obstacle owners are quoted in the certificate (a link and an obstacle may share a
     name); the export unquotes them and says which kind the other part is."""
-    from app.export import _closest_of
+    from app.planning.export import _closest_of
 
     assert _closest_of(("carry_cup", repr(name))) == {
         "link": "carry_cup", "other": name, "other_kind": "obstacle"

@@ -12,8 +12,8 @@ import pytest
 from scripted_client import connected_tab
 from test_ui_server import start_app
 
-from app.certify import Certifier
 from app.errors import NarrowspaceError
+from app.motion.certify import Certifier
 from app.ui.app import NarrowspaceApp
 
 
@@ -152,7 +152,7 @@ def test_a_first_run_opens_the_page_at_once_and_compiles_in_the_worker(free_port
     import threading
     import urllib.request
 
-    import app.kernels as kernels
+    import app.tools.kernels as kernels
 
     gate = threading.Event()
     compiled = threading.Event()

@@ -481,9 +481,9 @@ def _carry_q(app: NarrowspaceApp) -> np.ndarray:
 @pytest.mark.parametrize("name", ["tight_gap", "deep_box"])
 def test_without_a_trajectory_the_arm_rests_clear_and_the_panel_says_why(free_port, name):
     """No arm trajectory (the arm cannot enter): the carry arm is drawn at a rest pose
-    that clears every obstacle (checked with app.collision), never at the zero pose
+    that clears every obstacle (checked with app.motion.collision), never at the zero pose
     lying through the box, and the Playback folder says why nothing moves."""
-    from app.collision import clearance
+    from app.motion.collision import clearance
     from app.scene import builtin_scenes
     from app.ui.playback import REST_CLEARANCE_M
 
@@ -509,7 +509,7 @@ def test_arm_rests_while_the_first_plan_is_computed(free_port):
     the plan is being computed."""
     import threading as th
 
-    from app.collision import clearance
+    from app.motion.collision import clearance
     from app.ui.playback import REST_CLEARANCE_M
 
     app = NarrowspaceApp(None, "127.0.0.1", free_port())

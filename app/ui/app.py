@@ -33,7 +33,7 @@ import numpy as np
 import viser
 
 from app.errors import NarrowspaceError, SceneError
-from app.plan import Planner, build_cost_field
+from app.planning.planner import Planner, build_cost_field
 from app.scene import (
     Scene,
     builtin_scenes,
@@ -65,9 +65,9 @@ from app.ui.upload import MAX_UPLOAD_BYTES, Upload, upload_hint
 if TYPE_CHECKING:
     import yourdfpy
 
-    from app.kinematics import CarryArm
-    from app.plan import Plan
-    from app.shapes import Footprint
+    from app.motion.kinematics import CarryArm
+    from app.planning.planner import Plan
+    from app.scene.shapes import Footprint
 
 logger = logging.getLogger(__name__)
 
@@ -189,12 +189,12 @@ class NarrowspaceApp:
         return f"http://{host}:{self.port}"
 
     def start(self) -> NarrowspaceApp:
-        from app.kernels import cache_is_warm
-        from app.search import warm_up
+        from app.planning.search import warm_up
+        from app.tools.kernels import cache_is_warm
         from app.ui.security import harden, limit_uploads
 
         # A first run has no compiled kernels: the page opens at once and says so, and
-        # the worker compiles them before its first plan (app.kernels.warm).
+        # the worker compiles them before its first plan (app.tools.kernels.warm).
         self.compiling = not cache_is_warm()
         self._load_robot()
         if not self.compiling:
@@ -456,7 +456,7 @@ class NarrowspaceApp:
 
     def _plan(self, scene: Scene) -> Plan:
         if self.compiling:
-            from app.kernels import warm
+            from app.tools.kernels import warm
 
             warm()
             with self._lock:

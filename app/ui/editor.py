@@ -21,7 +21,7 @@ obstacle* removes the selected one.
 
 Every change goes through the app's edit path (:meth:`NarrowspaceApp.edit` or
 :meth:`~NarrowspaceApp.try_edit`): the edited document is parsed, checked against the
-arm's slab (:meth:`app.plan.Planner.check`) and replanned like a weight change. A refused
+arm's slab (:meth:`app.planning.planner.Planner.check`) and replanned like a weight change. A refused
 one is named in a notification, and the handles and boxes snap back to the document in
 force. *Undo* / *Redo* (buttons, Ctrl+Z / Ctrl+Shift+Z) step through the document's
 history (:mod:`app.ui.history`), whichever control made the change.
@@ -46,7 +46,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from app.shapes import Footprint, MeshShape, PolygonShape, RectShape
+from app.scene.shapes import Footprint, MeshShape, PolygonShape, RectShape
 from app.ui import controls
 from app.ui.history import History
 from app.ui.solids import xz_bounds
@@ -54,8 +54,8 @@ from app.ui.solids import xz_bounds
 if TYPE_CHECKING:
     import viser
 
+    from app.motion.trajectory import Trajectory
     from app.scene import Obstacle, Scene
-    from app.trajectory import Trajectory
     from app.ui.app import NarrowspaceApp
 
 logger = logging.getLogger(__name__)
@@ -540,7 +540,7 @@ class Editor:
     def _motion_clears(self, traj: Trajectory, rect: list[float]) -> bool:
         """Whether the arm's motion ``traj`` clears a new rectangle ``rect`` (of the
         default depth) by the scene's margin, in the in-plane model."""
-        from app.collision import collision_model, swept_clearance
+        from app.motion.collision import collision_model, swept_clearance
 
         scene = self.app.scene
         x0, z0, x1, z1 = rect

@@ -20,7 +20,7 @@ import yaml
 
 from app.errors import NarrowspaceError
 from app.scene import Scene, dump_scene, scene_to_dict
-from app.shapes import MeshShape
+from app.scene.shapes import MeshShape
 
 if TYPE_CHECKING:
     import viser
@@ -97,7 +97,7 @@ class Export:
                 raise NarrowspaceError(
                     "no plan to export" + (f": {out.error}" if out and out.error else "")
                 )
-            from app.export import plan_document
+            from app.planning.export import plan_document
 
             # What has not been checked in 3-D yet is checked now (tens of ms), never
             # exported unchecked; a motion the check refuses raises NoPathError.

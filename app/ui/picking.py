@@ -16,7 +16,7 @@ import numpy as np
 if TYPE_CHECKING:
     import viser
 
-    from app.collision import FeasibilityMap
+    from app.motion.collision import FeasibilityMap
     from app.ui.app import NarrowspaceApp
 
 PICK_LABELS = {"start": "Pick start", "goal": "Pick goal"}

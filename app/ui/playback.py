@@ -25,10 +25,10 @@ import viser
 from app.ui.controls import set_value
 
 if TYPE_CHECKING:
-    from app.certify import Certificate
-    from app.collision import CollisionModel
-    from app.kinematics import CarryArm
-    from app.trajectory import Trajectory
+    from app.motion.certify import Certificate
+    from app.motion.collision import CollisionModel
+    from app.motion.kinematics import CarryArm
+    from app.motion.trajectory import Trajectory
     from app.ui.app import NarrowspaceApp
     from app.ui.controls import Handles
 
@@ -65,8 +65,8 @@ def rest_pose(model: CollisionModel) -> RestPose:
     limits (the cup need not be level at rest), nearest first, in batches: the first
     clear batch ends the search.
     """
-    from app.collision import clearance
-    from app.kinematics import rail_for_plane
+    from app.motion.collision import clearance
+    from app.motion.kinematics import rail_for_plane
 
     arm = model.arm
     axes = [
@@ -152,7 +152,7 @@ class Playback:
             if self._note is not None:
                 self._note.visible = False
             return
-        from app.kinematics import fk_planar
+        from app.motion.kinematics import fk_planar
 
         elbow = fk_planar(app.planner.robot, q)[1, :2]
         position = (float(elbow[0]), float(app.scene.plane_y_m) - 0.05, float(elbow[1]) + 0.06)

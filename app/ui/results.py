@@ -16,7 +16,7 @@ from app.ui.controls import set_value
 from app.ui.scene_view import PINNED_COLOUR
 
 if TYPE_CHECKING:
-    from app.plan import Plan
+    from app.planning.planner import Plan
     from app.ui.app import NarrowspaceApp
     from app.ui.controls import Handles
 

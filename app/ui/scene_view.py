@@ -19,14 +19,14 @@ import numpy as np
 import viser
 
 from app.scene import Obstacle, Scene
-from app.shapes import Footprint, Shape
+from app.scene.shapes import Footprint, Shape
 from app.ui.solids import box_edges, look_of
 
 if TYPE_CHECKING:
     import yourdfpy
     from viser.extras import ViserUrdf
 
-    from app.plan import Plan
+    from app.planning.planner import Plan
 
 logger = logging.getLogger(__name__)
 

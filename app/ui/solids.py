@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from app.shapes import Footprint, MeshShape, PolygonShape, RectShape, Shape, convex_pieces
+from app.scene.shapes import Footprint, MeshShape, PolygonShape, RectShape, Shape, convex_pieces
 
 UNBOUNDED_DRAW_M = 0.2
 """How far either side of the plane an obstacle written without ``depth`` is drawn (it

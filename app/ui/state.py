@@ -19,7 +19,7 @@ from app.errors import NarrowspaceError
 from app.scene import Scene
 
 if TYPE_CHECKING:
-    from app.plan import Plan
+    from app.planning.planner import Plan
 
 logger = logging.getLogger(__name__)
 

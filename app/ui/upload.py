@@ -7,9 +7,9 @@ The file is written to a private temporary folder (``tempfile.mkdtemp``: mode 07
 at the first upload, removed when the app stops) under a name the server chooses: the
 uploaded name gives the obstacles their names and its extension the format, and nothing
 a client sends becomes a path. The file is split into parts as ``narrowspace import``
-does (:func:`app.cad_import.read_parts`: glTF / GLB nodes and OBJ objects by their
+does (:func:`app.tools.cad_import.read_parts`: glTF / GLB nodes and OBJ objects by their
 names, a single mesh by its connected components; millimetres guessed by
-:func:`app.cad_import.guess_scale`), each part is written there as an STL file and added
+:func:`app.tools.cad_import.guess_scale`), each part is written there as an STL file and added
 as a mesh obstacle with weight 1, where the file places it (the robot's base frame).
 Parts that miss the working plane or the carry arm's slab along the rail are left out,
 with a note. Nothing changes, and a notification says why, for a file that is too big,
@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING, Any
 
 from app.errors import NarrowspaceError, SceneError
 from app.scene import Scene, parse_scene
-from app.shapes import MeshShape, read_mesh
+from app.scene.shapes import MeshShape, read_mesh
 
 if TYPE_CHECKING:
     import viser
@@ -191,7 +191,7 @@ class Upload:
         arm's slab, and notes on those left out. Raises NarrowspaceError."""
         import trimesh
 
-        from app.cad_import import guess_scale, read_parts
+        from app.tools.cad_import import guess_scale, read_parts
 
         app = self.app
         path = self._new_path(suffix)

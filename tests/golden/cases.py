@@ -45,7 +45,7 @@ def cases() -> Iterator[tuple[str, str, tuple[str, ...]]]:
 def record(scene_name: str, overrides: tuple[str, ...]) -> dict[str, Any]:
     """Plan one case and return every array and number that defines its result."""
     from app.errors import NarrowspaceError
-    from app.plan import Planner
+    from app.planning.planner import Planner
     from app.scene import builtin_scenes, load_scene
 
     try:

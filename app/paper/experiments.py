@@ -13,7 +13,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from app.plan import Planner
+from app.planning.planner import Planner
 from app.scene import Scene
 
 TABLE1_METHODS = ("uniform", "empirical", "paper")

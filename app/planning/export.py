@@ -16,13 +16,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
 from app.errors import ExportError
-from app.robot_model import default_urdf_path
+from app.motion.robot import default_urdf_path
 
 if TYPE_CHECKING:
-    from app.certify import Certificate
-    from app.kinematics import CarryArm
-    from app.plan import Plan
-    from app.trajectory import Trajectory
+    from app.motion.certify import Certificate
+    from app.motion.kinematics import CarryArm
+    from app.motion.trajectory import Trajectory
+    from app.planning.planner import Plan
 
 FORMAT = "narrowspace.trajectory/2"
 """Version 2 added other_joints, certificate and srdf, and names the built-in robot
@@ -100,8 +100,8 @@ def plan_document(plan: Plan, arm: CarryArm) -> dict[str, Any]:
 
 def certificate_to_dict(cert: Certificate) -> dict[str, Any]:
     """The ``certificate`` block: who checked what, how densely, and the result."""
-    from app.certify import CHECKER
-    from app.collision import MAX_CUP_STEP_M, MAX_JOINT_STEP_RAD
+    from app.motion.certify import CHECKER
+    from app.motion.collision import MAX_CUP_STEP_M, MAX_JOINT_STEP_RAD
 
     return {
         "checker": CHECKER,

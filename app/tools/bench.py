@@ -37,8 +37,8 @@ from typing import Any
 
 import numpy as np
 
-from app import cost as costmod
-from app.search import astar, cost_to_go, path_cost, warm_up
+from app.planning import cost as costmod
+from app.planning.search import astar, cost_to_go, path_cost, warm_up
 
 DEFAULT_SIZES = (20, 100, 500, 1000)
 NETWORKX_MAX_N = 500
@@ -59,7 +59,7 @@ class Problem:
 
 def box_problem(n: int) -> Problem:
     """The default scene's narrow box at n x n cells, paper cost (scene weights, C auto)."""
-    from app.plan import Planner, build_cost_field
+    from app.planning.planner import Planner, build_cost_field
     from app.scene import load_scene
 
     scene = load_scene(None, [f"grid=[{n},{n}]"])

@@ -20,19 +20,29 @@ from pathlib import Path
 
 import numpy as np
 
-_KERNEL_MODULES = ("search", "kinematics", "collision", "topp", "trajectory", "certify")
+# the sources whose compiled kernels the cache holds, relative to the package
+_KERNEL_SOURCES = (
+    "planning/search.py",
+    "motion/kinematics.py",
+    "motion/collision",
+    "motion/topp.py",
+    "motion/trajectory.py",
+    "motion/certify.py",
+)
 _GROUPS = ("feasibility", "motion")
 
 
 def _marker() -> Path:
     import numba
 
-    from app import search
+    from app.planning import search
 
     h = hashlib.sha256(numba.__version__.encode())
-    here = Path(__file__).resolve().parent
-    for name in _KERNEL_MODULES:
-        h.update((here / f"{name}.py").read_bytes())
+    here = Path(__file__).resolve().parents[1]
+    for name in _KERNEL_SOURCES:
+        src = here / name
+        for f in sorted(src.glob("*.py")) if src.is_dir() else [src]:
+            h.update(f.read_bytes())
     # numba 0.68's dispatcher keeps its cache locator here (no public accessor).
     cache = Path(search._solve._cache.cache_path)  # type: ignore[attr-defined]
     return cache / f"narrowspace-kernels-{h.hexdigest()[:16]}.ok"
@@ -53,7 +63,7 @@ def warm() -> float:
     helper = None
     try:
         helper = subprocess.Popen(
-            [sys.executable, "-m", "app.kernels", "motion"],
+            [sys.executable, "-m", "app.tools.kernels", "motion"],
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )
@@ -70,18 +80,18 @@ def warm() -> float:
 
 def _compile(group: str) -> None:
     """Run the real code of one group of kernels on a small scene of the built-in box."""
-    from app.plan import Planner
+    from app.planning.planner import Planner
     from app.scene import load_scene
 
     planner = Planner()
     scene = load_scene(None, ["grid=[8,8]"])
     if group == "feasibility":
         planner.feasibility(scene)
-        from app.search import warm_up
+        from app.planning.search import warm_up
 
         warm_up()
         return
-    from app.trajectory import build_trajectory
+    from app.motion.trajectory import build_trajectory
 
     model = planner.collision_model(scene)
     path = np.array([[0.175, 0.4], [0.25, 0.5], [0.3, 0.72], [0.45, 0.72]])
@@ -92,5 +102,5 @@ def _compile(group: str) -> None:
 if __name__ == "__main__":
     group = sys.argv[1] if len(sys.argv) > 1 else ""
     if group not in _GROUPS:
-        raise SystemExit(f"usage: python -m app.kernels {{{','.join(_GROUPS)}}}")
+        raise SystemExit(f"usage: python -m app.tools.kernels {{{','.join(_GROUPS)}}}")
     _compile(group)

@@ -19,7 +19,7 @@ import numba
 import numpy as np
 
 from app.errors import IkError, RobotError
-from app.robot_model import RobotModel, load_robot_model
+from app.motion.robot import RobotModel, load_robot_model
 
 CARRY_JOINTS: tuple[str, str, str, str] = (
     "carry_rail",

@@ -4,8 +4,8 @@
 a :class:`RobotModel`: its joints (type, parent, child, origin, axis, limits), every
 link's collision primitives with their poses, and the link pairs the SRDF disables;
 :meth:`RobotModel.link_poses` is the forward kinematics of the whole tree. The carry
-arm's kinematics (:mod:`app.kinematics`), the in-plane collision model
-(:mod:`app.collision`) and the 3-D certificate (:mod:`app.certify`) all start from
+arm's kinematics (:mod:`app.motion.kinematics`), the in-plane collision model
+(:mod:`app.motion.collision`) and the 3-D certificate (:mod:`app.motion.certify`) all start from
 this one object, so no module repeats a dimension of the robot.
 
 The reader is the standard library's XML parser: planning from the command line needs
@@ -154,7 +154,7 @@ def default_urdf_path() -> str:
         # Running from a source checkout that is not installed: app.robot only exists
         # through the package-dir mapping in pyproject.toml, so use the repo folder.
         pass
-    return str(Path(__file__).resolve().parent.parent / "robot" / URDF_NAME)
+    return str(Path(__file__).resolve().parents[2] / "robot" / URDF_NAME)
 
 
 def load_robot_model(urdf_path: str | Path | None = None) -> RobotModel:

@@ -22,8 +22,8 @@ import numpy as np
 import yaml
 
 from app.errors import SceneError
-from app.grid import Grid
-from app.shapes import (
+from app.scene.grid import Grid
+from app.scene.shapes import (
     MeshShape,
     PolygonShape,
     RectShape,
@@ -53,7 +53,7 @@ class Obstacle:
     name: str
     """Shown in the UI and used as the key of the weight in exports."""
     shape: Shape
-    """A rectangle, polygon or mesh (see :mod:`app.shapes`), metres, world frame."""
+    """A rectangle, polygon or mesh (see :mod:`app.scene.shapes`), metres, world frame."""
     weight: float = 1.0
     """omega_r of equation (2), > 0."""
 
@@ -427,7 +427,7 @@ def parse_scene(
 
     What depends on the arm's slab along the rail (which cells an obstacle blocks, so
     whether the start or goal is free) is checked when planning:
-    :meth:`app.plan.Planner.check`.
+    :meth:`app.planning.planner.Planner.check`.
     """
     if not isinstance(doc, dict):
         raise SceneError("", f"{source}: a scene must be a YAML mapping, got {_tname(doc)}")

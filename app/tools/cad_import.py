@@ -85,7 +85,7 @@ def import_mesh(
     import trimesh
     import yaml
 
-    from app.plan import Planner
+    from app.planning.planner import Planner
     from app.scene import parse_scene
 
     if scale is not None and not (math.isfinite(scale) and scale > 0):

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.grid import EDGE_TOL, Grid
+from app.scene.grid import EDGE_TOL, Grid
 
 Y_UNBOUNDED_M = 1.0e3
 """Half-length along the rail of an obstacle written without ``depth``: it extends

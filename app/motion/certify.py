@@ -31,10 +31,10 @@ import coal
 import numba
 import numpy as np
 
-from app.collision import densify
-from app.kinematics import CarryArm, fk, rail_for_plane
-from app.robot_model import CollisionPrimitive
-from app.shapes import Y_UNBOUNDED_M, PolygonShape, RectShape, Shape, convex_pieces
+from app.motion.collision import densify
+from app.motion.kinematics import CarryArm, fk, rail_for_plane
+from app.motion.robot import CollisionPrimitive
+from app.scene.shapes import Y_UNBOUNDED_M, PolygonShape, RectShape, Shape, convex_pieces
 
 CHECKER = f"coal {coal.__version__} (signed distance: GJK to 1e-12 m, EPA)"
 """What the certificate's numbers come from, as exports name it."""

@@ -39,7 +39,7 @@ import numba
 import numpy as np
 
 from app.errors import RobotError
-from app.kinematics import (
+from app.motion.kinematics import (
     BRANCHES,
     IK_OK,
     IK_REASONS,
@@ -51,8 +51,8 @@ from app.kinematics import (
     planar_pose,
     rail_for_plane,
 )
-from app.robot_model import CollisionPrimitive
-from app.shapes import Footprint
+from app.motion.robot import CollisionPrimitive
+from app.scene.shapes import Footprint
 
 _DEG = math.pi / 180.0
 MAX_CUP_STEP_M = 0.005
@@ -748,7 +748,7 @@ class FeasibilityMap:
     ik_valid: np.ndarray
     """(2, nx, nz) bool: reachable with the cup level and inside all joint limits."""
     ik_reason: np.ndarray
-    """(2, nx, nz) int8 IK reason code (see app.kinematics.IK_REASONS)."""
+    """(2, nx, nz) int8 IK reason code (see app.motion.kinematics.IK_REASONS)."""
     clearance_bound_m: np.ndarray
     """(2, nx, nz) what decided each cell, in metres: at least the margin, a proven
     lower bound of the whole-robot clearance (the cell is clear); below it, a proven

@@ -1,6 +1,6 @@
 """Cell path -> smoothed, timed carry-arm joint trajectory.
 
-Pipeline (each step a pure function of a :class:`~app.collision.CollisionModel`, which
+Pipeline (each step a pure function of a :class:`~app.motion.collision.CollisionModel`, which
 says where the arm may go):
 
 1. ``choose_branch``: IK of every waypoint on both elbow branches; keep one branch for
@@ -8,7 +8,7 @@ says where the arm may go):
 2. ``smooth_path``: shortcutting (string pulling) of the cup polyline; a shortcut is
    kept only if the arm's swept clearance along it is at least the raw path's.
 3. ``build_trajectory``: densify the cup polyline (<= 5 mm steps), IK on the chosen
-   branch, then :func:`app.topp.time_parameterize` (a joint-space spline timed by
+   branch, then :func:`app.motion.topp.time_parameterize` (a joint-space spline timed by
    TOPP-RA) under the URDF velocity limits and an acceleration limit, starting and
    ending at rest. The sampled motion is checked again; if the smoothed trajectory has
    less clearance than the raw one, the raw one is used.
@@ -26,17 +26,17 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from app.collision import (
+from app.errors import IkError
+from app.motion.collision import (
     MAX_CUP_STEP_M,
     CollisionModel,
     SweptClearance,
     segment_sweep,
     swept_clearance,
 )
-from app.errors import IkError
-from app.kinematics import BRANCHES, IK_REASONS, CarryArm, cup_xyz, ik, ik_params
+from app.motion.kinematics import BRANCHES, IK_REASONS, CarryArm, cup_xyz, ik, ik_params
+from app.motion.topp import time_parameterize
 from app.scene import TrajectorySpec
-from app.topp import time_parameterize
 
 
 @dataclass(frozen=True)
@@ -160,7 +160,7 @@ def smooth_path(
 
     From each kept vertex, jump to the farthest later vertex whose straight cup segment
     is IK-valid on ``branch`` and keeps the whole-arm swept clearance >= min_clearance_m
-    (``app.collision.segment_clearance``: <= 5 mm cup travel, <= 1 degree joint steps;
+    (``app.motion.collision.segment_clearance``: <= 5 mm cup travel, <= 1 degree joint steps;
     one compiled loop that drops a candidate at its first sample below the threshold).
     """
     p = _dedupe(np.asarray(path_xz_m, dtype=float))
@@ -217,7 +217,7 @@ def _shortcut_indices(
 ) -> np.ndarray:
     """Greedy string pulling: (w,) indices into the cup polyline (k, 2), first and last
     kept. From each kept vertex, jump to the farthest later vertex whose straight cup
-    segment keeps the swept clearance (``app.collision.segment_clearance``) >=
+    segment keeps the swept clearance (``app.motion.collision.segment_clearance``) >=
     min_clearance_m."""
     p = np.ascontiguousarray(np.asarray(path_xz_m, dtype=float).reshape(-1, 2))
     if len(p) <= 2:

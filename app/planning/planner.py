@@ -20,20 +20,20 @@ from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
-from app import cost as costmod
 from app.errors import IkError, NoPathError, SceneError, TrajectoryError
-from app.grid import Grid
+from app.planning import cost as costmod
+from app.planning.search import CostToGo, SearchResult, astar, cost_to_go, descend, path_cost
 from app.scene import CostSpec, Endpoint, Scene, SearchSpec, TrajectorySpec
-from app.search import CostToGo, SearchResult, astar, cost_to_go, descend, path_cost
-from app.shapes import Footprint, MeshShape, Shape, footprint, rasterize
+from app.scene.grid import Grid
+from app.scene.shapes import Footprint, MeshShape, Shape, footprint, rasterize
 
 # The robot modules are imported lazily: the paper's experiments (arm_constraints off)
 # must not pay for loading a URDF.
 if TYPE_CHECKING:
-    from app.certify import Certificate, Certifier
-    from app.collision import CollisionModel, FeasibilityMap, SweptClearance
-    from app.kinematics import CarryArm
-    from app.trajectory import Trajectory
+    from app.motion.certify import Certificate, Certifier
+    from app.motion.collision import CollisionModel, FeasibilityMap, SweptClearance
+    from app.motion.kinematics import CarryArm
+    from app.motion.trajectory import Trajectory
 
 _T = TypeVar("_T")
 _K = TypeVar("_K", bound=Hashable)
@@ -288,7 +288,7 @@ class Planner:
         """The carry arm read from the URDF (loaded on first use)."""
         with self._lock:
             if self._robot is None:
-                from app.kinematics import load_robot
+                from app.motion.kinematics import load_robot
 
                 self._robot = load_robot(self.urdf_path)
             return self._robot
@@ -313,7 +313,7 @@ class Planner:
 
     def slab(self, scene: Scene) -> tuple[float, float]:
         """The y range the carry arm occupies at the scene's plane (see carry_slab)."""
-        from app.collision import carry_slab
+        from app.motion.collision import carry_slab
 
         return carry_slab(self.robot, scene.plane_y_m)
 
@@ -352,7 +352,7 @@ class Planner:
 
     def collision_model(self, scene: Scene) -> CollisionModel:
         """The in-plane collision model of the arm among the scene's obstacles (cached)."""
-        from app.collision import collision_model
+        from app.motion.collision import collision_model
 
         geom = self.geometry(scene)
         return self._cached(
@@ -365,7 +365,7 @@ class Planner:
 
     def certifier(self, scene: Scene) -> Certifier:
         """The FCL models of the robot and the scene's obstacle solids (cached)."""
-        from app.certify import Certifier
+        from app.motion.certify import Certifier
 
         return self._cached(
             self._certifiers,
@@ -380,7 +380,7 @@ class Planner:
 
     def feasibility(self, scene: Scene) -> FeasibilityMap:
         """The arm feasibility map for the scene's geometry and plane (cached)."""
-        from app.collision import feasibility_map
+        from app.motion.collision import feasibility_map
 
         model = self.collision_model(scene)
         occupied = self.geometry(scene).occupied  # blocked anyway: not worth checking
@@ -458,7 +458,7 @@ class Planner:
         return dataclasses.replace(p, plan_time_s=time.perf_counter() - t0)
 
     def certify(self, p: Plan, refuse: bool = True) -> Plan:
-        """The plan with its trajectory checked in 3-D (:mod:`app.certify`).
+        """The plan with its trajectory checked in 3-D (:mod:`app.motion.certify`).
 
         A motion that fails is never kept: with arm constraints on and ``refuse`` it is
         NoPathError; otherwise the plan keeps its path, loses the trajectory, says why
@@ -549,7 +549,7 @@ class Planner:
         returned. Otherwise (the paper's setting) the path stands and the trajectory is
         reported missing.
         """
-        from app.kinematics import cup_xyz
+        from app.motion.kinematics import cup_xyz
 
         margin = scene.search.arm_margin_m
         repaired: list[tuple[int, int]] = []
@@ -646,7 +646,7 @@ class Planner:
     def _time_motion(
         self, scene: Scene, result: SearchResult
     ) -> tuple[Trajectory, tuple[float, float]]:
-        from app.trajectory import build_trajectory
+        from app.motion.trajectory import build_trajectory
 
         model = self.collision_model(scene)
         centres = scene.grid.centres_of(result.path)
@@ -677,14 +677,14 @@ before it says there is no path that keeps the margin."""
 
 
 def clear_of_margin(clearance_m: float, margin_m: float) -> bool:
-    """The margin rule of the whole package (see app.collision.clear_enough)."""
-    from app.collision import clear_enough
+    """The margin rule of the whole package (see app.motion.collision.clear_enough)."""
+    from app.motion.collision import clear_enough
 
     return bool(clear_enough(clearance_m, margin_m))
 
 
 def distance_words_of(model: CollisionModel, sweep: SweptClearance, margin_m: float) -> str:
-    from app.collision import distance_words
+    from app.motion.collision import distance_words
 
     return distance_words(model, sweep.pair, sweep.min_clearance_m, margin_m)
 

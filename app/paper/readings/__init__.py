@@ -18,9 +18,9 @@ Build, then solve: :func:`method_fields` builds the three cost fields of a scene
 size, :func:`search` runs one reading on one field, :func:`run_study` puts them
 together, and :func:`write_study` writes the tables and figures.
 
-The search (:func:`search`) is its own implementation, not ``app.search.astar``: it
+The search (:func:`search`) is its own implementation, not ``app.planning.search.astar``: it
 carries every variant as a plain argument. Its ``exact`` reading reproduces
-``app.search.astar`` (expansions, path, cost) exactly; the tests hold it to that.
+``app.planning.search.astar`` (expansions, path, cost) exactly; the tests hold it to that.
 """
 
 from __future__ import annotations
@@ -38,12 +38,12 @@ from typing import Any, Literal
 import numba as nb
 import numpy as np
 
-from app import cost as costmod
 from app.errors import NoPathError, SceneError
-from app.experiments import FIGURE8_SIZES, LABELS, PAPER_TABLE1, TABLE1_METHODS
-from app.grid import Grid
+from app.paper.experiments import FIGURE8_SIZES, LABELS, PAPER_TABLE1, TABLE1_METHODS
+from app.planning import cost as costmod
 from app.scene import Endpoint, Scene
-from app.shapes import RectShape, footprint, rasterize
+from app.scene.grid import Grid
+from app.scene.shapes import RectShape, footprint, rasterize
 
 Heuristic = Literal["min-G", "unscaled", "C", "C-all"]
 GMode = Literal["accumulated", "entered"]
@@ -63,7 +63,7 @@ Progress = Callable[[int, int], None]
 class Reading:
     """One way to read the paper's unstated details: a variant of the search or of
     what is counted as a "step". Every field left at its default is the ``exact``
-    reading, which is ``app.search.astar`` in the paper's setting."""
+    reading, which is ``app.planning.search.astar`` in the paper's setting."""
 
     name: str
     """Short identifier, used in tables, file names and ``--readings NAME,...``."""
@@ -73,7 +73,7 @@ class Reading:
     """h = k * Manhattan (octile with 8 neighbours) distance to the goal, with k:
     ``min-G`` the smallest G of a cell other than start and goal, lowered by one step
     near a goal cheaper than that (admissible and consistent for every method; what
-    ``app.search.astar`` does); ``unscaled`` k = 1; ``C`` k = the formula's C for the
+    ``app.planning.search.astar`` does); ``unscaled`` k = 1; ``C`` k = the formula's C for the
     formula's field (the other two methods keep ``min-G``, having no C); ``C-all``
     k = the formula's C for all three fields."""
     epsilon: float = 1.0
@@ -83,7 +83,7 @@ class Reading:
     cell's G alone, a common slip that turns A* into a best-first search on G + h."""
     ties: Ties = "goal-distance"
     """Order among open entries of equal f: ``goal-distance`` nearer the goal, then the
-    lower cell (``app.search.astar``); ``high-g`` / ``low-g`` larger / smaller g first,
+    lower cell (``app.planning.search.astar``); ``high-g`` / ``low-g`` larger / smaller g first,
     then first pushed; ``fifo`` first pushed (a heap entry counter); ``lifo`` last
     pushed; ``cell`` the lower cell (i, j) (a heap of (f, cell) tuples)."""
     reopen: bool = False
@@ -125,7 +125,7 @@ class Reading:
             raise ValueError(f"reading {self.name}: g 'entered' cannot reopen cells")
 
 
-EXACT = Reading("exact", "app.search.astar in the paper's setting (the baseline)")
+EXACT = Reading("exact", "app.planning.search.astar in the paper's setting (the baseline)")
 
 # The named set. Each reading varies one aspect of EXACT, except: ``networkx`` and
 # ``redblob``, two common implementations as their code stands (heuristic, ties,
@@ -256,7 +256,7 @@ def _push(hf, hn, hg, size, counter, v, ng, W, gi, gj, conn8, eps, hk, slack, ti
     if conn8:
         lo = min(di, dj)
         d = float(max(di, dj) - lo) + 1.4142135623730951 * float(lo)
-        # app.search.astar's integer tie key for octile distances
+        # app.planning.search.astar's integer tie key for octile distances
         td = float(np.int64(d * 1024.0))
     else:
         d = float(di + dj)
@@ -323,7 +323,7 @@ def _kernel(
     generated = 1
     expanded = 0
     pops = 0
-    orth = (W, -W, 1, -1)  # the neighbour order of app.search.astar
+    orth = (W, -W, 1, -1)  # the neighbour order of app.planning.search.astar
     diag = ((W, 1), (W, -1), (-W, 1), (-W, -1))
     while size > 0:
         u = hn[0]

@@ -1,4 +1,4 @@
-"""The planning grid: metres <-> cells (rasterizing obstacles is :mod:`app.shapes`).
+"""The planning grid: metres <-> cells (rasterizing obstacles is :mod:`app.scene.shapes`).
 
 Cell (i, j) covers [x0 + i dx, x0 + (i+1) dx] x [z0 + j dz, z0 + (j+1) dz]; arrays are
 indexed ``[i, j]`` with shape (nx, nz): i along x, j along z.

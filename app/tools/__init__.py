@@ -1,0 +1,1 @@
+"""Tools around the planner: CAD import, the peer benchmark, kernel warm-up."""
