@@ -1,0 +1,77 @@
+"""Cache keys of the Planner: scenes with the fields that cannot change a result blanked."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import TYPE_CHECKING
+
+from app.scene import CostSpec, Endpoint, Scene, SearchSpec, TrajectorySpec
+
+# The robot modules are imported lazily: the paper's experiments (arm_constraints off)
+# must not pay for loading a URDF.
+if TYPE_CHECKING:
+    pass
+
+
+# Cache keys are scenes with the fields that cannot change a cached result blanked
+# out: every other field, including any added later, is part of the key. A hand-made
+# key tuple once missed the arm margin and served a stale cost-to-go.
+_NO_POINT = Endpoint()
+
+
+def _geometry_key(scene: Scene) -> Scene:
+    """What the rasterized obstacles and their distance fields depend on."""
+    return replace(
+        scene,
+        name="",
+        source="",
+        obstacles=tuple(replace(o, name="", weight=1.0) for o in scene.obstacles),
+        start=_NO_POINT,
+        goal=_NO_POINT,
+        cost=CostSpec(),
+        search=SearchSpec(),
+        trajectory=TrajectorySpec(),
+    )
+
+
+def _feasibility_key(scene: Scene) -> Scene:
+    """... and the arm feasibility map (the margin, besides the geometry)."""
+    return replace(_geometry_key(scene), search=SearchSpec(arm_margin_m=scene.search.arm_margin_m))
+
+
+def _field_key(scene: Scene) -> Scene:
+    """... and the cost field with its search mask (the start and goal only through the
+    empirical method's G = 0 there)."""
+    empirical = scene.cost.method == "empirical"
+    return replace(
+        scene,
+        name="",
+        source="",
+        obstacles=tuple(replace(o, name="") for o in scene.obstacles),
+        start=scene.start if empirical else _NO_POINT,
+        goal=scene.goal if empirical else _NO_POINT,
+        search=replace(scene.search, connectivity=4, heuristic_weight=1.0),
+        trajectory=TrajectorySpec(),
+    )
+
+
+def _motion_key(scene: Scene) -> Scene:
+    """... and a timed motion along a given path (the exact endpoints, the trajectory
+    spec and the margin, besides the geometry; not the cost: a weight change that keeps
+    the path keeps its motion)."""
+    return replace(
+        _geometry_key(scene),
+        start=scene.start,
+        goal=scene.goal,
+        search=SearchSpec(arm_margin_m=scene.search.arm_margin_m),
+        trajectory=scene.trajectory,
+    )
+
+
+def _cost_to_go_key(scene: Scene) -> Scene:
+    """... and a goal-rooted cost-to-go (the goal and the connectivity as well)."""
+    return replace(
+        _field_key(scene),
+        goal=scene.goal,
+        search=replace(scene.search, heuristic_weight=1.0),
+    )

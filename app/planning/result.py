@@ -1,0 +1,135 @@
+"""What a plan is: the geometry it was made on and the Plan the CLI and the app show."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from app.planning.search import SearchResult
+from app.scene import Scene
+from app.scene.grid import Grid
+from app.scene.shapes import Footprint
+
+# The robot modules are imported lazily: the paper's experiments (arm_constraints off)
+# must not pay for loading a URDF.
+if TYPE_CHECKING:
+    from app.motion.certify import Certificate
+    from app.motion.trajectory import Trajectory
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Everything that depends only on the grid, the obstacles and the arm's slab."""
+
+    grid: Grid
+    footprints: tuple[Footprint, ...]
+    """Each obstacle's section in the working plane over the slab (empty: misses it)."""
+    slab_m: tuple[float, float]
+    """(ymin, ymax) the carry arm's collision geometry occupies along the rail, metres."""
+    masks: np.ndarray
+    """(q, nx, nz) bool, one conservative rasterization per obstacle."""
+    occupied: np.ndarray
+    """(nx, nz) bool, any obstacle."""
+    dmin: np.ndarray
+    """(q, nx, nz) float64, Dmin_r of equation (1) in cells."""
+    dmin_nearest: np.ndarray
+    """(nx, nz) float64, min_r Dmin_r: distance to the nearest obstacle in cells."""
+
+
+@dataclass(frozen=True)
+class Plan:
+    scene: Scene
+    geometry: Geometry
+    cost_field: np.ndarray
+    """(nx, nz) float64: the method's G, inf on obstacle cells (not on arm-only cells)."""
+    C_used: float | None
+    """C of equation (2) actually applied (None for uniform / empirical)."""
+    feasible: np.ndarray | None
+    """(nx, nz) bool arm feasibility map (None when arm constraints are off)."""
+    blocked: np.ndarray
+    """(nx, nz) bool: the mask the search actually used."""
+    start_cell: tuple[int, int]
+    goal_cell: tuple[int, int]
+    search: SearchResult
+    path_length_m: float
+    """Length of the polyline through the path's cell centres, metres."""
+    min_clearance_cells: float
+    """min over the path's cells of the Manhattan distance to the nearest obstacle."""
+    trajectory: Trajectory | None
+    """The timed arm motion, or None when no arm trajectory could be made."""
+    trajectory_error: str | None
+    """Why there is no trajectory (arm constraints off and the path is not arm-feasible)."""
+    plan_time_s: float
+    """Wall time of the whole plan() call, including cached steps' lookups."""
+    certificate: Certificate | None = None
+    """The 3-D check of the trajectory (None until certified: see Planner.certify); a
+    failed one comes with no trajectory."""
+    endpoint_offsets_m: tuple[float, float] = (0.0, 0.0)
+    """How far the motion's first and last cup positions are from the requested start
+    and goal (0 when the motion reaches the point itself; the cell centre's distance
+    when the point is not reachable or not clear and the cell centre was used)."""
+    repaired_cells: tuple[tuple[int, int], ...] = ()
+    """Cells the planner took out of the search because the arm's swept motion through
+    them came closer than the margin (see Planner._trajectory)."""
+    expansions_pending: bool = False
+    """True when the path came from a cached cost-to-go (a start-only change): the path
+    and its cost are exact, but ``search.expansions`` / ``search.expanded`` are not the
+    A* metrics yet. :meth:`Planner.complete` runs A* to fill them in."""
+
+    @property
+    def grid(self) -> Grid:
+        return self.geometry.grid
+
+    @property
+    def path_cells(self) -> np.ndarray:
+        """(k, 2) int64 cells of the path, start first."""
+        return self.search.path
+
+    @property
+    def path_cost(self) -> float:
+        return self.search.cost
+
+    @property
+    def expansions(self) -> int:
+        return self.search.expansions
+
+    @property
+    def duration_s(self) -> float:
+        """Search time (the paper's "duration time")."""
+        return self.search.duration_s
+
+    @property
+    def path_xz_m(self) -> np.ndarray:
+        """(k, 2) float64 cell centres of the path, metres."""
+        return self.grid.centres_of(self.search.path)
+
+    def info(self) -> dict[str, Any]:
+        """The ``plan`` block of the trajectory export (JSON-ready)."""
+        s = self.scene
+        traj = self.trajectory
+        return {
+            "method": s.cost.method,
+            "combine": s.cost.combine,
+            "weighting": s.cost.weighting,
+            "weights": {o.name: o.weight for o in s.obstacles},
+            "C": self.C_used,
+            "grid": list(s.shape),
+            "connectivity": s.search.connectivity,
+            "heuristic_weight": s.search.heuristic_weight,
+            "arm_constraints": s.search.arm_constraints,
+            "arm_margin_m": s.search.arm_margin_m,
+            "start_cell": list(self.start_cell),
+            "goal_cell": list(self.goal_cell),
+            "path_cells": self.search.path.tolist(),
+            "path_cost": self.search.cost,
+            "path_length_m": self.path_length_m,
+            "expansions": None if self.expansions_pending else self.search.expansions,
+            "search_time_s": self.search.duration_s,
+            "min_clearance_cells": self.min_clearance_cells,
+            "min_clearance_m": None if traj is None else float(traj.min_clearance_m),
+            "start_offset_m": self.endpoint_offsets_m[0],
+            "goal_offset_m": self.endpoint_offsets_m[1],
+            "repaired_cells": [list(c) for c in self.repaired_cells],
+        }
