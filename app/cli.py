@@ -231,7 +231,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     if not 0 <= args.port <= 65535:
         raise UsageError("--port", f"must be an integer from 0 to 65535, got {args.port}")
     from app.scene import load_scene
-    from app.ui.app import serve
+    from app.ui.serve import serve
 
     path = _scene_arg(args.scene)
     load_scene(path)  # fail fast, in one line, before the server starts

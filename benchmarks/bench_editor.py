@@ -34,7 +34,7 @@ from app.planning.planner import Planner
 from app.planning.search import warm_up
 from app.scene import builtin_scene_path, load_scene, parse_scene, read_scene_document
 from app.scene.shapes import _read_mesh, footprint
-from app.ui.editor import move_entry
+from app.ui.edits import move_entry
 
 TARGETS_MS = {"cad_box_load_ms": 200.0}
 

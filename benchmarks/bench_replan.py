@@ -147,8 +147,8 @@ def bench_publish(sizes: list[int], repeats: int) -> dict[int, dict[str, float]]
             ]
             row = {}
             for shown in (False, True):
-                assert app.handles is not None
-                app.handles.show_expanded.value = shown
+                assert app.display.handles is not None
+                app.display.handles.show_expanded.value = shown
                 ts = []
                 for rep in range(repeats + 1):
                     p = plans[rep % 2]
@@ -160,8 +160,8 @@ def bench_publish(sizes: list[int], repeats: int) -> dict[int, dict[str, float]]
                         ts.append(dt)
                 row["publish_expanded_ms" if shown else "publish_ms"] = _median_ms(ts)
             out[n] = row
-        assert app.handles is not None
-        app.handles.show_expanded.value = False
+        assert app.display.handles is not None
+        app.display.handles.show_expanded.value = False
         return out
     finally:
         app.stop()

@@ -120,7 +120,7 @@ class Walk:
     def camera(self, name: str) -> None:
         self.button(name).click()
         self.page.mouse.move(5, 450)  # off the button: its hint would cover the panel
-        want = np.asarray(self.app.camera_preset(name)[0])
+        want = np.asarray(self.app.scenes.camera_preset(name)[0])
         wait_for(
             lambda: np.allclose(self.client().camera.position, want, atol=1e-3),
             10,
@@ -158,7 +158,7 @@ def walk(w: Walk, gate: threading.Event) -> None:
 
     def first_plan() -> None:
         # The worker is held at its first plan: what a cold start shows meanwhile.
-        text = app.handles.motion.content
+        text = app.playback.handles.motion.content
         w.check("first plan is being computed" in text, "Playback says the first plan is computing")
         w.shot("first_plan_computing", "arm at its rest pose while the first plan computes")
         gate.set()
@@ -190,7 +190,7 @@ def walk(w: Walk, gate: threading.Event) -> None:
             free = ~app.outcome.plan.geometry.occupied
             dark = (img.max(axis=2) < 40).mean()
             w.check(dark < 0.01, f"{method}: no black heat-map cells ({dark:.1%} dark pixels)")
-            bar = app.handles.weights.colour_bar.content
+            bar = app.weights.handles.colour_bar.content
             w.check("G, entering cost" in bar, f"{method}: colour bar shown")
             if method == "empirical":
                 w.check("0 at start and goal" in bar, "empirical: the bar explains G = 0")
@@ -206,7 +206,7 @@ def walk(w: Walk, gate: threading.Event) -> None:
         gui_row(page, "Arm constraints").locator("input[type=checkbox]").first.click()
         wait_for(lambda: not app.scene.search.arm_constraints, 10, "arm constraints off")
         for mode in ("divide", "multiply"):
-            option = next(t for t in app.handles.weights.weighting.options if t.startswith(mode))
+            option = next(t for t in app.weights.handles.weighting.options if t.startswith(mode))
             w.choose("Weighting", option)
             wait_for(lambda m=mode: app.scene.cost.weighting == m, 10, f"weighting {mode}")
             for value in ("0.1", "10"):
@@ -219,7 +219,7 @@ def walk(w: Walk, gate: threading.Event) -> None:
                 gaps[mode, value] = float(
                     p.geometry.dmin[0][p.path_cells[:, 0], p.path_cells[:, 1]].min()
                 )
-            hint = app.handles.weights.weights[0].hint
+            hint = app.weights.handles.weights[0].hint
             w.check(
                 ("closer" in hint) if mode == "divide" else ("further away" in hint),
                 f"{mode}: the hint says what a larger weight does",
@@ -230,7 +230,7 @@ def walk(w: Walk, gate: threading.Event) -> None:
         w.check(
             gaps["multiply", "10"] > gaps["multiply", "0.1"], "multiply: a larger weight, further"
         )
-        option = next(t for t in app.handles.weights.weighting.options if t.startswith("divide"))
+        option = next(t for t in app.weights.handles.weighting.options if t.startswith("divide"))
         w.choose("Weighting", option)
         wait_for(lambda: app.scene.cost.weighting == "divide", 10, "divide again")
         gui_row(page, "Arm constraints").locator("input[type=checkbox]").first.click()
@@ -311,18 +311,21 @@ def walk(w: Walk, gate: threading.Event) -> None:
         w.close_toasts()
         w.button("Pin for comparison").click()
         wait_for(lambda: app.results.pinned is not None, 10, "pinned")
-        app.handles.weights.weights[0].value = 0.2
+        app.weights.handles.weights[0].value = 0.2
         w.idle()
-        app.handles.path_cell.value = 12
+        app.results.handles.path_cell.value = 12
         time.sleep(0.5)
         w.check(app.view.nodes["mark"].visible, "the picked path cell is marked in 3-D")
-        w.check(np.isfinite(app.handles.chart.data[3]).any(), "the chart overlays the pinned plan")
+        w.check(
+            np.isfinite(app.results.handles.chart.data[3]).any(),
+            "the chart overlays the pinned plan",
+        )
         w.shot("pinned_3d", "the pinned plan dashed beside the new one, a path cell marked")
         chart = page.locator(".uplot-container").first
         chart.scroll_into_view_if_needed()
         w.shot("chart", "the chart along the path: units, pinned overlay, picked cell", chart)
         w.button("Clear pinned").click()
-        app.handles.weights.weights[0].value = 5.0
+        app.weights.handles.weights[0].value = 5.0
         w.idle()
 
     def playback() -> None:
@@ -334,13 +337,13 @@ def walk(w: Walk, gate: threading.Event) -> None:
         w.button("Pause").click()
         wait_for(lambda: not pb.playing, 10, "paused")
         frac = pb.t_s / float(pb.traj.duration_s)
-        app.handles.weights.weights[1].value = 7.0
+        app.weights.handles.weights[1].value = 7.0
         w.idle()
         w.check(not pb.playing, "paused stays paused after a replan")
         now = pb.t_s / float(pb.traj.duration_s)
         w.check(abs(now - frac) < 1e-6, f"at the same fraction ({frac:.3f} -> {now:.3f})")
         w.shot("paused_after_replan", "paused mid-motion; the new path shown at that fraction")
-        app.handles.weights.weights[1].value = 4.0
+        app.weights.handles.weights[1].value = 4.0
         w.idle()
 
     def scenes() -> None:
@@ -353,7 +356,7 @@ def walk(w: Walk, gate: threading.Event) -> None:
             w.check(page.title() == f"narrowspace: {name}", f"tab title {page.title()!r}")
             traj = app.outcome.plan.trajectory if app.outcome.plan else None
             if traj is None:
-                text = app.handles.motion.content
+                text = app.playback.handles.motion.content
                 w.check("No arm motion" in text, f"{name}: Playback says why nothing moves")
                 from app.motion.collision import clearance
 
@@ -382,7 +385,7 @@ def walk(w: Walk, gate: threading.Event) -> None:
     def check_3d() -> None:
         c = app.outcome.plan.certificate
         w.check(c is not None and c.ok, "the shown motion is certified by the 3-D check")
-        text = app.handles.result.content
+        text = app.results.handles.result.content
         w.check("3-D check (coal) | ✓" in text, "the Result panel shows the passed 3-D check")
         chart = page.locator(".uplot-container").nth(1)
         chart.scroll_into_view_if_needed()
@@ -406,13 +409,13 @@ def walk(w: Walk, gate: threading.Event) -> None:
         wait_for(lambda: "slab" not in app.view.nodes, 10, "the slab hidden")
 
     def editor() -> None:
-        from app.ui import controls
+        from app.ui.editor import obstacle_option
 
         w.scroll_to("Editor")
         if not gui_row(page, "Obstacle").first.is_visible():
             page.get_by_text("Editor", exact=True).first.click()
         w.camera("Face the plane")
-        w.choose("Obstacle", controls.obstacle_option(0, app.scene.obstacles[0].name))
+        w.choose("Obstacle", obstacle_option(0, app.scene.obstacles[0].name))
         wait_for(lambda: app.editor.selected == 0, 10, "obstacle 1 selected")
         w.shot("editor_selected", "Editor: the outer front side selected, its handles drawn")
         rect0 = app.scene.obstacles[0].shape.rect_m

@@ -25,9 +25,10 @@ from scripted_client import ScriptedClient, connected_tab, until
 
 from app.scene import default_scene_path, parse_scene, parse_scene_text, read_scene_document
 from app.scene.shapes import MeshShape
-from app.ui import controls
 from app.ui.app import NarrowspaceApp
-from app.ui.editor import HANDLE_LIFT_M, free_square, move_entry, with_corner
+from app.ui.editor import NO_OBSTACLE, obstacle_option
+from app.ui.edits import free_square, move_entry, with_corner
+from app.ui.gizmos import HANDLE_LIFT_M
 
 OUTER, INNER, BACK, CEILING, BOTTOM = range(5)
 """The product box's obstacles."""
@@ -40,8 +41,8 @@ def app(box_app: NarrowspaceApp) -> NarrowspaceApp:
 
 def select(app: NarrowspaceApp, r: int) -> None:
     """Pick obstacle r in the Editor's dropdown (its callback runs at once)."""
-    h = app.handles.editor
-    h.obstacle.value = controls.obstacle_option(r, app.scene.obstacles[r].name)
+    h = app.editor.handles
+    h.obstacle.value = obstacle_option(r, app.scene.obstacles[r].name)
     assert app.editor.selected == r
 
 
@@ -112,14 +113,14 @@ def test_a_new_rectangle_goes_on_free_cells_away_from_the_start_goal_and_path(ap
 
 
 def test_a_selected_rectangle_gets_a_move_handle_and_four_corner_handles_on_the_plane(app):
-    h = app.handles.editor
+    h = app.editor.handles
     assert app.editor.selected is None and not h.name.visible and h.delete.disabled
     select(app, OUTER)
     x0, z0, x1, z1 = app.scene.obstacles[OUTER].shape.rect_m
     assert [b.value for b in h.rect] == pytest.approx([x0, z0, x1, z1])
     assert h.name.value == "outer front side" and h.weight.value == 5.0
     assert h.bounded.value and [b.value for b in h.depth] == [-0.3, 0.3]
-    gizmos = app.editor._gizmos
+    gizmos = app.gizmos._gizmos
     assert set(gizmos) == {"move", "corner0", "corner1", "corner2", "corner3"}
     y = app.scene.plane_y_m - HANDLE_LIFT_M
     assert gizmos["move"].position == pytest.approx(((x0 + x1) / 2, y, (z0 + z1) / 2))
@@ -135,8 +136,8 @@ def test_a_selected_rectangle_gets_a_move_handle_and_four_corner_handles_on_the_
         )
     select(app, CEILING)
     assert h.name.value == "ceiling"
-    h.obstacle.value = controls.NO_OBSTACLE
-    assert app.editor.selected is None and app.editor._gizmos == {}
+    h.obstacle.value = NO_OBSTACLE
+    assert app.editor.selected is None and app.gizmos._gizmos == {}
 
 
 def test_clicking_an_obstacle_in_3d_selects_it_except_while_picking(app):
@@ -166,7 +167,7 @@ def test_dragging_the_move_handle_moves_the_rectangle_replans_and_exports_it(app
     the new rectangle and plans the same path again."""
     before_path = path_of(app)
     select(app, OUTER)
-    gizmo = app.editor._gizmos["move"]
+    gizmo = app.gizmos._gizmos["move"]
     rect0 = app.scene.obstacles[OUTER].shape.rect_m
     target = np.asarray(gizmo.position) + np.array([0.0, 0.0, -0.1])
 
@@ -186,7 +187,7 @@ def test_dragging_the_move_handle_moves_the_rectangle_replans_and_exports_it(app
     after_path = path_of(app)
     assert after_path != before_path
     # The handles stand at the moved rectangle.
-    assert app.editor._gizmos["move"].position[2] == pytest.approx((0.09 + 0.52) / 2)
+    assert app.gizmos._gizmos["move"].position[2] == pytest.approx((0.09 + 0.52) / 2)
     name, data = app.export_bytes("scene")
     assert name.endswith(".yaml")
     exported = parse_scene(parse_scene_text(data), source="exported")
@@ -197,7 +198,7 @@ def test_dragging_the_move_handle_moves_the_rectangle_replans_and_exports_it(app
 
 def test_dragging_a_corner_resizes_the_rectangle(app, problems):
     select(app, INNER)
-    gizmo = app.editor._gizmos["corner2"]  # upper right
+    gizmo = app.gizmos._gizmos["corner2"]  # upper right
     x0, z0, x1, z1 = app.scene.obstacles[INNER].shape.rect_m
     target = np.asarray(gizmo.position) + np.array([0.03, 0.0, -0.08])
 
@@ -211,7 +212,7 @@ def test_dragging_a_corner_resizes_the_rectangle(app, problems):
 
     asyncio.run(scenario())
     assert app.scene.obstacles[INNER].shape.rect_m == pytest.approx((x0, z0, x1 + 0.03, z1 - 0.08))
-    assert app.editor._gizmos["corner2"].position[[0, 2]] == pytest.approx([x1 + 0.03, z1 - 0.08])
+    assert app.gizmos._gizmos["corner2"].position[[0, 2]] == pytest.approx([x1 + 0.03, z1 - 0.08])
     path_of(app)
     assert problems.all() == []
 
@@ -222,7 +223,7 @@ def test_a_drag_over_the_goal_is_refused_and_the_handles_snap_back(app, problems
     path_of(app)
     good_scene, good_plan = app.scene, app.outcome.plan
     select(app, BOTTOM)
-    gizmo = app.editor._gizmos["move"]
+    gizmo = app.gizmos._gizmos["move"]
     anchor = np.asarray(gizmo.position).copy()
 
     async def scenario() -> None:
@@ -235,16 +236,16 @@ def test_a_drag_over_the_goal_is_refused_and_the_handles_snap_back(app, problems
             body = next(b for t, b in c.notifications if t == "Change refused")
             assert body.startswith("goal: cell (15, 3) is inside obstacle 'bottom'"), body
             # The handle is made anew where it stood (see Editor._make_gizmos).
-            await until(lambda: app.editor._gizmos.get("move") is not gizmo, 10, "snap back")
+            await until(lambda: app.gizmos._gizmos.get("move") is not gizmo, 10, "snap back")
         finally:
             await c.close()
 
     asyncio.run(scenario())
     assert app.wait_idle(10)
     assert app.scene is good_scene and app.outcome.plan is good_plan
-    moved = app.editor._gizmos["move"]
+    moved = app.gizmos._gizmos["move"]
     assert moved.position == pytest.approx(anchor)
-    assert [b.value for b in app.handles.editor.rect] == pytest.approx(
+    assert [b.value for b in app.editor.handles.rect] == pytest.approx(
         good_scene.obstacles[BOTTOM].shape.rect_m
     )
     assert problems.all() == []
@@ -252,13 +253,13 @@ def test_a_drag_over_the_goal_is_refused_and_the_handles_snap_back(app, problems
 
 def test_a_release_without_a_move_changes_nothing(app):
     select(app, OUTER)
-    gizmo = app.editor._gizmos["move"]
+    gizmo = app.gizmos._gizmos["move"]
 
     async def scenario() -> None:
         c = await connected_tab(app)
         try:
             await drag(c, gizmo, np.asarray(gizmo.position), steps=1)
-            await until(lambda: app.editor._gizmos.get("move") is not gizmo, 10, "the release")
+            await until(lambda: app.gizmos._gizmos.get("move") is not gizmo, 10, "the release")
         finally:
             await c.close()
 
@@ -278,13 +279,13 @@ def test_undo_and_redo_step_through_every_change_of_the_document(app, problems):
     assert app.editor.move(OUTER, 0.0, -0.1)
     doc1, path1 = app.doc, path_of(app)
     assert path1 != path0
-    app.handles.weights.weights[INNER].value = 7.0
+    app.weights.handles.weights[INNER].value = 7.0
     doc2 = app.doc
     path_of(app)
-    h = app.handles.editor
+    h = app.editor.handles
     assert not h.undo.disabled and h.redo.disabled
     assert app.editor.undo()
-    assert app.doc == doc1 and app.handles.weights.weights[INNER].value == 4.0
+    assert app.doc == doc1 and app.weights.handles.weights[INNER].value == 4.0
     assert app.editor.undo()
     assert app.doc == doc0 and path_of(app) == path0
     assert h.undo.disabled and not h.redo.disabled
@@ -325,8 +326,8 @@ def test_add_rectangle_then_delete_it_rebuilds_the_weights_and_labels(app):
     assert len(app.scene.obstacles) == n + 1 and app.editor.selected == n
     new = app.scene.obstacles[n]
     assert new.name == "rectangle 1" and new.weight == 1.0
-    assert [s.label for s in app.handles.weights.weights][-1] == "rectangle 1"
-    assert controls.obstacle_option(n, "rectangle 1") in app.handles.editor.obstacle.options
+    assert [s.label for s in app.weights.handles.weights][-1] == "rectangle 1"
+    assert obstacle_option(n, "rectangle 1") in app.editor.handles.obstacle.options
     assert f"obstacle{n}" in app.view.nodes
     assert app.wait_idle(30) and app.outcome.scene.obstacles[n].name == "rectangle 1"
     assert app.editor.add_rectangle() and app.scene.obstacles[-1].name == "rectangle 2"
@@ -334,7 +335,7 @@ def test_add_rectangle_then_delete_it_rebuilds_the_weights_and_labels(app):
     assert [o.name for o in app.scene.obstacles][-1] == "rectangle 1"
     select(app, n)
     assert app.editor.delete()
-    assert len(app.scene.obstacles) == n and len(app.handles.weights.weights) == n
+    assert len(app.scene.obstacles) == n and len(app.weights.handles.weights) == n
     assert f"obstacle{n}" not in app.view.nodes
     path_of(app)
 
@@ -343,7 +344,7 @@ def test_an_added_rectangle_leaves_the_current_motion_clear(app):
     """The nearest-centre free square blocks the arm on the way to the default goal (its
     forearm sweeps over it); Add rectangle passes it over for one the motion clears, and
     the replan still reaches the goal along the same cells."""
-    from app.ui.editor import free_square
+    from app.ui.edits import free_square
 
     before = path_of(app)
     plan = app.outcome.plan
@@ -358,13 +359,13 @@ def test_an_added_rectangle_leaves_the_current_motion_clear(app):
 
 
 def test_rename_follows_the_selection_and_a_taken_name_is_refused(app):
-    h = app.handles.editor
+    h = app.editor.handles
     select(app, OUTER)
     h.name.value = "front wall"
     assert app.scene.obstacles[OUTER].name == "front wall"
-    assert app.handles.weights.weights[OUTER].label == "front wall"
-    assert h.obstacle.value == controls.obstacle_option(OUTER, "front wall")
-    assert "front wall" in app.handles.weights.legend.content
+    assert app.weights.handles.weights[OUTER].label == "front wall"
+    assert h.obstacle.value == obstacle_option(OUTER, "front wall")
+    assert "front wall" in app.weights.handles.legend.content
     h.name.value = "back side"  # taken: refused once the typing pauses
     app.entries.flush()
     title, body = app.notifications[-1]
@@ -374,7 +375,7 @@ def test_rename_follows_the_selection_and_a_taken_name_is_refused(app):
 
 
 def test_typed_corners_weight_and_depth_are_edits_and_bad_values_snap_back(app):
-    h = app.handles.editor
+    h = app.editor.handles
     select(app, OUTER)
     xmax = h.rect[2]
     xmax.value = 0.3  # left of xmin 0.35
@@ -384,10 +385,10 @@ def test_typed_corners_weight_and_depth_are_edits_and_bad_values_snap_back(app):
     assert xmax.value == pytest.approx(0.4)
     xmax.value = 0.42
     assert app.scene.obstacles[OUTER].shape.rect_m[2] == pytest.approx(0.42)
-    assert app.editor._gizmos["corner2"].position[0] == pytest.approx(0.42)
+    assert app.gizmos._gizmos["corner2"].position[0] == pytest.approx(0.42)
     h.weight.value = 2.5
     assert app.scene.obstacles[OUTER].weight == 2.5
-    assert app.handles.weights.weights[OUTER].value == 2.5
+    assert app.weights.handles.weights[OUTER].value == 2.5
     h.weight.value = -1.0
     app.entries.flush()
     assert "obstacles[0].weight" in app.notifications[-1][1] and h.weight.value == 2.5
@@ -453,9 +454,9 @@ def test_a_polygon_is_drawn_as_a_prism_and_moves_by_its_vertices(tmp_path, free_
         )
         assert root + "/footprint" in nodes
         select(app, INNER)
-        assert set(app.editor._gizmos) == {"move"}
-        assert not any(b.visible for b in app.handles.editor.rect)
-        assert app.handles.editor.bounded.visible  # a polygon has a depth
+        assert set(app.gizmos._gizmos) == {"move"}
+        assert not any(b.visible for b in app.editor.handles.rect)
+        assert app.editor.handles.bounded.visible  # a polygon has a depth
         assert app.editor.move(INNER, 0.02, -0.01)
         assert app.doc["obstacles"][INNER]["polygon"][0] == pytest.approx([0.52, 0.18])
         assert app.wait_idle(30) and app.outcome.plan is not None
@@ -473,8 +474,8 @@ def test_a_mesh_moves_by_its_pose_its_section_follows_and_the_zip_plans_the_same
     assert isinstance(app.server.scene._handle_from_node_name[root + "/solid"], viser.MeshHandle)
     before = app.footprints(app.scene)[INNER].bounds_m
     select(app, INNER)
-    assert set(app.editor._gizmos) == {"move"}
-    assert not app.handles.editor.bounded.visible  # a mesh's extent along y is its own
+    assert set(app.gizmos._gizmos) == {"move"}
+    assert not app.editor.handles.bounded.visible  # a mesh's extent along y is its own
     assert app.editor.move(INNER, 0.02, 0.0)
     assert app.doc["obstacles"][INNER]["pose"] == {"xyz": [0.02, 0.0, 0.0], "rpy": [0.0, 0.0, 0.0]}
     shape = app.scene.obstacles[INNER].shape

@@ -84,8 +84,8 @@ def test_crashing_replan_keeps_the_previous_plan_and_notifies(
         return real_plan(*args, **kwargs)
 
     monkeypatch.setattr(app.planner, "plan", flaky)
-    slider = app.handles.weights.weights[0]
-    result_uuid = uuid_of(app.handles.result)
+    slider = app.weights.handles.weights[0]
+    result_uuid = uuid_of(app.results.handles.result)
 
     async def scenario() -> None:
         a, b = await two_tabs(app)
@@ -103,7 +103,7 @@ def test_crashing_replan_keeps_the_previous_plan_and_notifies(
             # Previous plan still shown: same outcome, path visible, result marked.
             assert app.outcome is good
             assert app.view.nodes["path"].visible
-            text = app.handles.result.content
+            text = app.results.handles.result.content
             assert "last change not planned" in text and "injected fault" in text
             assert f"| expansions | {good.plan.expansions} |" in text
             await b.wait_for(
@@ -125,9 +125,9 @@ def test_crashing_replan_keeps_the_previous_plan_and_notifies(
                 "the next plan",
             )
             assert await asyncio.to_thread(app.wait_idle, 10)
-            assert "last change not planned" not in app.handles.result.content
+            assert "last change not planned" not in app.results.handles.result.content
             await a.wait_for(
-                lambda: a.value(result_uuid, "_markdown") == app.handles.result._markdown,
+                lambda: a.value(result_uuid, "_markdown") == app.results.handles.result._markdown,
                 10,
                 "the new result in tab a",
             )
@@ -161,8 +161,8 @@ def test_tab_leaving_mid_plan_does_not_disturb_the_other(
         return real_plan(*args, **kwargs)
 
     monkeypatch.setattr(app.planner, "plan", slow)
-    slider = app.handles.weights.weights[3]
-    result_uuid = uuid_of(app.handles.result)
+    slider = app.weights.handles.weights[3]
+    result_uuid = uuid_of(app.results.handles.result)
 
     async def scenario() -> None:
         a, b = await two_tabs(app)
@@ -175,7 +175,7 @@ def test_tab_leaving_mid_plan_does_not_disturb_the_other(
             assert app.outcome.plan is not None
             assert app.outcome.plan.scene.obstacles[3].weight == 2.5
             await b.wait_for(
-                lambda: b.value(result_uuid, "_markdown") == app.handles.result._markdown,
+                lambda: b.value(result_uuid, "_markdown") == app.results.handles.result._markdown,
                 10,
                 "the result in tab b",
             )
@@ -200,9 +200,9 @@ def test_tab_leaving_mid_download_does_not_disturb_the_other(
         return name, data + b" " * (8 * 2**20)  # JSON allows trailing whitespace
 
     monkeypatch.setattr(app, "export_bytes", big_export)
-    button = uuid_of(app.handles.export_traj)
-    slider = app.handles.weights.weights[2]
-    result_uuid = uuid_of(app.handles.result)
+    button = uuid_of(app.export.handles.export_traj)
+    slider = app.weights.handles.weights[2]
+    result_uuid = uuid_of(app.results.handles.result)
 
     async def scenario() -> None:
         a, b = await two_tabs(app)
@@ -228,7 +228,7 @@ def test_tab_leaving_mid_download_does_not_disturb_the_other(
                 "the replan",
             )
             await b.wait_for(
-                lambda: b.value(result_uuid, "_markdown") == app.handles.result._markdown,
+                lambda: b.value(result_uuid, "_markdown") == app.results.handles.result._markdown,
                 10,
                 "the result in tab b",
             )
@@ -266,8 +266,10 @@ def test_bad_value_from_a_tab_is_refused_and_snaps_back(
     """A value the browser's widget would not produce but a message can carry (weight 0,
     C = 0, NaN, ...) is refused with a notification naming the key, to the sender only;
     the scene, the plan and every tab keep the last good value."""
-    w = app.handles.weights
-    handle = {"weight": w.weights[1], "C": w.c_value, "epsilon": app.handles.epsilon}[control]
+    w = app.weights.handles
+    handle = {"weight": w.weights[1], "C": w.c_value, "epsilon": app.settings.handles.epsilon}[
+        control
+    ]
 
     async def scenario() -> None:
         a, b = await two_tabs(app)

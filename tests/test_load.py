@@ -99,9 +99,9 @@ def test_slider_storm_100_per_s_keeps_server_responsive_and_plans_the_last_value
     in time, replans never overlap, the final plan is the last values', no error is
     logged, and RSS grows < 10 % between the first and last second."""
     conc = instrument(app, monkeypatch)
-    sliders = app.handles.weights.weights
+    sliders = app.weights.handles.weights
     uuids = [s._impl.uuid for s in sliders]
-    result_uuid = app.handles.result._impl.uuid
+    result_uuid = app.results.handles.result._impl.uuid
     port = app.port
     report: dict[str, Any] = {}
 
@@ -173,7 +173,9 @@ def test_slider_storm_100_per_s_keeps_server_responsive_and_plans_the_last_value
                 lambda: [watcher.value(u) for u in uuids] == want, 10, "the final slider values"
             )
             await watcher.wait_for(
-                lambda: watcher.value(result_uuid, "_markdown") == app.handles.result._markdown,
+                lambda: (
+                    watcher.value(result_uuid, "_markdown") == app.results.handles.result._markdown
+                ),
                 10,
                 "the final result panel",
             )
@@ -223,10 +225,10 @@ def test_ten_tabs_see_one_state(app: NarrowspaceApp, problems: Problems) -> None
     """Ten tabs connected at once: a change in any tab reaches all ten, with the same
     slider values and the same result panel as the server."""
     port = app.port
-    sliders = app.handles.weights.weights
+    sliders = app.weights.handles.weights
     uuids = [s._impl.uuid for s in sliders]
-    eps_uuid = app.handles.epsilon._impl.uuid
-    result_uuid = app.handles.result._impl.uuid
+    eps_uuid = app.settings.handles.epsilon._impl.uuid
+    result_uuid = app.results.handles.result._impl.uuid
 
     async def scenario() -> None:
         clients = [ScriptedClient(port, f"tab {i}") for i in range(10)]
@@ -237,14 +239,14 @@ def test_ten_tabs_see_one_state(app: NarrowspaceApp, problems: Problems) -> None
             )
             changes = [(3, uuids[0], 7.5), (7, uuids[2], 0.5), (9, eps_uuid, 2.5)]
             for sender, uuid, value in changes:
-                before = app.handles.result._markdown
+                before = app.results.handles.result._markdown
                 await clients[sender].set_value(uuid, value)
                 await clients[sender].wait_for(
-                    lambda b=before: app.wait_idle(0) and app.handles.result._markdown != b,
+                    lambda b=before: app.wait_idle(0) and app.results.handles.result._markdown != b,
                     20,
                     "the replan",
                 )
-                want = app.handles.result._markdown
+                want = app.results.handles.result._markdown
                 for c in clients:
                     await c.wait_for(
                         lambda c=c, u=uuid, v=value: c.value(u) == v, 10, f"value {value}"
@@ -280,7 +282,7 @@ def test_same_slider_queued_callbacks_end_on_the_last_value(
     lock held, as during a publish) several callbacks of one slider queue up and may
     wake in any order. The scene must still end on the last value the tab sent."""
     port = app.port
-    slider = app.handles.weights.weights[1]
+    slider = app.weights.handles.weights[1]
     uuid = slider._impl.uuid
     rounds = [(2.0, 3.0, 4.0, 5.0, 6.0), (9.0, 8.0, 7.0, 1.5, 0.5), (4.5, 9.5, 2.5, 7.5, 3.5)]
 
@@ -292,7 +294,7 @@ def test_same_slider_queued_callbacks_end_on_the_last_value(
                 held, release = threading.Event(), threading.Event()
 
                 def hold(held: threading.Event = held, release: threading.Event = release) -> None:
-                    with app._lock:
+                    with app.lock:
                         held.set()
                         release.wait(10)
 

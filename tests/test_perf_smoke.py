@@ -66,8 +66,8 @@ def test_fine_grid_drawing_is_downsampled(fine_plan, free_port):
     no more than MAX_DISPLAY_CELLS per side; the grid control goes up to 1000."""
     import viser
 
-    from app.ui import controls
     from app.ui.scene_view import MAX_DISPLAY_CELLS, SceneView, heat_image
+    from app.ui.settings import build_settings
 
     p = fine_plan
     img = heat_image(p.cost_field, p.geometry.masks, p.feasible)
@@ -86,7 +86,7 @@ def test_fine_grid_drawing_is_downsampled(fine_plan, free_port):
         assert 0 < len(pts) <= cells_per_side**2
         x0, x1 = p.grid.x_range
         assert np.all((pts[:, 0] > x0) & (pts[:, 0] < x1))
-        h = controls.build(server, p.scene, ["product_box"], "product_box")
+        h = build_settings(server.gui, p.scene)
         assert h.grid_n.max == 1000 and h.grid_n.value == N
     finally:
         server.stop()

@@ -1,4 +1,4 @@
-"""What obstacles look like in 3-D (app.ui.solids): solids, edges, footprint outlines."""
+"""What obstacles look like in 3-D (app.ui.solids, app.ui.kinds): solids, edges, footprint outlines."""
 
 from __future__ import annotations
 
@@ -8,16 +8,8 @@ import shapely
 import trimesh
 
 from app.scene.shapes import PolygonShape, RectShape, convex_pieces, footprint, pose_mesh
-from app.ui.solids import (
-    UNBOUNDED_DRAW_M,
-    anchor_of,
-    feature_edges,
-    look_of,
-    mesh_beyond,
-    outline_segments,
-    prism,
-    xz_bounds,
-)
+from app.ui.kinds import UNBOUNDED_DRAW_M, anchor_of, look_of, xz_bounds
+from app.ui.solids import feature_edges, mesh_beyond, outline_segments, prism
 
 L_SHAPE = np.array([[0.0, 0.0], [0.3, 0.0], [0.3, 0.1], [0.1, 0.1], [0.1, 0.4], [0.0, 0.4]])
 

@@ -31,11 +31,11 @@ def test_the_motion_shown_is_certified_and_the_panel_says_by_what(app):
     p = app.outcome.plan
     c = p.certificate
     assert c is not None and c.ok and p.trajectory is not None
-    text = app.handles.result.content
+    text = app.results.handles.result.content
     a, b = c.pair
     assert f"| 3-D check (coal) | ✓ {c.min_clearance_m * 1e3:.1f} mm, {a} – {b} at" in text
     assert "| arm clearance (plane model) |" in text
-    chart = app.handles.check_chart
+    chart = app.results.handles.check_chart
     assert chart.visible and "clear" in chart.title
     t, mm, margin = chart.data
     np.testing.assert_array_equal(t, c.time_s)
@@ -53,13 +53,13 @@ def test_a_replan_is_shown_before_its_check_and_then_certified(app, monkeypatch)
         p = out.plan
         seen.append((None if p is None else p.trajectory, None if p is None else p.certificate))
         if p is not None and p.certificate is None:
-            seen.append(("text", app.handles.result.content))
+            seen.append(("text", app.results.handles.result.content))
         publish(out)
         if p is not None and p.certificate is None:
-            seen.append(("after", app.handles.result.content))
+            seen.append(("after", app.results.handles.result.content))
 
     monkeypatch.setattr(app.worker, "_publish", spy)
-    app.handles.weights.weights[0].value = 7.5
+    app.weights.handles.weights[0].value = 7.5
     assert app.wait_idle(20)
     first, second = seen[0], seen[-1]
     assert first[1] is None and first[0] is not None
@@ -88,18 +88,18 @@ def test_playback_draws_the_closest_pair_of_the_moment(app):
         node = app.view.nodes[bead]
         assert node.visible
         np.testing.assert_allclose(node.position, point, atol=1e-6)
-    app.handles.show_closest.value = False
+    app.display.handles.show_closest.value = False
     assert not seg.visible and not label.visible and not app.view.nodes["closest_a"].visible
 
 
 def test_the_arm_slab_is_drawn_on_demand(app):
     """View > Arm slab draws the wire box of the y range the arm occupies."""
     assert "slab" not in app.view.nodes
-    app.handles.show_slab.value = True
+    app.display.handles.show_slab.value = True
     y0, y1 = app.planner.slab(app.scene)
     pts = np.asarray(app.view.nodes["slab"].points).reshape(-1, 3)
     assert pts[:, 1].min() == pytest.approx(y0) and pts[:, 1].max() == pytest.approx(y1)
-    app.handles.show_slab.value = False
+    app.display.handles.show_slab.value = False
     assert "slab" not in app.view.nodes
 
 
@@ -111,9 +111,9 @@ def test_shadows_start_off_for_every_tab_and_view_turns_them_on(app):
         tab = await connected_tab(app)
         try:
             assert tab.lights and tab.lights[-1] == (True, False)
-            app.handles.shadows.value = True
+            app.display.handles.shadows.value = True
             await tab.wait_for(lambda: tab.lights[-1] == (True, True), 10, "shadows on")
-            app.handles.shadows.value = False
+            app.display.handles.shadows.value = False
             await tab.wait_for(lambda: tab.lights[-1] == (True, False), 10, "shadows off")
         finally:
             await tab.close()
@@ -136,9 +136,9 @@ def test_a_motion_the_3d_check_refuses_is_not_played_or_exported(free_port, monk
     try:
         p = app.outcome.plan
         assert p.trajectory is None and p.certificate is not None and not p.certificate.ok
-        assert "✗ refused: overlap 2.0 mm" in app.handles.result.content
-        assert app.playback.traj is None and app.handles.play.disabled
-        assert "REFUSED" in app.handles.check_chart.title
+        assert "✗ refused: overlap 2.0 mm" in app.results.handles.result.content
+        assert app.playback.traj is None and app.playback.handles.play.disabled
+        assert "REFUSED" in app.results.handles.check_chart.title
         with pytest.raises(NarrowspaceError, match="3-D check"):
             app.export_bytes("trajectory")
     finally:
@@ -169,7 +169,9 @@ def test_a_first_run_opens_the_page_at_once_and_compiles_in_the_worker(free_port
         with urllib.request.urlopen(app.url, timeout=10) as r:
             assert r.status == 200
         assert app.compiling and app.outcome is None
-        assert "compiling the planner's kernels (first run only" in app.handles.result.content
+        assert (
+            "compiling the planner's kernels (first run only" in app.results.handles.result.content
+        )
         assert not app.view.urdf_vis.show_visual
         gate.set()
         assert app.wait_idle(30)
@@ -189,4 +191,4 @@ def test_the_panel_says_when_the_motion_ends_at_a_cell_centre(app):
     p = app.outcome.plan
     assert p.trajectory is not None and p.endpoint_offsets_m[1] > 0
     want = f"the motion ends {p.endpoint_offsets_m[1] * 1e3:.1f} mm from the requested goal"
-    assert want in app.handles.result.content
+    assert want in app.results.handles.result.content

@@ -12,8 +12,9 @@ import pytest
 import yaml
 
 from app.scene import default_scene_path, parse_scene, parse_scene_text, read_scene_document
-from app.ui.app import NarrowspaceApp, _is_loopback
+from app.ui.app import NarrowspaceApp
 from app.ui.scene_view import heat_image
+from app.ui.security import is_loopback as _is_loopback
 from app.ui.state import Outcome, PlanWorker
 
 
@@ -56,17 +57,17 @@ def test_first_plan_is_published_with_result_text(app):
     """On start the default scene is planned and the Result panel shows its metrics."""
     out = app.outcome
     assert out is not None and out.plan is not None and out.error is None
-    text = app.handles.result.content
+    text = app.results.handles.result.content
     assert f"| expansions | {out.plan.expansions} |" in text
     assert "path cells" in text and "plan time" in text
     assert app.view.nodes["path"].visible
-    assert [s.label for s in app.handles.weights.weights] == [o.name for o in app.scene.obstacles]
+    assert [s.label for s in app.weights.handles.weights] == [o.name for o in app.scene.obstacles]
 
 
 def test_weight_slider_replans_and_changes_export(app):
     """Moving an obstacle's weight slider replans; the trajectory export changes."""
     _, before = app.export_bytes("trajectory")
-    app.handles.weights.weights[0].value = 9.5
+    app.weights.handles.weights[0].value = 9.5
     assert app.wait_idle(10)
     p = app.outcome.plan
     assert p.scene.obstacles[0].weight == 9.5
@@ -78,7 +79,7 @@ def test_weight_slider_replans_and_changes_export(app):
 def test_weight_hints_say_what_the_formula_does_and_the_weighting_switches_it(app):
     """Under the paper's divide a larger weight lets the path closer (the hint says so);
     the Weighting dropdown switches to multiply, where it keeps the path away."""
-    w = app.handles.weights
+    w = app.weights.handles
     assert app.scene.cost.weighting == "divide"
     assert all("cheaper" in s.hint and "closer" in s.hint for s in w.weights)
     w.weighting.value = next(t for t in w.weighting.options if t.startswith("multiply"))
@@ -93,7 +94,7 @@ def test_weight_hints_say_what_the_formula_does_and_the_weighting_switches_it(ap
 
 def test_planner_controls_reach_the_plan(app):
     """Method, connectivity, epsilon and grid controls each end up in the planned scene."""
-    h = app.handles
+    h = app.settings.handles
     h.method.value = "uniform"
     h.connectivity.value = "8"
     h.epsilon.value = 2.0
@@ -107,7 +108,7 @@ def test_planner_controls_reach_the_plan(app):
 
 def test_manual_c_and_auto_c(app):
     """Unticking Auto C plans with the box's C; ticking it again goes back to auto."""
-    w = app.handles.weights
+    w = app.weights.handles
     w.auto_c.value = False
     w.c_value.value = "50"
     assert app.wait_idle(10)
@@ -119,7 +120,7 @@ def test_manual_c_and_auto_c(app):
 
 def test_bad_value_is_refused_and_keeps_the_previous_state(app):
     """An invalid C is refused with a notification naming the key; the plan is kept."""
-    w = app.handles.weights
+    w = app.weights.handles
     w.auto_c.value = False
     w.c_value.value = "30"
     assert app.wait_idle(10)
@@ -137,7 +138,7 @@ def test_bad_value_is_refused_and_keeps_the_previous_state(app):
 def test_letters_in_the_c_box_are_refused_and_the_box_shows_the_c_in_force(app):
     """Typing abc into C (which once blanked the box without a word): a refusal naming
     cost.C and the text, once the typing pauses, and the box shows the C in force."""
-    w = app.handles.weights
+    w = app.weights.handles
     w.auto_c.value = False
     w.c_value.value = "12"
     assert app.wait_idle(10)
@@ -153,7 +154,7 @@ def test_letters_in_the_c_box_are_refused_and_the_box_shows_the_c_in_force(app):
 
 def test_a_c_below_auto_c_is_used_and_the_user_is_told(app):
     """C = 0.5 makes some G < 1: it is in force (the user may want it), with a note."""
-    w = app.handles.weights
+    w = app.weights.handles
     auto = app.outcome.plan.C_used
     w.auto_c.value = False
     w.c_value.value = "0.5"
@@ -169,7 +170,7 @@ def test_a_c_below_auto_c_is_used_and_the_user_is_told(app):
 def test_a_typed_weight_beyond_the_slider_is_in_force_and_widens_it(app):
     """25 typed into a weight box (range 0.1 to 10): 25 is planned and exported, the
     slider spans 0.1 to 25, and a notification says so; dragging back narrows it."""
-    slider = app.handles.weights.weights[0]
+    slider = app.weights.handles.weights[0]
     slider.value = 2.0  # the box sends each keystroke: 2, then 25
     slider.value = 25.0
     assert slider.max == 25.0  # widened at once: leaving the box must not clamp it
@@ -190,7 +191,7 @@ def test_a_refused_weight_waits_for_the_typing_then_a_clamp_is_reported(app):
     """Typing 0.5 sends 0 first: not refused at once (the box would snap back under the
     user's fingers). -2 then a blur, which clamps to the slider's end: the -2 is named as
     refused and 0.1 is in force; 0 then 0.1 may be typing, and is not reported."""
-    slider = app.handles.weights.weights[1]
+    slider = app.weights.handles.weights[1]
     n = len(app.notifications)
     slider.value = 0.0
     assert len(app.notifications) == n and app.entries.pending("obstacles[1].weight")
@@ -214,7 +215,7 @@ def test_a_refused_weight_waits_for_the_typing_then_a_clamp_is_reported(app):
 
 
 def test_a_weight_refused_for_good_is_named_and_the_slider_shows_the_value_in_force(app):
-    slider = app.handles.weights.weights[2]
+    slider = app.weights.handles.weights[2]
     good = app.scene.obstacles[2].weight
     slider.value = -3.0
     app.entries.flush()
@@ -226,16 +227,17 @@ def test_a_weight_refused_for_good_is_named_and_the_slider_shows_the_value_in_fo
 def test_typed_epsilon_and_speed_beyond_their_sliders(app):
     """The same rule for every number box: epsilon 7 (slider 1 to 5) is in force and
     widens; speed 0 is refused and the box shows the speed in force."""
-    h = app.handles
+    h = app.settings.handles
     h.epsilon.value = 7.0
     assert app.wait_idle(10)
     app.entries.flush()
     assert app.scene.search.heuristic_weight == 7.0 and h.epsilon.max == 7.0
     assert app.notifications[-1][0] == "Beyond the slider"
-    h.speed.value = 0.0
+    speed = app.playback.handles.speed
+    speed.value = 0.0
     app.entries.flush()
     assert app.notifications[-1][0] == "Change refused" and "speed" in app.notifications[-1][1]
-    assert h.speed.value == 1.0 and app.playback.speed == 1.0
+    assert speed.value == 1.0 and app.playback.speed == 1.0
 
 
 def test_click_on_a_free_cell_sets_the_start(app):
@@ -246,7 +248,7 @@ def test_click_on_a_free_cell_sets_the_start(app):
     assert app.wait_idle(10)
     assert app.outcome.plan.start_cell == cell
     assert app.scene.start.cell_in(app.scene.grid) == cell
-    assert f"start: cell ({cell[0]}, {cell[1]})" in app.handles.endpoints.content
+    assert f"start: cell ({cell[0]}, {cell[1]})" in app.picking.handles.endpoints.content
 
 
 def test_click_on_an_obstacle_is_refused(app):
@@ -308,7 +310,7 @@ def test_pick_mode_cancels_on_a_second_click_or_esc_and_survives_a_refused_click
     """The armed Pick button cancels; Esc (the command's hotkey) cancels; a click on an
     obstacle is refused but pick mode stays armed; a good click ends it and closes the
     "Pick ..." notification."""
-    h, pk = app.handles, app.picking
+    h, pk = app.picking.handles, app.picking
     pk.pick("start")
     assert pk.kind == "start" and h.pick_start.label == "Cancel picking (Esc)"
     pk.pick("start")  # the same button again
@@ -336,9 +338,9 @@ def test_pick_mode_cancels_on_a_second_click_or_esc_and_survives_a_refused_click
 
 def test_exported_scene_reproduces_the_plan(app):
     """Export scene -> YAML; planning that file again gives the same path."""
-    app.handles.weights.weights[1].value = 7.0
-    app.handles.method.value = "paper"
-    app.handles.weights.combine.value = "sum"
+    app.weights.handles.weights[1].value = 7.0
+    app.settings.handles.method.value = "paper"
+    app.weights.handles.combine.value = "sum"
     cell = free_cell(app, app.outcome.plan.goal_cell)
     app.picking.set_endpoint_cell("start", cell)
     assert app.wait_idle(10)
@@ -352,7 +354,7 @@ def test_exported_scene_reproduces_the_plan(app):
 
 def test_latest_request_wins(app):
     """Many quick changes: the published plan is the one of the last value."""
-    sliders = app.handles.weights.weights
+    sliders = app.weights.handles.weights
     for k in range(30):
         sliders[k % len(sliders)].value = 1.0 + 0.25 * k
     assert app.wait_idle(20)
@@ -365,8 +367,8 @@ def test_pin_keeps_the_old_path_and_metrics(app):
     """Pin for comparison: a grey path and a second metrics column."""
     app.results.pin()
     assert app.view.nodes["pinned"].visible
-    assert "| pinned |" in app.handles.result.content
-    app.handles.weights.weights[0].value = 0.5
+    assert "| pinned |" in app.results.handles.result.content
+    app.weights.handles.weights[0].value = 0.5
     assert app.wait_idle(10)
     assert app.results.pinned is not app.outcome.plan
     app.results.unpin()
@@ -377,7 +379,7 @@ def test_chart_along_the_path_overlays_the_pinned_plan_and_marks_a_picked_cell(a
     """The chart: axes labelled with units, integer cell ticks, room above the top
     labels; G and clearance of the current plan, the pinned plan's beside them; the
     Path cell slider marks its cell in the chart and on the 3-D path."""
-    h = app.handles
+    h = app.results.handles
     axes = h.chart.axes
     assert [a["label"] for a in axes] == [
         "path cell (0 = start)",
@@ -387,7 +389,7 @@ def test_chart_along_the_path_overlays_the_pinned_plan_and_marks_a_picked_cell(a
     assert all(float(v).is_integer() for v in axes[0]["incrs"]) and h.chart.padding[0] > 0
     first = app.outcome.plan
     app.results.pin()
-    app.handles.weights.weights[0].value = 0.2
+    app.weights.handles.weights[0].value = 0.2
     assert app.wait_idle(10)
     cur = app.outcome.plan
     x, g, clr, pg, pclr, mark = h.chart.data
@@ -437,13 +439,13 @@ def test_no_path_is_reported_and_the_next_change_plans_again(tmp_path, free_port
     try:
         out = app.outcome
         assert out.plan is None and out.error
-        assert app.handles.result.content.startswith("**no path**")
+        assert app.results.handles.result.content.startswith("**no path**")
         assert "path" not in app.view.nodes or not app.view.nodes["path"].visible
         assert app.notifications[-1][0] == "No path"
         assert app.view.nodes["heat"].image.shape[0] > 2  # the cost field is still drawn
-        app.handles.weights.weights[0].value = 3.0  # still no path, value kept
+        app.weights.handles.weights[0].value = 3.0  # still no path, value kept
         assert app.wait_idle(10)
-        assert app.outcome.plan is None and app.handles.weights.weights[0].value == 3.0
+        assert app.outcome.plan is None and app.weights.handles.weights[0].value == 3.0
         assert app.picking.set_endpoint_cell("goal", (2, 15))
         assert app.wait_idle(10)
         assert app.outcome.plan is not None and app.view.nodes["path"].visible
@@ -455,16 +457,16 @@ def test_scene_dropdown_rebuilds_view_and_controls(tmp_path, free_port):
     """Switching scene replaces the weight sliders (names) and plans the new scene."""
     app = start_app(free_port(), _boxed_goal_scene(tmp_path))
     try:
-        assert [s.label for s in app.handles.weights.weights][0] == "ring left"
-        assert "product_box" in app.handles.scene.options
-        app.handles.scene.value = "product_box"
+        assert [s.label for s in app.weights.handles.weights][0] == "ring left"
+        assert "product_box" in app.scenes.handles.scene.options
+        app.scenes.handles.scene.value = "product_box"
         assert app.wait_idle(20)
         names = [o["name"] for o in read_scene_document(default_scene_path())["obstacles"]]
-        assert [s.label for s in app.handles.weights.weights] == names
+        assert [s.label for s in app.weights.handles.weights] == names
         assert app.outcome.plan is not None
         assert app.outcome.plan.scene.name == "product box"
         # The new sliders are wired.
-        app.handles.weights.weights[2].value = 6.0
+        app.weights.handles.weights[2].value = 6.0
         assert app.wait_idle(10)
         assert app.outcome.plan.scene.obstacles[2].weight == 6.0
     finally:
@@ -494,10 +496,10 @@ def test_without_a_trajectory_the_arm_rests_clear_and_the_panel_says_why(free_po
         model = app.planner.collision_model(app.scene)  # obstacles, robot, self
         assert float(clearance(model, q)) >= REST_CLEARANCE_M
         assert not np.allclose(q[1:], 0.0)  # the zero pose lies through the box
-        text = app.handles.motion.content
+        text = app.playback.handles.motion.content
         assert "No arm motion" in text and "arm constraints are off" in text
         assert "rest pose" in text and app.view.urdf_vis.show_visual
-        assert app.handles.play.disabled and app.handles.time_s.disabled
+        assert app.playback.handles.play.disabled and app.playback.handles.time_s.disabled
         note = app.playback._note  # the label beside the arm, in the 3-D view
         assert note.visible and note.text == "arm at rest: the arm cannot follow this path"
     finally:
@@ -518,14 +520,14 @@ def test_arm_rests_while_the_first_plan_is_computed(free_port):
     app.worker._plan_fn = lambda scene: (gate.wait(20), plan_fn(scene))[1]
     app.start()
     try:
-        assert "first plan is being computed" in app.handles.motion.content
+        assert "first plan is being computed" in app.playback.handles.motion.content
         assert app.playback._note.visible and app.playback._note.text == "arm at rest: planning..."
         model = app.planner.collision_model(app.scene)
         assert float(clearance(model, _carry_q(app))) >= REST_CLEARANCE_M
         gate.set()
         assert app.wait_idle(30)
         assert app.playback.traj is not None
-        assert "arm trajectory" in app.handles.motion.content
+        assert "arm trajectory" in app.playback.handles.motion.content
         assert not app.playback._note.visible
     finally:
         gate.set()
@@ -539,17 +541,17 @@ def test_pause_survives_a_replan_at_the_same_fraction(app):
     old = pb.traj
     pb.scrub(0.4 * float(old.duration_s))
     assert not pb.playing
-    app.handles.weights.weights[0].value = 0.3
+    app.weights.handles.weights[0].value = 0.3
     assert app.wait_idle(10)
     new = pb.traj
     assert new is not old and not pb.playing
     assert pb.t_s == pytest.approx(0.4 * float(new.duration_s), rel=1e-9)
-    assert app.handles.play.label == "Play"
+    assert app.playback.handles.play.label == "Play"
     pb.toggle()
     assert pb.playing
-    app.handles.weights.weights[0].value = 6.0
+    app.weights.handles.weights[0].value = 6.0
     assert app.wait_idle(10)
-    assert pb.playing and app.handles.play.label == "Pause"
+    assert pb.playing and app.playback.handles.play.label == "Pause"
 
 
 def test_playback_moves_through_the_trajectory(app):
@@ -631,15 +633,15 @@ def test_heat_map_draws_a_ramp_for_every_g_at_least_zero(G_free):
 
 def test_colour_bar_shows_the_scale_of_the_current_g(app):
     """The Weights folder's colour bar names G's range; empirical says 0 at start/goal."""
-    bar = app.handles.weights.colour_bar
+    bar = app.weights.handles.colour_bar
     G = app.outcome.plan.cost_field
     assert "G, entering cost (log scale)" in bar.content
     assert f"{np.min(G[np.isfinite(G)]):.3g}" in bar.content
     assert f"{np.max(G[np.isfinite(G)]):.3g}" in bar.content
-    app.handles.method.value = "empirical"
+    app.settings.handles.method.value = "empirical"
     assert app.wait_idle(10)
     assert "0 at start and goal" in bar.content
-    app.handles.show_heat.value = False
+    app.display.handles.show_heat.value = False
     assert "not drawn" in bar.content
 
 
@@ -717,8 +719,8 @@ def test_downloads_and_the_tab_title_name_the_scene(app):
     """Downloads are <scene>_<what>_<time>.<ext>; the tab is titled narrowspace: scene."""
     from datetime import datetime
 
-    from app.ui.controls import title_html
     from app.ui.export import download_name
+    from app.ui.scenes import title_html
 
     name, _ = app.export_bytes("trajectory")
     assert re.fullmatch(r"product_box_trajectory_\d{8}-\d{6}\.json", name), name
@@ -727,10 +729,10 @@ def test_downloads_and_the_tab_title_name_the_scene(app):
         download_name("my box/../x", "scene", "yaml", when)
         == "my_box_.._x_scene_20240506-070809.yaml"
     )
-    assert "narrowspace: product_box" in app.handles.title.content
+    assert "narrowspace: product_box" in app.scenes.handles.title.content
     assert "&quot;" in title_html('a "quoted" name')  # safe inside the attribute
     assert app.switch_scene("tight_gap")
-    assert "narrowspace: tight_gap" in app.handles.title.content
+    assert "narrowspace: tight_gap" in app.scenes.handles.title.content
 
 
 def test_a_first_plan_that_compiled_kernels_says_so(app):
@@ -741,11 +743,11 @@ def test_a_first_plan_that_compiled_kernels_says_so(app):
     assert compiled_kernels() >= 0
     p = app.outcome.plan
     app._publish(Outcome(app.worker._next_id, p.scene, p, None, compiled=23))
-    assert "(first run: 23 kernels compiled)" in app.handles.result.content
+    assert "(first run: 23 kernels compiled)" in app.results.handles.result.content
     assert app.notifications[-1][0] == "Compiling kernels (first run)"
     app.outcome = None
     app._first_plan_is_slow()
-    assert "compiles the planner's numba kernels" in app.handles.result.content
+    assert "compiles the planner's numba kernels" in app.results.handles.result.content
 
 
 def test_loopback_detection():
@@ -755,7 +757,7 @@ def test_loopback_detection():
 
 def test_view_toggles_change_the_drawing(app):
     """Heat map, expanded cells, grid and collision toggles change what is drawn."""
-    h, view = app.handles, app.view
+    h, view = app.display.handles, app.view
     heat_on = view.nodes["heat"].image.copy()
     h.show_heat.value = False
     assert not np.array_equal(view.nodes["heat"].image, heat_on)
@@ -790,7 +792,7 @@ def test_start_only_changes_reuse_the_cost_to_go_then_fill_in_metrics(app):
     p = app.outcome.plan
     assert p.start_cell == cells[-1]
     assert not getattr(p, "expansions_pending", False) and p.expansions > 0
-    assert f"| expansions | {p.expansions} |" in app.handles.result.content
+    assert f"| expansions | {p.expansions} |" in app.results.handles.result.content
     fresh = app.planner.plan(p.scene)
     assert p.path_cost == pytest.approx(fresh.path_cost)
     assert app.worker.published - before in (1, 2)  # 2 when the cost-to-go was used
@@ -798,7 +800,7 @@ def test_start_only_changes_reuse_the_cost_to_go_then_fill_in_metrics(app):
 
 def test_grid_lines_follow_the_resolution(app):
     """After a grid change the drawn grid has nx+1 + nz+1 lines of the new grid."""
-    app.handles.grid_n.value = 30
+    app.settings.handles.grid_n.value = 30
     assert app.wait_idle(20)
     nx, nz = app.scene.shape
     assert app.view.nodes["grid"].points.shape[0] == nx + 1 + nz + 1
@@ -813,7 +815,7 @@ def test_serve_prints_url_warns_off_loopback_and_stops_on_ctrl_c(free_port):
     import urllib.request
 
     port = free_port()
-    code = f"from app.ui.app import serve; serve(host='0.0.0.0', port={port})"
+    code = f"from app.ui.serve import serve; serve(host='0.0.0.0', port={port})"
     proc = subprocess.Popen(
         [sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )

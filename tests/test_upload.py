@@ -75,8 +75,8 @@ def test_an_stl_in_millimetres_becomes_one_mesh_obstacle_per_part(app, tmp_path)
     assert all(Path(e["mesh"]).parent == folder for e in entries)
     assert app.editor.selected == n
     # The panel names the part by the file it came from, not by the server's file.
-    assert "mesh from the upload 'two boxes.stl', part 1" in app.handles.editor.info.content
-    assert [s.label for s in app.handles.weights.weights][n:] == names
+    assert "mesh from the upload 'two boxes.stl', part 1" in app.editor.handles.info.content
+    assert [s.label for s in app.weights.handles.weights][n:] == names
     title, body = app.notifications[-1]
     assert title == "Mesh loaded" and "2 parts added" in body and "millimetres" in body
     assert app.wait_idle(30) and app.outcome.plan is not None
@@ -223,7 +223,7 @@ def _ours(message: dict[str, Any], tid: str) -> bool:
 
 
 def button_of(app: NarrowspaceApp) -> str:
-    return str(app.handles.editor.upload._impl.uuid)
+    return str(app.editor.handles.upload._impl.uuid)
 
 
 def transfers(app: NarrowspaceApp) -> dict[str, Any]:

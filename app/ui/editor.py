@@ -4,14 +4,7 @@ Selecting: the Editor folder's Obstacle dropdown, or a click on an obstacle's so
 3-D (viser 1.1.1's per-node click callbacks; ignored while a Pick button waits for its
 click on the plane).
 
-Handles: the selected obstacle gets a move handle at the centre of its extent in the
-plane, a rectangle also one handle at each corner. They are viser transform controls
-with only the x and z arrows and the x-z square active, no rotation rings, and y held at
-the plane by their translation limits, so no drag can leave the working plane. While a
-handle is dragged the obstacle's drawing follows it (its frame moves; a corner drag
-outlines the new rectangle); at the release the change is made: a rectangle's corners,
-a polygon's vertices or a mesh's ``pose.xyz`` move by the drag (the format's own keys),
-and a corner drag sets that corner with the opposite one fixed.
+Handles in 3-D: the selection's move and corner handles are :mod:`app.ui.gizmos`.
 
 Numbers: name, weight, a rectangle's corners in metres and the depth along the rail
 (for rectangles and polygons; a mesh's extent along the rail is its own) are edited in
@@ -19,235 +12,193 @@ the folder's boxes, reviewed once the typing pauses (:mod:`app.ui.entries`).
 *Add rectangle* puts a small rectangle on free cells near the plane's centre; *Delete
 obstacle* removes the selected one.
 
-Every change goes through the app's edit path (:meth:`NarrowspaceApp.edit` or
-:meth:`~NarrowspaceApp.try_edit`): the edited document is parsed, checked against the
-arm's slab (:meth:`app.planning.planner.Planner.check`) and replanned like a weight change. A refused
-one is named in a notification, and the handles and boxes snap back to the document in
+Every change goes through the app's edit path (:meth:`Context.edit` or
+:meth:`~Context.try_edit`): the edited document is parsed, checked against the arm's
+slab (:meth:`app.planning.planner.Planner.check`) and replanned like a weight change. A
+refused one is named in a notification, and the handles and boxes snap back to the document in
 force. *Undo* / *Redo* (buttons, Ctrl+Z / Ctrl+Shift+Z) step through the document's
 history (:mod:`app.ui.history`), whichever control made the change.
-
-Threads: viser 1.1.1 runs ``def`` callbacks of transform controls on its thread pool,
-where a release can run before the last move. The callbacks here are ``async def``: they
-run in order on viser's event loop and only post (handle, phase, position) to this
-room's own thread, which takes the app's lock and does the work in that order.
 """
 
 from __future__ import annotations
 
-import concurrent.futures
 import copy
 import functools
 import itertools
 import logging
 import math
-import threading
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import viser
 
-from app.scene.shapes import Footprint, MeshShape, PolygonShape, RectShape
-from app.ui import controls
-from app.ui.history import History
-from app.ui.solids import xz_bounds
+from app.scene.shapes import Footprint
+from app.ui.context import Room
+from app.ui.controls import ORDER_EDITOR, on_value, set_value, wire_weight
+from app.ui.edits import default_depth, free_squares, metres, move_entry, new_name, with_corner
+from app.ui.kinds import describe, kind
 
 if TYPE_CHECKING:
-    import viser
-
     from app.motion.trajectory import Trajectory
-    from app.scene import Obstacle, Scene
-    from app.ui.app import NarrowspaceApp
+    from app.scene import Scene
+    from app.ui.context import Context
+    from app.ui.history import History
 
 logger = logging.getLogger(__name__)
 
-HANDLE_LIFT_M = 0.012
-"""The handles sit this far in front of the plane (towards the default camera at -y),
-in front of the heat map, grid and paths."""
-MOVE_HANDLE_SIZE = 0.14
-CORNER_HANDLE_SIZE = 0.07
-"""Handle sizes as fractions of the plane's smaller side."""
-NEW_RECT_FRACTION = 0.08
-"""Side of an added rectangle, as a fraction of the plane's smaller side (at least two
-cells)."""
-NEW_RECT_DEPTH_M = 0.3
-"""An added rectangle's depth either side of the plane (as the product box's walls)."""
 ADD_TRIES = 64
 """Squares tried by *Add rectangle* against the current motion (a few ms each)."""
-DIGITS = 6
-"""Metres are written with this many decimals (a micrometre): edited files stay tidy."""
-CORNERS = ((0, 1), (2, 1), (2, 3), (0, 3))
-"""Corner k of ``rect: [xmin, zmin, xmax, zmax]`` as indices (x, z) into the rect:
-lower left, lower right, upper right, upper left."""
+
+Accept = Callable[[str, bytes, "viser.ClientHandle | None"], bool]
+"""accept(file name, content, client): the Load mesh button's upload (app.ui.upload)."""
 
 
-# ------------------------------------------------------------------ document edits
+NO_OBSTACLE = "(none)"
+"""The Obstacle dropdown's entry for "nothing selected"."""
+RECT_LABELS = ("x min (m)", "z min (m)", "x max (m)", "z max (m)")
+"""The rectangle's number boxes, in the order of ``rect: [xmin, zmin, xmax, zmax]``."""
+DEPTH_LABELS = ("y min (m)", "y max (m)")
 
 
-def _m(v: float) -> float:
-    return round(float(v), DIGITS)
+def obstacle_option(r: int, name: str) -> str:
+    """The Obstacle dropdown's entry for obstacle r (numbered: names may look alike)."""
+    return f"{r + 1}: {name}"
 
 
-def move_entry(entry: dict[str, Any], dx: float, dz: float) -> None:
-    """Move one obstacle's document entry by (dx, dz) metres in the plane, in its own
-    keys: a rect's corners, a polygon's vertices, a mesh's ``pose.xyz``."""
-    if "rect" in entry:
-        x0, z0, x1, z1 = (float(v) for v in entry["rect"])
-        entry["rect"] = [_m(x0 + dx), _m(z0 + dz), _m(x1 + dx), _m(z1 + dz)]
-    elif "polygon" in entry:
-        entry["polygon"] = [[_m(float(x) + dx), _m(float(z) + dz)] for x, z in entry["polygon"]]
-    else:
-        pose = entry.get("pose")
-        pose = dict(pose) if isinstance(pose, dict) else {}
-        x, y, z = (float(v) for v in pose.get("xyz", [0.0, 0.0, 0.0]))
-        pose["xyz"] = [_m(x + dx), _m(y), _m(z + dz)]
-        pose.setdefault("rpy", [0.0, 0.0, 0.0])
-        entry["pose"] = pose
+@dataclass
+class EditorHandles:
+    """The Editor folder."""
+
+    folder: viser.GuiFolderHandle
+    obstacle: viser.GuiDropdownHandle[str]
+    """Which obstacle the handles in 3-D and the boxes below edit."""
+    info: viser.GuiMarkdownHandle
+    """What the selected obstacle is, and how to move it."""
+    name: viser.GuiTextHandle
+    weight: viser.GuiNumberHandle[float]
+    rect: list[viser.GuiNumberHandle[float]]
+    """x min, z min, x max, z max of a rectangle, metres (hidden for other shapes)."""
+    bounded: viser.GuiCheckboxHandle
+    """The obstacle has a depth along the rail (unticked: it spans the whole rail)."""
+    depth: list[viser.GuiNumberHandle[float]]
+    """y min, y max of a rectangle's or polygon's depth, metres."""
+    add_rect: viser.GuiButtonHandle
+    delete: viser.GuiButtonHandle
+    undo: viser.GuiButtonHandle
+    redo: viser.GuiButtonHandle
+    upload: viser.GuiUploadButtonHandle
+    undo_key: viser.CommandHandle
+    """Ctrl+Z (a command-palette entry with that hotkey)."""
+    redo_key: viser.CommandHandle
+    """Ctrl+Shift+Z."""
 
 
-def with_corner(rect: list[float], k: int, x: float, z: float) -> list[float]:
-    """``rect`` with its corner k (see CORNERS) at (x, z) and the opposite corner kept;
-    a corner dragged past the opposite one swaps sides rather than fail."""
-    ix, iz = CORNERS[k]
-    ox, oz = float(rect[2 - ix]), float(rect[4 - iz])
-    return [_m(min(x, ox)), _m(min(z, oz)), _m(max(x, ox)), _m(max(z, oz))]
-
-
-def corner_points(rect: tuple[float, float, float, float]) -> list[tuple[float, float]]:
-    """The rectangle's corners (x, z), in the order of CORNERS."""
-    return [(rect[ix], rect[iz]) for ix, iz in CORNERS]
-
-
-def free_square(
-    scene: Scene, occupied: np.ndarray, avoid: np.ndarray | None = None
-) -> list[float] | None:
-    """``rect`` of a square of about NEW_RECT_FRACTION of the plane, on whole cells that
-    are free, one cell away from every obstacle, the start, the goal and the ``avoid``
-    cells ((k, 2) cell indices: the current path), as near the plane's centre as there
-    is room; None when there is no such room."""
-    return next(free_squares(scene, occupied, avoid), None)
-
-
-def free_squares(
-    scene: Scene, occupied: np.ndarray, avoid: np.ndarray | None = None
-) -> Iterator[list[float]]:
-    """Every such square (see :func:`free_square`), nearest the plane's centre first."""
-    g = scene.grid
-    nx, nz = g.shape
-    side = max(2, round(NEW_RECT_FRACTION * min(g.size_m) / min(g.dx, g.dz)))
-    if side + 2 > min(nx, nz):
-        return
-    bad = np.array(occupied, dtype=bool)
-    for ep in (scene.start, scene.goal):
-        bad[ep.cell_in(g)] = True
-    if avoid is not None and len(avoid):
-        cells = np.asarray(avoid, dtype=np.int64).reshape(-1, 2)
-        bad[cells[:, 0], cells[:, 1]] = True
-    # One cell of room around: a cell is bad when any neighbour is.
-    pad = np.pad(bad, 1)
-    grown = np.zeros_like(bad)
-    for di in (0, 1, 2):
-        for dj in (0, 1, 2):
-            grown |= pad[di : di + nx, dj : dj + nz]
-    s = np.pad(np.cumsum(np.cumsum(grown, axis=0), axis=1), ((1, 0), (1, 0)))
-    window = s[side:, side:] - s[:-side, side:] - s[side:, :-side] + s[:-side, :-side]
-    ok = np.argwhere(window == 0)
-    centre = (np.array([nx, nz]) - side) / 2
-    (x0, _), (z0, _) = g.x_range, g.z_range
-    for i, j in ok[np.argsort(np.abs(ok - centre).sum(axis=1), kind="stable")]:
-        yield [
-            _m(x0 + i * g.dx),
-            _m(z0 + j * g.dz),
-            _m(x0 + (i + side) * g.dx),
-            _m(z0 + (j + side) * g.dz),
+def build_editor(gui: viser.GuiApi, upload_hint: str) -> EditorHandles:
+    """The Editor folder, collapsed, with nothing selected."""
+    with gui.add_folder("Editor", order=ORDER_EDITOR, expand_by_default=False) as folder:
+        obstacle = gui.add_dropdown(
+            "Obstacle",
+            (NO_OBSTACLE,),
+            initial_value=NO_OBSTACLE,
+            hint="the obstacle to edit (clicking one in 3-D selects it too): drag its "
+            "handles in the plane to move it, or a rectangle's corners to resize it",
+        )
+        info = gui.add_markdown("")
+        name = gui.add_text("Name", initial_value="", visible=False)
+        weight = gui.add_number(
+            "Weight ω", 1.0, step=0.05, visible=False, hint="ω_r of equation (2), > 0"
+        )
+        rect = [
+            gui.add_number(label, 0.0, step=0.001, visible=False, hint="rect corner, metres")
+            for label in RECT_LABELS
         ]
-
-
-def kind_of(o: Obstacle) -> str:
-    return (
-        "rect"
-        if isinstance(o.shape, RectShape)
-        else "polygon"
-        if isinstance(o.shape, PolygonShape)
-        else "mesh"
+        bounded = gui.add_checkbox(
+            "Depth along rail",
+            initial_value=False,
+            visible=False,
+            hint="ticked: the obstacle spans y min to y max along the rail; unticked: the "
+            "whole rail",
+        )
+        depth = [
+            gui.add_number(label, 0.0, step=0.001, visible=False, hint="depth, metres")
+            for label in DEPTH_LABELS
+        ]
+        add_rect = gui.add_button("Add rectangle", hint="a new rectangle on free cells")
+        delete = gui.add_button("Delete obstacle", color="red", disabled=True)
+        undo = gui.add_button("Undo", icon=viser.Icon.ARROW_BACK_UP, disabled=True, hint="Ctrl+Z")
+        redo = gui.add_button(
+            "Redo", icon=viser.Icon.ARROW_FORWARD_UP, disabled=True, hint="Ctrl+Shift+Z"
+        )
+        upload = gui.add_upload_button("Load mesh", icon=viser.Icon.UPLOAD, hint=upload_hint)
+    undo_key = gui.add_command(
+        "Undo", description="undo the last change of the scene", hotkey="Z", modifier="cmd/ctrl"
+    )
+    redo_key = gui.add_command(
+        "Redo", description="redo what was undone", hotkey="Z", modifier="cmd/ctrl+shift"
+    )
+    return EditorHandles(
+        folder=folder,
+        obstacle=obstacle,
+        info=info,
+        name=name,
+        weight=weight,
+        rect=rect,
+        bounded=bounded,
+        depth=depth,
+        add_rect=add_rect,
+        delete=delete,
+        undo=undo,
+        redo=redo,
+        upload=upload,
+        undo_key=undo_key,
+        redo_key=redo_key,
     )
 
 
-def describe(o: Obstacle, mesh_name: str | None = None) -> str:
-    """The folder's line about the selected obstacle: what it is, how it moves
-    (``mesh_name``: what to call a mesh's file, default its file name)."""
-    shape = o.shape
-    if isinstance(shape, RectShape):
-        x0, z0, x1, z1 = shape.rect_m
-        return (
-            f"rectangle {x1 - x0:.3f} × {z1 - z0:.3f} m: drag the arrows or square at its "
-            "centre to move it, at a corner to resize it"
-        )
-    if isinstance(shape, PolygonShape):
-        return f"polygon of {len(shape.vertices_m)} vertices: drag its handle to move it"
-    src = mesh_name or shape.source.replace("\\", "/").rsplit("/", 1)[-1]
-    scale = f", scale {shape.scale:g}" if shape.scale != 1.0 else ""
-    return f"mesh from {src}{scale}: drag its handle to move it (its pose.xyz)"
+class Editor(Room):
+    """The Editor folder: the selection, its boxes, add, delete, undo and redo."""
 
-
-# ---------------------------------------------------------------------------- room
-
-
-class Editor:
-    """The Editor folder's state, its handles in 3-D and the scene's history."""
-
-    def __init__(self, app: NarrowspaceApp) -> None:
-        self.app = app
-        self.history = History()
+    def __init__(
+        self,
+        ctx: Context,
+        accept_upload: Accept,
+        mesh_name: Callable[[str], str | None] = lambda source: None,
+        upload_hint: str = "",
+    ) -> None:
+        """``accept_upload``: what the Load mesh button does with a file; ``mesh_name``:
+        what to call a mesh file in the folder (None: its file name); ``upload_hint``:
+        the button's hint (what it takes)."""
+        self.ctx = ctx
+        self._upload_hint = upload_hint
+        self.handles: EditorHandles | None = None
+        self._accept_upload = accept_upload
+        self._mesh_name = mesh_name
         self.selected: int | None = None
         """Index of the obstacle being edited, or None."""
         self._selected_name: str | None = None
         """Its name: the selection follows it when another tab deletes an obstacle
         before it (the indices shift)."""
-        self._gizmos: dict[str, Any] = {}
-        """"move", "corner0" ... "corner3": the transform controls of the selection."""
-        self._anchors: dict[str, np.ndarray] = {}
-        """Where each handle was put (the drag is measured from there)."""
-        self._gizmo_owner: int | None = None
-        """The obstacle the handles were made for."""
-        self._dragged = False
-        """A handle was released: the handles are made anew (see _make_gizmos)."""
-        self._generation = 0
-        """Numbers the handles' scene nodes (a new name for each, see _make_gizmos)."""
-        self._preview: Any = None
-        """The outline of a rectangle being resized, while its corner is dragged."""
-        self._queue = concurrent.futures.ThreadPoolExecutor(
-            max_workers=1, thread_name_prefix="narrowspace-editor"
-        )
-        """The one thread that handles drags, in the order viser received them."""
-        self._posted = 0
-        self._latest: dict[str, int] = {}
-        """Handle -> number of its newest posted move (older moves are skipped)."""
-        self._count_lock = threading.Lock()
+
+    @property
+    def history(self) -> History:
+        """The scene's undo / redo steps (the app's; the buttons here step them)."""
+        return self.ctx.history
 
     # --------------------------------------------------------------------- wiring
 
-    def wire(self) -> None:
-        """Connect the Editor folder's controls (called once by the app)."""
-        app = self.app
-        h = self._h()
-
-        def quiet_cb(fn: Callable[[Any, viser.ClientHandle | None], None]) -> Callable[[Any], None]:
-            def cb(event: Any) -> None:
-                if app._quiet():
-                    return
-                with app._lock:
-                    fn(event.target.value, event.client)
-
-            return cb
-
-        h.obstacle.on_update(quiet_cb(lambda v, c: self.select(self._index_of(str(v)), c)))
-        h.name.on_update(quiet_cb(self._on_name))
-        h.weight.on_update(quiet_cb(self._on_weight))
+    def build(self, gui: viser.GuiApi) -> None:
+        ctx = self.ctx
+        h = self.handles = build_editor(gui, self._upload_hint)
+        on_value(ctx, h.obstacle, lambda v, c: ctx.select(self._index_of(str(v)), c))
+        on_value(ctx, h.name, self._on_name)
+        wire_weight(ctx, h.weight, lambda: self.selected)
         for k, box in enumerate(h.rect):
-            box.on_update(quiet_cb(functools.partial(self._on_rect, k)))
-        h.bounded.on_update(quiet_cb(self._on_bounded))
+            on_value(ctx, box, functools.partial(self._on_rect, k))
+        on_value(ctx, h.bounded, self._on_bounded)
         for k, box in enumerate(h.depth):
-            box.on_update(quiet_cb(functools.partial(self._on_depth, k)))
+            on_value(ctx, box, functools.partial(self._on_depth, k))
         actions: list[tuple[Any, Callable[[viser.ClientHandle | None], bool]]] = [
             (h.add_rect.on_click, self.add_rectangle),
             (h.delete.on_click, self.delete),
@@ -268,58 +219,50 @@ class Editor:
         @h.upload.on_upload
         def _(event: viser.GuiEvent[viser.GuiUploadButtonHandle]) -> None:
             f = event.target.value  # live: copy what it holds now
-            app.upload.accept(str(f.name), bytes(f.content), event.client)
+            self._accept_upload(str(f.name), bytes(f.content), event.client)
 
-    def _h(self) -> controls.EditorHandles:
-        assert self.app.handles is not None
-        return self.app.handles.editor
-
-    def stop(self) -> None:
-        self._queue.shutdown(wait=True, cancel_futures=True)
+    def _h(self) -> EditorHandles:
+        assert self.handles is not None, "the Editor folder before it was built"
+        return self.handles
 
     # ------------------------------------------------------------------ selection
 
     def _index_of(self, option: str) -> int | None:
-        for r, o in enumerate(self.app.scene.obstacles):
-            if controls.obstacle_option(r, o.name) == option:
+        for r, o in enumerate(self.ctx.scene.obstacles):
+            if obstacle_option(r, o.name) == option:
                 return r
         return None
 
-    def clicked(self, r: int, client: viser.ClientHandle | None) -> None:
-        """An obstacle's solid was clicked in 3-D: select it (not while picking an
-        endpoint: that click is the pick's)."""
-        with self.app._lock:
-            if self.app.picking.kind is None:
-                self.select(r, client)
-
     def select(self, r: int | None, client: viser.ClientHandle | None = None) -> None:
         """Edit obstacle r (None: nothing) with the folder and handles in 3-D."""
-        with self.app._lock:
-            n = len(self.app.scene.obstacles)
-            self.selected = r if r is not None and 0 <= r < n else None
-            self._selected_name = (
-                None if self.selected is None else self.app.scene.obstacles[self.selected].name
-            )
-            self.sync()
+        self.ctx.select(r, client)
+
+    def choose(self, r: int | None) -> None:
+        """The selection is obstacle r (None: nothing); the app then tells every room
+        (:meth:`Context.select`)."""
+        n = len(self.ctx.scene.obstacles)
+        self.selected = r if r is not None and 0 <= r < n else None
+        self._selected_name = (
+            None if self.selected is None else self.ctx.scene.obstacles[self.selected].name
+        )
+
+    def selection_changed(self) -> None:
+        self.sync()
 
     def reset(self) -> None:
-        """Another scene: nothing selected, no history."""
-        with self.app._lock:
-            self.history.clear()
-            self.selected = self._selected_name = None
-            self._remove_gizmos()
-            self.sync()
+        """Another scene: nothing selected (the app drops the history)."""
+        self.selected = self._selected_name = None
 
     # ----------------------------------------------------------------- the panel
 
     def sync(self) -> None:
-        """Show the document in force: dropdown, boxes, buttons and handles in 3-D (a
-        refused change snaps back through here)."""
-        app = self.app
-        if app.handles is None:
+        """Show the document in force: dropdown, boxes and buttons (a refused change
+        snaps back through here)."""
+        if self.handles is None:
             return
-        h = self._h()
-        scene = app.scene
+        h = self.handles
+        ctx = self.ctx
+        scene = ctx.scene
         names = [o.name for o in scene.obstacles]
         if self.selected is not None:
             # Follow the selection by name (another tab may have deleted one before it);
@@ -329,69 +272,49 @@ class Editor:
             elif self.selected >= len(names):
                 self.selected = None
         self._selected_name = None if self.selected is None else names[self.selected]
-        options = [controls.obstacle_option(r, o.name) for r, o in enumerate(scene.obstacles)]
+        options = [obstacle_option(r, o.name) for r, o in enumerate(scene.obstacles)]
         r = self.selected
         o = scene.obstacles[r] if r is not None else None
-        with app._programmatic():
-            h.obstacle.options = (controls.NO_OBSTACLE, *options)
-            controls.set_value(h.obstacle, controls.NO_OBSTACLE if r is None else options[r])
-            h.info.content = (
-                "Pick an obstacle above, or click one in 3-D, to move or resize it."
-                if o is None
-                else describe(
-                    o,
-                    app.upload.shown_name(o.shape.source)
-                    if isinstance(o.shape, MeshShape)
-                    else None,
+        ui = kind(o.shape) if o is not None else None
+        with ctx.quiet():
+            h.obstacle.options = (NO_OBSTACLE, *options)
+            set_value(h.obstacle, NO_OBSTACLE if r is None else options[r])
+            if o is None or ui is None:
+                h.info.content = (
+                    "Pick an obstacle above, or click one in 3-D, to move or resize it."
                 )
-            )
+            else:
+                source = ui.mesh_file(o.shape)
+                h.info.content = describe(
+                    o.shape, None if source is None else self._mesh_name(source)
+                )
             for handle in (h.name, h.weight):
                 handle.visible = o is not None
             h.delete.disabled = o is None
-            is_rect = o is not None and isinstance(o.shape, RectShape)
-            has_depth = o is not None and not isinstance(o.shape, MeshShape)
             for box in h.rect:
-                box.visible = is_rect
+                box.visible = ui is not None and ui.has_rect_boxes
+            has_depth = ui is not None and ui.has_depth
             h.bounded.visible = has_depth
             for box in h.depth:
                 box.visible = has_depth
-            if o is not None:
-                controls.set_value(h.name, o.name)
-                controls.set_value(h.weight, float(o.weight))
-                if isinstance(o.shape, RectShape):
-                    for box, v in zip(h.rect, o.shape.rect_m, strict=True):
-                        controls.set_value(box, float(v))
-                if not isinstance(o.shape, MeshShape):
-                    depth = o.shape.depth_m
-                    controls.set_value(h.bounded, depth is not None)
-                    shown = depth or self._default_depth()
+            if o is not None and ui is not None:
+                set_value(h.name, o.name)
+                set_value(h.weight, float(o.weight))
+                if ui.has_rect_boxes:
+                    for box, v in zip(h.rect, ui.xz_bounds(o.shape), strict=True):
+                        set_value(box, float(v))
+                if ui.has_depth:
+                    depth = ui.depth(o.shape)
+                    set_value(h.bounded, depth is not None)
+                    shown = depth or default_depth(scene.plane_y_m)
                     for box, v in zip(h.depth, shown, strict=True):
-                        controls.set_value(box, float(v))
+                        set_value(box, float(v))
                         box.disabled = depth is None
-            h.undo.disabled = not self.history.can_undo
-            h.redo.disabled = not self.history.can_redo
-        self._place_gizmos()
-
-    def _default_depth(self) -> tuple[float, float]:
-        y = self.app.scene.plane_y_m
-        return (_m(y - NEW_RECT_DEPTH_M), _m(y + NEW_RECT_DEPTH_M))
+            h.undo.disabled = not ctx.history.can_undo
+            h.redo.disabled = not ctx.history.can_redo
 
     def after_edit(self, before: Scene) -> None:
-        """The app accepted a change (``before`` was in force): redraw the obstacles that
-        changed, rebuild what lists them, and show the new values here."""
-        app = self.app
-        scene = app.scene
-        shapes_then = [(o.name, o.shape) for o in before.obstacles]
-        shapes_now = [(o.name, o.shape) for o in scene.obstacles]
-        if shapes_then != shapes_now and app.view is not None:
-            with app.server.atomic():
-                app.view.show_obstacles(scene.obstacles, app.footprints(scene))
-                if len(before.obstacles) != len(scene.obstacles):
-                    app.rebuild_weights()
-                app.labels.rebuild()
-                app._sync_controls()
-        else:
-            self.sync()
+        self.sync()
 
     # -------------------------------------------------------------------- edits
 
@@ -404,15 +327,19 @@ class Editor:
     ) -> None:
         """A typed value: in force at once when valid; a refusal is named once the
         typing pauses (the box then shows the value in force)."""
-        app = self.app
-        why = app.try_edit(mutate)
+        ctx = self.ctx
+        why = ctx.try_edit(mutate)
         if why is not None:
-            app.entries.refused(key, value, why, client, app._sync_controls)
+            ctx.entries.refused(key, value, why, client, ctx.sync)
         else:
-            app.entries.accepted(key, value, client, lambda _: None)
+            ctx.entries.accepted(key, value, client, lambda _: None)
 
     def _entry_key(self) -> str | None:
         return None if self.selected is None else f"obstacles[{self.selected}]"
+
+    def _selected_kind(self) -> Any:
+        r = self.selected
+        return None if r is None else kind(self.ctx.scene.obstacles[r].shape)
 
     def _on_name(self, v: Any, client: viser.ClientHandle | None) -> None:
         key, r = self._entry_key(), self.selected
@@ -425,35 +352,21 @@ class Editor:
             d["obstacles"][r]["name"] = name
 
         self._edit(f"{key}.name", name, client, mutate)
-        self._selected_name = (
-            self.app.scene.obstacles[r].name if r < len(self.app.scene.obstacles) else before
-        )
-
-    def _on_weight(self, v: Any, client: viser.ClientHandle | None) -> None:
-        key, r = self._entry_key(), self.selected
-        if key is None or r is None:
-            return
-        value = _finite(v)
-
-        def mutate(d: dict[str, Any]) -> None:
-            d["obstacles"][r]["weight"] = value
-
-        self._edit(f"{key}.weight", v, client, mutate)
-        self.app._sync_controls()  # the Weights folder's slider shows it too
+        obstacles = self.ctx.scene.obstacles
+        self._selected_name = obstacles[r].name if r < len(obstacles) else before
 
     def _on_rect(self, k: int, v: Any, client: viser.ClientHandle | None) -> None:
-        r = self.selected
-        if r is not None and isinstance(self.app.scene.obstacles[r].shape, RectShape):
+        ui = self._selected_kind()
+        if ui is not None and ui.has_rect_boxes:
             self._set_number("rect", k, v, client)
 
     def _on_bounded(self, v: Any, client: viser.ClientHandle | None) -> None:
-        r = self.selected
-        if r is None or isinstance(self.app.scene.obstacles[r].shape, MeshShape):
+        r, ui = self.selected, self._selected_kind()
+        if r is None or ui is None or not ui.has_depth:
             return
-        h = self._h()
-        depth = [_m(_finite(b.value)) for b in h.depth]
+        depth = [metres(_finite(b.value)) for b in self._h().depth]
         if not depth[0] < depth[1]:
-            depth = list(self._default_depth())
+            depth = list(default_depth(self.ctx.scene.plane_y_m))
 
         def mutate(d: dict[str, Any]) -> None:
             if v:
@@ -461,19 +374,18 @@ class Editor:
             else:
                 d["obstacles"][r].pop("depth", None)
 
-        self.app.edit(mutate, client)
+        self.ctx.edit(mutate, client)
 
     def _on_depth(self, k: int, v: Any, client: viser.ClientHandle | None) -> None:
-        r = self.selected
-        shape = None if r is None else self.app.scene.obstacles[r].shape
-        if shape is not None and not isinstance(shape, MeshShape) and shape.depth_m is not None:
+        r, ui = self.selected, self._selected_kind()
+        if r is not None and ui is not None and ui.depth(self.ctx.scene.obstacles[r].shape):
             self._set_number("depth", k, v, client)
 
     def _set_number(self, field: str, k: int, v: Any, client: viser.ClientHandle | None) -> None:
         """Number k of the selected obstacle's list ``field`` (``rect``, ``depth``)."""
         r = self.selected
         assert r is not None
-        value = _m(_finite(v))
+        value = metres(_finite(v))
 
         def mutate(d: dict[str, Any]) -> None:
             values = list(d["obstacles"][r][field])
@@ -484,7 +396,7 @@ class Editor:
 
     def move(self, r: int, dx: float, dz: float, client: viser.ClientHandle | None = None) -> bool:
         """Move obstacle r by (dx, dz) metres in the plane (its move handle's drag)."""
-        return self.app.edit(lambda d: move_entry(d["obstacles"][r], dx, dz), client)
+        return self.ctx.edit(lambda d: move_entry(d["obstacles"][r], dx, dz), client)
 
     def set_corner(
         self, r: int, k: int, x: float, z: float, client: viser.ClientHandle | None = None
@@ -494,7 +406,7 @@ class Editor:
         def mutate(d: dict[str, Any]) -> None:
             d["obstacles"][r]["rect"] = with_corner(list(d["obstacles"][r]["rect"]), k, x, z)
 
-        return self.app.edit(mutate, client)
+        return self.ctx.edit(mutate, client)
 
     def add_rectangle(self, client: viser.ClientHandle | None = None) -> bool:
         """A new rectangle on free cells near the plane's centre, off the current path,
@@ -502,14 +414,14 @@ class Editor:
         arm's current motion clears by the margin (its links sweep more than the path's
         cells): adding one leaves the motion as it was. With none of them clear, the
         nearest; the replan then says what it blocks. Move it, or undo."""
-        app = self.app
-        with app._lock:
-            scene = app.scene
-            plan = app.outcome.plan if app.outcome is not None else None
+        ctx = self.ctx
+        with ctx.lock:
+            scene = ctx.scene
+            plan = ctx.outcome.plan if ctx.outcome is not None else None
             path = plan.path_cells if plan is not None else None
             candidates = list(
                 itertools.islice(
-                    free_squares(scene, app.planner.geometry(scene).occupied, path), ADD_TRIES
+                    free_squares(scene, ctx.planner.geometry(scene).occupied, path), ADD_TRIES
                 )
             )
             traj = plan.trajectory if plan is not None and plan.scene == scene else None
@@ -518,23 +430,19 @@ class Editor:
                 candidates[0] if candidates else None,
             )
             if rect is None:
-                app.notify(
+                ctx.notify(
                     client, "No room", "no free square of the plane is left for a new rectangle"
                 )
                 return False
-            taken = {o.name for o in scene.obstacles}
-            n = 1
-            while f"rectangle {n}" in taken:
-                n += 1
             entry = {
-                "name": f"rectangle {n}",
+                "name": new_name({o.name for o in scene.obstacles}),
                 "rect": rect,
-                "depth": list(self._default_depth()),
+                "depth": list(default_depth(scene.plane_y_m)),
                 "weight": 1.0,
             }
-            if not app.edit(lambda d: d["obstacles"].append(copy.deepcopy(entry)), client):
+            if not ctx.edit(lambda d: d["obstacles"].append(copy.deepcopy(entry)), client):
                 return False
-            self.select(len(app.scene.obstacles) - 1, client)
+            self.select(len(ctx.scene.obstacles) - 1, client)
             return True
 
     def _motion_clears(self, traj: Trajectory, rect: list[float]) -> bool:
@@ -542,34 +450,37 @@ class Editor:
         default depth) by the scene's margin, in the in-plane model."""
         from app.motion.collision import collision_model, swept_clearance
 
-        scene = self.app.scene
+        scene = self.ctx.scene
         x0, z0, x1, z1 = rect
         square = np.array([[x0, z0], [x1, z0], [x1, z1], [x0, z1]])
-        fp = Footprint(pieces=(square,), y_range_m=self._default_depth(), axis_aligned=(True,))
-        model = collision_model(self.app.planner.robot, scene.plane_y_m, [fp], ["new"])
+        depth = default_depth(scene.plane_y_m)
+        fp = Footprint(pieces=(square,), y_range_m=depth, axis_aligned=(True,))
+        model = collision_model(self.ctx.planner.robot, scene.plane_y_m, [fp], ["new"])
         margin = scene.search.arm_margin_m
         sweep = swept_clearance(model, traj.positions, stop_below=margin)
         return sweep.min_clearance_m >= margin
 
     def delete(self, client: viser.ClientHandle | None = None) -> bool:
         """Remove the selected obstacle."""
-        app = self.app
-        with app._lock:
+        ctx = self.ctx
+        with ctx.lock:
             r = self.selected
             if r is None:
                 return False
-            if not app.edit(lambda d: d["obstacles"].pop(r), client):
+            if not ctx.edit(lambda d: d["obstacles"].pop(r), client):
                 return False
             self.select(None, client)
             return True
 
     def undo(self, client: viser.ClientHandle | None = None) -> bool:
         """Go back one step of the scene's history."""
-        return self._step(self.history.undo_target, self.history.undone, "undo", client)
+        h = self.ctx.history
+        return self._step(h.undo_target, h.undone, "undo", client)
 
     def redo(self, client: viser.ClientHandle | None = None) -> bool:
         """Make again the step undone last."""
-        return self._step(self.history.redo_target, self.history.redone, "redo", client)
+        h = self.ctx.history
+        return self._step(h.redo_target, h.redone, "redo", client)
 
     def _step(
         self,
@@ -578,213 +489,27 @@ class Editor:
         what: str,
         client: viser.ClientHandle | None,
     ) -> bool:
-        app = self.app
-        with app._lock:
+        ctx = self.ctx
+        with ctx.lock:
             doc = target()
             if doc is None:
-                app.notify(
+                ctx.notify(
                     client, f"Nothing to {what}", f"no change of this scene to {what}", "blue", 4.0
                 )
                 return False
-            current = copy.deepcopy(app.doc)
+            current = copy.deepcopy(ctx.doc)
 
             def replace_all(d: dict[str, Any]) -> None:
                 d.clear()
                 d.update(doc)
 
-            why = app.try_edit(replace_all, replay=True)
+            why = ctx.try_edit(replace_all, replay=True)
             if why is not None:  # e.g. a mesh file of that step is gone
-                app.notify(client, f"Cannot {what}", why)
+                ctx.notify(client, f"Cannot {what}", why)
                 return False
             done(current)
-            app._sync_controls()
+            ctx.sync()
             return True
-
-    # ------------------------------------------------------------ handles in 3-D
-
-    def _remove_gizmos(self) -> None:
-        for g in self._gizmos.values():
-            try:
-                g.remove()
-            except Exception:  # gone with a scene reset
-                logger.debug("transform control already removed", exc_info=True)
-        self._gizmos.clear()
-        self._anchors.clear()
-        self._clear_preview()
-
-    def _clear_preview(self) -> None:
-        if self._preview is not None:
-            try:
-                self._preview.remove()
-            except Exception:
-                logger.debug("preview already removed", exc_info=True)
-            self._preview = None
-
-    def _handle_points(self, o: Obstacle) -> dict[str, tuple[float, float]]:
-        """Where each handle of an obstacle goes, (x, z)."""
-        x0, z0, x1, z1 = xz_bounds(o.shape)
-        points = {"move": ((x0 + x1) / 2, (z0 + z1) / 2)}
-        if isinstance(o.shape, RectShape):
-            for k, p in enumerate(corner_points(o.shape.rect_m)):
-                points[f"corner{k}"] = p
-        return points
-
-    def _place_gizmos(self) -> None:
-        """Put the selection's handles where the document says (made when the selection
-        or its kind of shape changed)."""
-        app = self.app
-        if app._server is None:
-            return
-        r = self.selected
-        if app.view is not None:
-            for k in range(len(app.scene.obstacles)):
-                app.view.preview_move(k, None)
-        self._clear_preview()
-        if r is None:
-            self._remove_gizmos()
-            return
-        y = app.scene.plane_y_m - HANDLE_LIFT_M
-        anchors = {
-            name: np.array([x, y, z], dtype=np.float64)
-            for name, (x, z) in self._handle_points(app.scene.obstacles[r]).items()
-        }
-        same = (
-            not self._dragged
-            and self._gizmo_owner == r
-            and anchors.keys() == self._anchors.keys()
-            and all(np.allclose(anchors[n], self._anchors[n]) for n in anchors)
-        )
-        self._dragged = False
-        if not same:
-            self._remove_gizmos()
-            self._make_gizmos(anchors)
-            self._gizmo_owner = r
-
-    def _make_gizmos(self, anchors: dict[str, np.ndarray]) -> None:
-        """New transform controls at ``anchors``. Made anew after every drag and every
-        move of an anchor: viser 1.1.1's gizmo (drei's PivotControls) measures its
-        translation limits from where it was first shown, summing every drag since,
-        and a snap back from the server does not reset that sum."""
-        app = self.app
-        scene = app.scene
-        (x0, x1), (z0, z1) = scene.grid.x_range, scene.grid.z_range
-        side = min(scene.size_m)
-        for name, anchor in anchors.items():
-            corner = name != "move"
-            ax, az = float(anchor[0]), float(anchor[2])
-            self._generation += 1  # a new node name each time (see SceneView._draw_obstacle)
-            g = app.server.scene.add_transform_controls(
-                f"/editor/{name}-{self._generation}",
-                scale=side * (CORNER_HANDLE_SIZE if corner else MOVE_HANDLE_SIZE),
-                active_axes=(True, False, True),
-                disable_rotations=True,
-                disable_axes=corner,  # a corner: only the x-z square, less clutter
-                # Offsets from the anchor that keep the handle on the plane.
-                translation_limits=((x0 - ax, x1 - ax), (0.0, 0.0), (z0 - az, z1 - az)),
-                depth_test=False,
-                line_width=3.0 if corner else 2.5,
-                position=anchor,
-            )
-            g.on_update(self._gizmo_callback(name, g))
-            self._gizmos[name] = g
-            self._anchors[name] = anchor
-
-    def _gizmo_callback(self, name: str, gizmo: Any) -> Callable[[Any], Any]:
-        async def on_update(event: Any) -> None:
-            # On viser's event loop, in the order of the messages: copy, post, return.
-            position = np.array(event.target.position, dtype=np.float64)
-            with self._count_lock:
-                self._posted += 1
-                seq = self._posted
-                if event.phase == "update":
-                    self._latest[name] = seq
-            self._queue.submit(
-                self._on_gizmo, name, gizmo, str(event.phase), position, event.client, seq
-            )
-
-        return on_update
-
-    def _on_gizmo(
-        self,
-        name: str,
-        gizmo: Any,
-        phase: str,
-        position: np.ndarray,
-        client: viser.ClientHandle | None,
-        seq: int,
-    ) -> None:
-        """One drag message, on this room's thread, in order."""
-        try:
-            if phase == "update":
-                with self._count_lock:
-                    if self._latest.get(name, 0) > seq:
-                        return  # a newer position of this handle is queued
-                with self.app._lock:
-                    if self._gizmos.get(name) is gizmo:  # not a removed handle's
-                        self._preview_drag(name, position)
-            elif phase == "end":
-                with self.app._lock:
-                    if self._gizmos.get(name) is gizmo:
-                        self._commit_drag(name, position, client)
-        except Exception:
-            logger.exception("a drag of the %s handle failed", name)
-
-    def _drag(self, name: str, position: np.ndarray) -> tuple[int, float, float] | None:
-        """(obstacle, dx, dz) of a handle's drag (None: nothing is selected)."""
-        r = self.selected
-        anchor = self._anchors.get(name)
-        if r is None or anchor is None:
-            return None
-        return r, float(position[0] - anchor[0]), float(position[2] - anchor[2])
-
-    def _preview_drag(self, name: str, position: np.ndarray) -> None:
-        app = self.app
-        with app._lock:
-            drag = self._drag(name, position)
-            if drag is None or app.view is None:
-                return
-            r, dx, dz = drag
-            if name == "move":
-                app.view.preview_move(r, (dx, dz))
-                return
-            shape = app.scene.obstacles[r].shape
-            assert isinstance(shape, RectShape)
-            rect = with_corner(
-                list(shape.rect_m), int(name[-1]), float(position[0]), float(position[2])
-            )
-            self._show_preview(rect)
-
-    def _show_preview(self, rect: list[float]) -> None:
-        from app.ui.scene_view import LIFT_OUTLINE_M
-        from app.ui.solids import outline_segments
-
-        app = self.app
-        x0, z0, x1, z1 = rect
-        piece = np.array([[x0, z0], [x1, z0], [x1, z1], [x0, z1]], dtype=np.float64)
-        segs = outline_segments((piece,), app.scene.plane_y_m - 1.5 * LIFT_OUTLINE_M)
-        self._clear_preview()
-        self._preview = app.server.scene.add_line_segments(
-            "/editor/preview", segs, colors=(230, 30, 30), thickness=0.005
-        )
-
-    def _commit_drag(
-        self, name: str, position: np.ndarray, client: viser.ClientHandle | None
-    ) -> None:
-        app = self.app
-        with app._lock:
-            drag = self._drag(name, position)
-            if drag is None:
-                return
-            r, dx, dz = drag
-            self._dragged = True  # the handles are made anew, wherever they end up
-            if math.hypot(dx, dz) < 10.0**-DIGITS:
-                self.sync()  # a click on the handle, no drag
-                return
-            if name == "move":
-                self.move(r, dx, dz, client)
-            else:
-                self.set_corner(r, int(name[-1]), float(position[0]), float(position[2]), client)
-            self.sync()
 
 
 def _finite(v: Any) -> float:

@@ -15,7 +15,7 @@ paused for ``pause_s``. It looks at what the box holds by then and says so:
   end could be the user's own typing going on, 0 then 0.1: the browser sends the same);
 - anything else the caller finds unusual (a C below the one that keeps G >= 1).
 
-The reviews run on timer threads and take the app's lock; :meth:`Entries.flush` runs the
+The reviews run on timer threads and take the lock they are given (the app's); :meth:`Entries.flush` runs the
 pending ones at once (tests, and a scene switch, which must not review a gone control).
 """
 
@@ -23,13 +23,15 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable
+from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     import viser
 
-    from app.ui.app import NarrowspaceApp
+Notify = Callable[["viser.ClientHandle | None", str, str], object]
+"""notify(client, title, body): a notification to one tab (None: every tab)."""
 
 TYPING_PAUSE_S = 1.0
 """How long a box must be left alone before its value is reviewed, seconds."""
@@ -54,8 +56,11 @@ class _Box:
 class Entries:
     """The reviews of every number box, by key (e.g. ``"obstacles[0].weight"``)."""
 
-    def __init__(self, app: NarrowspaceApp, pause_s: float = TYPING_PAUSE_S) -> None:
-        self.app = app
+    def __init__(
+        self, lock: AbstractContextManager[Any], notify: Notify, pause_s: float = TYPING_PAUSE_S
+    ) -> None:
+        self._app_lock = lock
+        self._notify = notify
         self.pause_s = pause_s
         self._boxes: dict[str, _Box] = {}
         self._reviews: dict[str, Callable[[_Box], None]] = {}
@@ -85,7 +90,7 @@ class Entries:
             # Restore first: every tab gets the value in force before the sender reads
             # why (the browser that typed has shown its text to the other tabs too).
             restore()
-            self.app.notify(b.client, "Change refused", reason)
+            self._notify(b.client, "Change refused", reason)
 
         self._schedule(key, client, review)
 
@@ -132,7 +137,7 @@ class Entries:
         timer.start()
 
     def _fire(self, key: str, generation: int) -> None:
-        with self.app._lock:
+        with self._app_lock:
             box = self._boxes.get(key)
             if box is None or box.generation != generation:
                 return  # a newer input re-scheduled the review
@@ -143,7 +148,7 @@ class Entries:
 
     def flush(self) -> None:
         """Run every pending review now."""
-        with self.app._lock:
+        with self._app_lock:
             for key, box in list(self._boxes.items()):
                 if box.timer is not None:
                     box.timer.cancel()
@@ -154,7 +159,7 @@ class Entries:
 
     def stop(self) -> None:
         """Cancel every pending review (the app is stopping)."""
-        with self.app._lock:
+        with self._app_lock:
             for box in self._boxes.values():
                 if box.timer is not None:
                     box.timer.cancel()

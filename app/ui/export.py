@@ -12,20 +12,22 @@ import io
 import json
 import re
 import zipfile
+from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import viser
 import yaml
 
 from app.errors import NarrowspaceError
 from app.scene import Scene, dump_scene, scene_to_dict
-from app.scene.shapes import MeshShape
+from app.ui.context import Room
+from app.ui.controls import ORDER_EXPORT
+from app.ui.kinds import kind
 
 if TYPE_CHECKING:
-    import viser
-
-    from app.ui.app import NarrowspaceApp
+    from app.ui.context import Context
 
 
 MESH_FOLDER = "meshes"
@@ -40,9 +42,9 @@ def scene_zip(scene: Scene, stem: str) -> bytes:
     names: dict[str, str] = {}
     files: dict[str, bytes] = {}
     for entry, o in zip(doc["obstacles"], scene.obstacles, strict=True):
-        if not isinstance(o.shape, MeshShape):
+        source = kind(o.shape).mesh_file(o.shape)
+        if source is None:
             continue
-        source = o.shape.source
         if source not in names:
             base = re.sub(r"[^A-Za-z0-9_.-]+", "_", Path(source).name).strip("._") or "mesh"
             arc, k = f"{MESH_FOLDER}/{base}", 2
@@ -72,11 +74,29 @@ def download_name(scene_name: str, what: str, ext: str, when: datetime | None = 
     return f"{stem}_{what}_{stamp}.{ext}"
 
 
-class Export:
+@dataclass
+class ExportHandles:
+    """The Export folder."""
+
+    export_traj: viser.GuiButtonHandle
+    export_scene: viser.GuiButtonHandle
+
+
+class Export(Room):
     """The Export folder's two buttons."""
 
-    def __init__(self, app: NarrowspaceApp) -> None:
-        self.app = app
+    def __init__(self, ctx: Context) -> None:
+        self.ctx = ctx
+        self.handles: ExportHandles | None = None
+
+    def build(self, gui: viser.GuiApi) -> None:
+        with gui.add_folder("Export", order=ORDER_EXPORT):
+            h = self.handles = ExportHandles(
+                gui.add_button("Export trajectory", icon=viser.Icon.DOWNLOAD),
+                gui.add_button("Export scene", icon=viser.Icon.DOWNLOAD),
+            )
+        h.export_traj.on_click(lambda e: self.download(e.client, "trajectory"))
+        h.export_scene.on_click(lambda e: self.download(e.client, "scene"))
 
     def file(self, what: str) -> tuple[str, bytes]:
         """(filename, content) of the trajectory JSON (``what="trajectory"``) or the
@@ -84,15 +104,15 @@ class Export:
 
         Raises NarrowspaceError when there is nothing to export.
         """
-        app = self.app
-        with app._lock:
+        ctx = self.ctx
+        with ctx.lock:
             if what == "scene":
-                scene = app.scene
-                if any(isinstance(o.shape, MeshShape) for o in scene.obstacles):
-                    name = download_name(app.scene_name, "scene", "zip")
+                scene = ctx.scene
+                if any(kind(o.shape).mesh_file(o.shape) for o in scene.obstacles):
+                    name = download_name(ctx.scene_name, "scene", "zip")
                     return name, scene_zip(scene, name.removesuffix(".zip"))
-                return download_name(app.scene_name, "scene", "yaml"), dump_scene(scene).encode()
-            out = app.outcome
+                return download_name(ctx.scene_name, "scene", "yaml"), dump_scene(scene).encode()
+            out = ctx.outcome
             if out is None or out.plan is None:
                 raise NarrowspaceError(
                     "no plan to export" + (f": {out.error}" if out and out.error else "")
@@ -101,21 +121,18 @@ class Export:
 
             # What has not been checked in 3-D yet is checked now (tens of ms), never
             # exported unchecked; a motion the check refuses raises NoPathError.
-            p = app.planner.certify(out.plan)
-            doc = plan_document(p, app.planner.robot)
-            name = download_name(app.scene_name, "trajectory", "json")
+            p = ctx.planner.certify(out.plan)
+            doc = plan_document(p, ctx.planner.robot)
+            name = download_name(ctx.scene_name, "trajectory", "json")
             return name, json.dumps(doc, indent=2).encode()
 
     def download(self, client: viser.ClientHandle | None, what: str) -> None:
-        """A button click: send the file to the tab that clicked, or say why not.
-
-        The bytes come from :meth:`NarrowspaceApp.export_bytes`, the app's one export
-        entry point, so that the button sends exactly what the app's API returns.
-        """
+        """A button click: send the file to the tab that clicked, or say why not (the
+        bytes of :meth:`file`, what the app's ``export_bytes`` returns too)."""
         try:
-            name, data = self.app.export_bytes(what)
+            name, data = self.file(what)
         except NarrowspaceError as e:
-            self.app.notify(client, "Nothing to export", str(e))
+            self.ctx.notify(client, "Nothing to export", str(e))
             return
         if client is not None:
             client.send_file_download(name, data, save_immediately=True)

@@ -21,13 +21,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from app.ui.solids import anchor_of
+from app.ui.context import Room
+from app.ui.kinds import anchor_of
 
 if TYPE_CHECKING:
     import viser
 
     from app.scene import Scene
-    from app.ui.app import NarrowspaceApp
+    from app.ui.context import Context
 
 logger = logging.getLogger(__name__)
 
@@ -130,7 +131,7 @@ def spread_labels(
 
 def anchors_of(scene: Scene) -> tuple[list[int], np.ndarray]:
     """(obstacle indices, (n, 3) anchors): every obstacle's label anchor, the top centre
-    of its near face (:func:`app.ui.solids.anchor_of`)."""
+    of its near face (:func:`app.ui.kinds.anchor_of`)."""
     rows = list(range(len(scene.obstacles)))
     pts = [anchor_of(o.shape, scene.plane_y_m) for o in scene.obstacles]
     return rows, np.array(pts, dtype=np.float64).reshape(-1, 3)
@@ -152,11 +153,11 @@ def camera_of(client: viser.ClientHandle) -> Camera | None:
         return None
 
 
-class Labels:
+class Labels(Room):
     """Every tab's obstacle labels, re-laid out on each of its camera messages."""
 
-    def __init__(self, app: NarrowspaceApp) -> None:
-        self.app = app
+    def __init__(self, ctx: Context) -> None:
+        self.ctx = ctx
         self._nodes: dict[int, list[Any]] = {}
         """Client id -> that tab's label handles, in the order of anchors_of."""
         self._lock = threading.Lock()
@@ -172,14 +173,22 @@ class Labels:
         with self._lock:
             self._nodes.pop(client.client_id, None)
 
+    def after_edit(self, before: Scene) -> None:
+        now = self.ctx.scene.obstacles
+        if [(o.name, o.shape) for o in before.obstacles] != [(o.name, o.shape) for o in now]:
+            self.rebuild()
+
+    def reset(self) -> None:
+        self.rebuild()
+
     def rebuild(self) -> None:
         """The scene changed: new labels in every tab."""
-        for client in list(self.app.server.get_clients().values()):
+        for client in list(self.ctx.server.get_clients().values()):
             self._build(client)
             self.layout(client)
 
     def _build(self, client: viser.ClientHandle) -> None:
-        scene = self.app.scene
+        scene = self.ctx.scene
         rows, anchors = anchors_of(scene)
         with self._lock:
             for node in self._nodes.pop(client.client_id, []):
@@ -203,12 +212,12 @@ class Labels:
         cam = camera_of(client)
         if cam is None or cam.height_px <= 0:
             return
-        rows, anchors = anchors_of(self.app.scene)
+        rows, anchors = anchors_of(self.ctx.scene)
         with self._lock:
             nodes = self._nodes.get(client.client_id, [])
             if len(nodes) != len(rows):
                 return  # being rebuilt
-            texts = [self.app.scene.obstacles[r].name for r in rows]
+            texts = [self.ctx.scene.obstacles[r].name for r in rows]
             positions, _ = spread_labels(anchors, texts, cam)
             for node, p in zip(nodes, positions, strict=True):
                 if not np.allclose(node.position, p, atol=1e-5):

@@ -9,29 +9,71 @@ mode stays armed for the next click). The same button again, or Esc, cancels.
 from __future__ import annotations
 
 import contextlib
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import viser
+
+from app.ui.context import Room
+from app.ui.controls import ORDER_ENDS
 
 if TYPE_CHECKING:
-    import viser
-
     from app.motion.collision import FeasibilityMap
-    from app.ui.app import NarrowspaceApp
+    from app.scene import Scene
+    from app.ui.context import Context
 
 PICK_LABELS = {"start": "Pick start", "goal": "Pick goal"}
 CANCEL_LABEL = "Cancel picking (Esc)"
 """The armed button's label: a second click on it cancels, as Esc does."""
 
 
-class Picking:
+@dataclass
+class PickingHandles:
+    """The Start / goal folder."""
+
+    pick_start: viser.GuiButtonHandle
+    pick_goal: viser.GuiButtonHandle
+    endpoints: viser.GuiMarkdownHandle
+    escape: viser.CommandHandle
+    """Esc (a command-palette entry with that hotkey): cancels pick mode."""
+
+
+def build_picking(gui: viser.GuiApi) -> PickingHandles:
+    with gui.add_folder("Start / goal", order=ORDER_ENDS):
+        pick_start = gui.add_button("Pick start", color="green")
+        pick_goal = gui.add_button("Pick goal", color="yellow")
+        endpoints = gui.add_markdown("")
+    escape = gui.add_command(
+        "Cancel picking", description="leave pick mode without a change", hotkey="escape"
+    )
+    return PickingHandles(pick_start, pick_goal, endpoints, escape)
+
+
+class Picking(Room):
     """Pick mode, the ray-plane click and the endpoint text of the Start / goal folder."""
 
-    def __init__(self, app: NarrowspaceApp) -> None:
-        self.app = app
+    def __init__(self, ctx: Context) -> None:
+        self.ctx = ctx
+        self.handles: PickingHandles | None = None
         self.kind: str | None = None
         """"start" or "goal" while a Pick button waits for its click on the plane."""
         self._hints: list[viser.NotificationHandle] = []
+
+    def build(self, gui: viser.GuiApi) -> None:
+        h = self.handles = build_picking(gui)
+        h.pick_start.on_click(lambda e: self.pick("start", e.client))
+        h.pick_goal.on_click(lambda e: self.pick("goal", e.client))
+        h.escape.on_trigger(lambda e: self.cancel())
+
+    def sync(self) -> None:
+        self.show_endpoints()
+
+    def after_edit(self, before: Scene) -> None:
+        self.show_endpoints()
+
+    def reset(self) -> None:
+        self.cancel()
 
     def pick(self, kind: str, client: viser.ClientHandle | None = None) -> None:
         """A Pick button: arm clicks on the working plane that set the start or goal;
@@ -41,25 +83,25 @@ class Picking:
         orbits freely otherwise.
         """
         assert kind in ("start", "goal")
-        app = self.app
-        with app._lock:
+        ctx = self.ctx
+        with ctx.lock:
             if self.kind == kind:
                 self.cancel()
                 return
             self._clear_hints()
             self.kind = kind
-            app.server.scene.remove_click_callback(self.on_scene_click)
-            app.server.scene.on_click()(self.on_scene_click)
+            ctx.server.scene.remove_click_callback(self.on_scene_click)
+            ctx.server.scene.on_click()(self.on_scene_click)
             self._show_buttons()
             self.show_endpoints()
-        hints = app.notify(
+        hints = ctx.notify(
             client,
             f"Pick {kind}",
             f"Click a free cell of the plane to set the {kind}; Esc or the button cancels.",
             "blue",
             seconds=None,
         )
-        with app._lock:
+        with ctx.lock:
             if self.kind == kind:
                 self._hints.extend(hints)
             else:  # picked or cancelled meanwhile
@@ -67,10 +109,10 @@ class Picking:
 
     def cancel(self) -> None:
         """Leave pick mode without a change (Esc, the armed button, a scene switch)."""
-        app = self.app
-        with app._lock:
+        ctx = self.ctx
+        with ctx.lock:
             self.kind = None
-            app.server.scene.remove_click_callback("all")
+            ctx.server.scene.remove_click_callback("all")
             self._clear_hints()
             self._show_buttons()
             self.show_endpoints()
@@ -80,7 +122,7 @@ class Picking:
         _close(hints)
 
     def _show_buttons(self) -> None:
-        h = self.app.handles
+        h = self.handles
         if h is None:
             return
         for kind, button in (("start", h.pick_start), ("goal", h.pick_goal)):
@@ -90,8 +132,8 @@ class Picking:
         """A click while armed: set the endpoint, or say why not and stay armed."""
         origin = np.asarray(event.ray_origin, dtype=np.float64).copy()
         direction = np.asarray(event.ray_direction, dtype=np.float64).copy()
-        app = self.app
-        with app._lock:
+        ctx = self.ctx
+        with ctx.lock:
             kind = self.kind
             if kind is None:
                 return
@@ -111,19 +153,19 @@ class Picking:
         an obstacle cell or a cell the arm cannot reach.
         """
         title = f"{kind.capitalize()} not set"
-        app = self.app
-        with app._lock:
-            scene = app.scene
+        ctx = self.ctx
+        with ctx.lock:
+            scene = ctx.scene
             g = scene.grid
             o = np.asarray(ray_origin, np.float64)
             d = np.asarray(ray_direction, np.float64)
             if abs(d[1]) < 1e-9 or (scene.plane_y_m - o[1]) / d[1] < 0:
-                app.notify(client, title, "the click did not hit the working plane")
+                ctx.notify(client, title, "the click did not hit the working plane")
                 return False
             t = (scene.plane_y_m - o[1]) / d[1]
             x, z = float(o[0] + t * d[0]), float(o[2] + t * d[2])
             if not g.contains((x, z)):
-                app.notify(
+                ctx.notify(
                     client,
                     title,
                     f"({x:.3f}, {z:.3f}) m is off the working plane; click inside the grid",
@@ -137,20 +179,20 @@ class Picking:
     ) -> bool:
         """Set the start/goal to a cell (stored as its centre in metres)."""
         title = f"{kind.capitalize()} not set"
-        app = self.app
-        with app._lock:
-            scene = app.scene
+        ctx = self.ctx
+        with ctx.lock:
+            scene = ctx.scene
             g = scene.grid
-            masks = app.planner.geometry(scene).masks
+            masks = ctx.planner.geometry(scene).masks
             hit = np.flatnonzero(masks[:, cell[0], cell[1]])
             if len(hit):
                 name = scene.obstacles[int(hit[0])].name
-                app.notify(client, title, f"cell {cell} is inside obstacle {name!r}")
+                ctx.notify(client, title, f"cell {cell} is inside obstacle {name!r}")
                 return False
-            if scene.search.arm_constraints and app.robot_ok:
-                fm: FeasibilityMap = app.planner.feasibility(scene)
+            if scene.search.arm_constraints and ctx.robot_ok:
+                fm: FeasibilityMap = ctx.planner.feasibility(scene)
                 if not bool(np.asarray(fm.feasible)[cell]):
-                    app.notify(client, title, f"cell {cell} is arm-infeasible: {fm.explain(cell)}")
+                    ctx.notify(client, title, f"cell {cell} is arm-infeasible: {fm.explain(cell)}")
                     return False
             xz = g.centres_of(np.array([cell]))[0]
             value = [round(float(xz[0]), 9), round(float(xz[1]), 9)]
@@ -159,14 +201,14 @@ class Picking:
                 d.pop(f"{kind}_cell", None)
                 d[kind] = value
 
-            return app.edit(mutate, client)
+            return ctx.edit(mutate, client)
 
     def show_endpoints(self) -> None:
         """The folder's text: both endpoints' cells and metres, and the pick prompt."""
-        h = self.app.handles
+        h = self.handles
         if h is None:
             return
-        s = self.app.scene
+        s = self.ctx.scene
         g = s.grid
         parts = []
         for key, ep in (("start", s.start), ("goal", s.goal)):

@@ -17,20 +17,22 @@ import math
 import threading
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import viser
 
-from app.ui.controls import set_value
+from app.ui.context import Room
+from app.ui.controls import ORDER_PLAYBACK, SPEED_RANGE, set_value, show_number, wire_number
 
 if TYPE_CHECKING:
     from app.motion.certify import Certificate
     from app.motion.collision import CollisionModel
     from app.motion.kinematics import CarryArm
     from app.motion.trajectory import Trajectory
-    from app.ui.app import NarrowspaceApp
-    from app.ui.controls import Handles
+    from app.planning.planner import Plan
+    from app.ui.context import Context
+    from app.ui.state import Outcome
 
 PLAYBACK_HZ = 30.0
 SLIDER_EVERY = 3
@@ -86,16 +88,41 @@ def rest_pose(model: CollisionModel) -> RestPose:
     return RestPose(None, math.nan)
 
 
-class Playback:
+@dataclass
+class PlaybackHandles:
+    """The Playback folder."""
+
+    motion: viser.GuiMarkdownHandle
+    """What the arm does: the trajectory's duration, or why it does not move."""
+    play: viser.GuiButtonHandle
+    time_s: viser.GuiSliderHandle[float]
+    speed: viser.GuiSliderHandle[float]
+    loop: viser.GuiCheckboxHandle
+
+
+def build_playback(gui: viser.GuiApi) -> PlaybackHandles:
+    with gui.add_folder("Playback", order=ORDER_PLAYBACK):
+        motion = gui.add_markdown("")
+        play = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE)
+        time_s = gui.add_slider("Time (s)", min=0.0, max=1.0, step=0.01, initial_value=0.0)
+        speed = gui.add_slider(
+            "Speed", min=SPEED_RANGE[0], max=SPEED_RANGE[1], step=0.1, initial_value=1.0
+        )
+        loop = gui.add_checkbox("Loop", initial_value=True)
+    return PlaybackHandles(motion, play, time_s, speed, loop)
+
+
+class Playback(Room):
     """Play, pause, scrub and loop the current trajectory. ``start()``, then ``stop()``."""
 
-    def __init__(self, app: NarrowspaceApp) -> None:
-        self.app = app
+    def __init__(self, ctx: Context, autoplay: bool = True) -> None:
+        self.ctx = ctx
+        self.handles: PlaybackHandles | None = None
         self.traj: Trajectory | None = None
         """The trajectory being played, or None (no plan, or no arm trajectory)."""
         self.t_s = 0.0
         """Playback time, seconds from the trajectory's start."""
-        self.playing = app.autoplay
+        self.playing = autoplay
         """The user's play / pause choice (the button), kept across replans."""
         self.speed = 1.0
         """Playback speed, a factor of real time (the speed slider's value in force)."""
@@ -120,10 +147,83 @@ class Playback:
         if self._thread is not None:
             self._thread.join(2.0)
 
-    def _handles(self) -> Handles:
-        h = self.app.handles
-        assert h is not None, "playback before the GUI was built"
-        return h
+    def _handles(self) -> PlaybackHandles:
+        assert self.handles is not None, "playback before the GUI was built"
+        return self.handles
+
+    def build(self, gui: viser.GuiApi) -> None:
+        ctx = self.ctx
+        h = self.handles = build_playback(gui)
+        h.play.on_click(lambda e: self.toggle())
+
+        @h.time_s.on_update
+        def _(event: viser.GuiEvent[viser.GuiSliderHandle[float]]) -> None:
+            if ctx.is_quiet():
+                return
+            with ctx.lock:
+                self._on_time(event.target.value, event.client)
+
+        wire_number(
+            ctx, h.speed, "playback speed", self.set_speed, SPEED_RANGE, restore=self.show_speed
+        )
+
+    def reset(self) -> None:
+        self.set_trajectory(None, ("planning...", "the scene's first plan is being computed"))
+
+    def show(self, outcome: Outcome, refines: Plan | None) -> None:
+        p = outcome.plan
+        if p is None:
+            self.set_trajectory(None, ("no path", f"no path ({outcome.error})"))
+            return
+        # A plan served from the caches can bring the trajectory being played: playback
+        # then goes on. A refined plan's motion changes only when the 3-D check refused it.
+        before = self.traj if refines is None else refines.trajectory
+        if p.trajectory is not before or (refines is None and p.trajectory is None):
+            self.set_trajectory(p.trajectory, self.still_because(p))
+        self.certificate = p.certificate
+        self.show_closest()
+
+    def option_changed(self, option: str) -> None:
+        if option == "closest":
+            self.show_closest()
+
+    def still_because(self, p: Plan) -> tuple[str, str] | None:
+        """(a few words, a sentence): why a plan has no arm motion to play (None when
+        it has one)."""
+        if p.trajectory is not None:
+            return None
+        if not self.ctx.robot_ok:
+            return "no robot", self.ctx.robot_note or "the robot model is not loaded"
+        if not p.scene.search.arm_constraints:
+            return "the arm cannot follow this path", (
+                "arm constraints are off, so only the cup's cell path is planned (the "
+                f"paper's setting), and {p.trajectory_error}"
+            )
+        return "no arm trajectory", p.trajectory_error or "no arm trajectory"
+
+    def _on_time(self, v: Any, client: viser.ClientHandle | None) -> None:
+        """The time slider: scrub; a typed time outside the motion shows its nearest end,
+        and says so once the typing pauses."""
+        t = float(v)
+        shown = self.scrub(t)
+        if shown is None or abs(shown - t) < 0.005:
+            return
+
+        def review(_: object) -> None:
+            traj = self.traj
+            if traj is None:
+                return
+            self.ctx.notify(
+                client,
+                "Time clamped",
+                f"{t:g} s is outside the motion (0 to {float(traj.duration_s):.2f} s); "
+                f"showing {self.t_s:.2f} s",
+                "yellow",
+            )
+            with self.ctx.quiet():
+                set_value(self._handles().time_s, round(self.t_s, 2))
+
+        self.ctx.entries.accepted("playback time", t, client, review)
 
     def _show_play_button(self) -> None:
         """The button offers what a click does: Pause while playing, Play otherwise."""
@@ -147,18 +247,18 @@ class Playback:
 
     def _show_note(self, q: np.ndarray | None) -> None:
         """The label beside the resting arm (hidden while a trajectory plays)."""
-        app = self.app
-        if q is None or app.view is None or app.view.urdf_vis is None:
+        ctx = self.ctx
+        if q is None or ctx.view is None or ctx.view.urdf_vis is None:
             if self._note is not None:
                 self._note.visible = False
             return
         from app.motion.kinematics import fk_planar
 
-        elbow = fk_planar(app.planner.robot, q)[1, :2]
-        position = (float(elbow[0]), float(app.scene.plane_y_m) - 0.05, float(elbow[1]) + 0.06)
+        elbow = fk_planar(ctx.planner.robot, q)[1, :2]
+        position = (float(elbow[0]), float(ctx.scene.plane_y_m) - 0.05, float(elbow[1]) + 0.06)
         text = f"arm at rest: {self.why_still[0]}"
         if self._note is None:
-            self._note = app.server.scene.add_label(
+            self._note = ctx.server.scene.add_label(
                 "/rest_note", text, position=position, anchor="bottom-center"
             )
         else:
@@ -186,7 +286,7 @@ class Playback:
             self.why_still = why_still
         dur = float(traj.duration_s) if traj is not None else 0.0
         self.t_s = fraction * dur
-        with self.app._programmatic():
+        with self.ctx.quiet():
             h.time_s.max = math.ceil(100 * dur) / 100 if traj is not None else 0.01
             set_value(h.time_s, round(self.t_s, 2) if traj is not None else 0.0)
         h.time_s.disabled = traj is None
@@ -200,7 +300,7 @@ class Playback:
 
     def toggle(self) -> None:
         """The Play/Pause button; playing again from the end starts over."""
-        with self.app._lock:
+        with self.ctx.lock:
             if self.traj is None:
                 return
             self.playing = not self.playing
@@ -211,13 +311,13 @@ class Playback:
     def scrub(self, t_s: float) -> float | None:
         """The time slider: pause and show the pose at ``t_s`` (clipped to the motion).
         Returns the time shown, None without a trajectory."""
-        with self.app._lock:
+        with self.ctx.lock:
             if self.traj is None:
                 return None
             self.playing = False
             self.t_s = float(np.clip(t_s, 0.0, float(self.traj.duration_s)))
             self._show_play_button()
-            with self.app.server.atomic():
+            with self.ctx.server.atomic():
                 self.show_pose(self.t_s)
             return self.t_s
 
@@ -231,17 +331,15 @@ class Playback:
 
     def show_speed(self) -> None:
         """Put the speed in force back into its slider (after a refused value)."""
-        from app.ui.controls import SPEED_RANGE, show_number
-
-        with self.app._programmatic():
+        with self.ctx.quiet():
             show_number(self._handles().speed, self.speed, SPEED_RANGE)
 
     def rest_for_scene(self) -> RestPose | None:
         """The rest pose of the app's current scene (computed once per obstacle set)."""
-        app = self.app
-        if not app.robot_ok:
+        ctx = self.ctx
+        if not ctx.robot_ok:
             return None
-        model = app.planner.collision_model(app.scene)
+        model = ctx.planner.collision_model(ctx.scene)
         if model is not self._rest_key:  # the planner keeps one model per geometry
             self.rest = rest_pose(model)
             self._rest_key = model
@@ -249,12 +347,12 @@ class Playback:
 
     def show_rest_pose(self, why_still: tuple[str, str] | None = None) -> None:
         """Carry arm at its rest pose (weld arm parked); hidden if no pose is clear."""
-        view = self.app.view
+        view = self.ctx.view
         if why_still:
             self.why_still = why_still
-        if view is None or view.urdf_vis is None or not self.app.robot_ok:
+        if view is None or view.urdf_vis is None or not self.ctx.robot_ok:
             return
-        if self.app.compiling:  # the rest pose's search waits for the kernels
+        if self.ctx.compiling:  # the rest pose's search waits for the kernels
             view.urdf_vis.show_visual = False
             self._show_note(None)
             return
@@ -265,14 +363,14 @@ class Playback:
         if rest.q is not None:
             self._pose(rest.q)
         self._show_note(rest.q)
-        if self.app.handles is not None and self.traj is None:
+        if self.handles is not None and self.traj is None:
             self._show_status()
 
     def _pose(self, q: np.ndarray) -> None:
-        view = self.app.view
+        view = self.ctx.view
         assert view is not None and view.urdf_vis is not None
         names = view.urdf_vis.get_actuated_joint_names()
-        robot: CarryArm = self.app.planner.robot
+        robot: CarryArm = self.ctx.planner.robot
         if tuple(robot.urdf_joint_order) == tuple(names):
             cfg = robot.full_cfg(q)  # weld arm parked
         else:
@@ -285,7 +383,7 @@ class Playback:
 
     def show_pose(self, t_s: float) -> None:
         """Pose the robot drawing at time ``t_s`` of the trajectory (joints interpolated)."""
-        traj, view = self.traj, self.app.view
+        traj, view = self.traj, self.ctx.view
         if traj is None or view is None or view.urdf_vis is None:
             return
         times = np.asarray(traj.times_s)
@@ -301,11 +399,12 @@ class Playback:
     def show_closest(self, t_s: float | None = None) -> None:
         """The 3-D check's closest pair at time ``t_s`` of the motion (the certificate's
         nearest sample), drawn when the View folder asks for it."""
-        view, h = self.app.view, self.app.handles
-        if view is None or h is None:
+        view = self.ctx.view
+        if view is None or self.handles is None:
             return
         cert = self.certificate
-        if cert is None or self.traj is None or not h.show_closest.value or not cert.samples:
+        shown = self.ctx.showing("closest")
+        if cert is None or self.traj is None or not shown or not cert.samples:
             view.show_closest(None)
             return
         t = self.t_s if t_s is None else t_s
@@ -328,8 +427,8 @@ class Playback:
                 self._stop.wait(delay)
             else:
                 next_t = time.perf_counter()  # fell behind: do not try to catch up
-            with self.app._lock:
-                traj, h = self.traj, self.app.handles
+            with self.ctx.lock:
+                traj, h = self.traj, self.handles
                 if traj is None or not self.playing or h is None:
                     continue
                 dur = float(traj.duration_s)
@@ -342,8 +441,8 @@ class Playback:
                         self.playing = False
                         self._show_play_button()
                 frame += 1
-                with self.app.server.atomic():
+                with self.ctx.server.atomic():
                     self.show_pose(self.t_s)
                     if frame % SLIDER_EVERY == 0 or not self.playing:
-                        with self.app._programmatic():
+                        with self.ctx.quiet():
                             set_value(h.time_s, round(self.t_s, 2))

@@ -7,18 +7,21 @@ metrics get a second column, until *Clear pinned* or a scene switch.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+import viser
 import viser.uplot
 
-from app.ui.controls import set_value
-from app.ui.scene_view import PINNED_COLOUR
+from app.ui.context import Room
+from app.ui.controls import ORDER_RESULT, on_value, set_value
+from app.ui.scene_view import MARK_COLOUR, PINNED_COLOUR, hex_colour
 
 if TYPE_CHECKING:
     from app.planning.planner import Plan
-    from app.ui.app import NarrowspaceApp
-    from app.ui.controls import Handles
+    from app.ui.context import Context
+    from app.ui.state import Outcome
 
 
 def _fmt(v: float | None, spec: str, unit: str = "") -> str:
@@ -69,11 +72,131 @@ def check_text(plan: Plan) -> str:
     return f"✗ refused: {'overlap ' + format(-d, '.1f') if d < 0 else format(d, '.1f')} mm, {where}"
 
 
-class Results:
+CHART_G = "#1f5fa8"
+"""The chart's G line (the heat map's blue)."""
+CHART_CLEARANCE = "#c05a00"
+"""The chart's clearance line (orange-brown: apart from the blue for colour-blind eyes)."""
+CHART_MARK = hex_colour(MARK_COLOUR)
+CHART_SERIES = 6
+"""x, then G, clearance, pinned G, pinned clearance, the picked cell's G."""
+# Integer path-cell ticks only (uPlot's default steps include 2.5 and, with its default
+# spacing, left 0 and 20 as the only labels of a 29-cell path at the panel's width).
+_CELL_STEPS = tuple(float(m * 10**e) for e in range(6) for m in (1, 2, 5))
+
+
+def _add_chart(gui: viser.GuiApi) -> viser.GuiUplotHandle:
+    """G and clearance along the path, the pinned plan's dashed (app.ui.results)."""
+    return gui.add_uplot(
+        data=tuple(np.zeros(2) for _ in range(CHART_SERIES)),
+        series=(
+            viser.uplot.Series(label="cell"),
+            viser.uplot.Series(label="G", stroke=CHART_G, width=2, scale="G"),
+            viser.uplot.Series(label="clearance", stroke=CHART_CLEARANCE, width=2, scale="clr"),
+            viser.uplot.Series(
+                label="G pinned", stroke=CHART_G, width=1.5, dash=(6.0, 4.0), scale="G"
+            ),
+            viser.uplot.Series(
+                label="clr pinned", stroke=CHART_CLEARANCE, width=1.5, dash=(6.0, 4.0), scale="clr"
+            ),
+            viser.uplot.Series(
+                label="picked",
+                stroke=CHART_MARK,
+                width=0,
+                scale="G",
+                points=viser.uplot.Series_Points(show=True, size=9, fill=CHART_MARK),
+            ),
+        ),
+        scales={
+            "x": viser.uplot.Scale(time=False, auto=True),
+            "G": viser.uplot.Scale(auto=True),
+            "clr": viser.uplot.Scale(auto=True),
+        },
+        axes=(
+            viser.uplot.Axis(
+                label="path cell (0 = start)", incrs=_CELL_STEPS, space=28, size=40, gap=3
+            ),
+            viser.uplot.Axis(label="G (entering cost)", scale="G", size=44, labelSize=16),
+            viser.uplot.Axis(
+                label="clearance (cells)",
+                scale="clr",
+                side=1,
+                size=40,
+                labelSize=16,
+                grid=viser.uplot.Axis_Grid(show=False),
+                incrs=_CELL_STEPS,
+            ),
+        ),
+        title="Along the path",
+        height=300,
+        # Room above the top tick labels (the default 0 cut them off).
+        padding=(14, 4, 0, 2),
+    )
+
+
+CHECK_SERIES = 3
+"""time, 3-D clearance, the margin."""
+
+
+def _add_check_chart(gui: viser.GuiApi) -> viser.GuiUplotHandle:
+    """The certificate's clearance over time (app.ui.results.show_check_chart)."""
+    return gui.add_uplot(
+        data=tuple(np.zeros(2) for _ in range(CHECK_SERIES)),
+        series=(
+            viser.uplot.Series(label="t (s)"),
+            viser.uplot.Series(label="3-D clearance (mm)", stroke=CHART_CLEARANCE, width=2),
+            viser.uplot.Series(label="margin (mm)", stroke=CHART_MARK, width=1.5, dash=(6.0, 4.0)),
+        ),
+        scales={"x": viser.uplot.Scale(time=False, auto=True), "y": viser.uplot.Scale(auto=True)},
+        axes=(
+            viser.uplot.Axis(label="time along the motion (s)", size=40, gap=3),
+            viser.uplot.Axis(label="clearance (mm)", size=48, labelSize=16),
+        ),
+        title="3-D check over time",
+        height=220,
+        padding=(14, 4, 0, 2),
+        visible=False,
+    )
+
+
+@dataclass
+class ResultHandles:
+    """The Result folder."""
+
+    result: viser.GuiMarkdownHandle
+    chart: viser.GuiUplotHandle
+    path_cell: viser.GuiSliderHandle[int]
+    """Picks a cell of the path (index from the start): marked in 3-D and in the chart,
+    where viser's chart sends no hover to the server."""
+    check_chart: viser.GuiUplotHandle
+    """The 3-D check: whole-robot clearance over the motion's time, with the margin."""
+    pin: viser.GuiButtonHandle
+    unpin: viser.GuiButtonHandle
+
+
+def build_results(gui: viser.GuiApi) -> ResultHandles:
+    with gui.add_folder("Result", order=ORDER_RESULT):
+        result = gui.add_markdown("planning...")
+        chart = _add_chart(gui)
+        path_cell = gui.add_slider(
+            "Path cell",
+            min=0,
+            max=1,
+            step=1,
+            initial_value=0,
+            hint="a cell of the path (0 = start): marked red on the 3-D path and in the chart",
+        )
+        check_chart = _add_check_chart(gui)
+        pin = gui.add_button("Pin for comparison")
+        unpin = gui.add_button("Clear pinned", visible=False)
+    return ResultHandles(result, chart, path_cell, check_chart, pin, unpin)
+
+
+class Results(Room):
     """What the Result folder shows about the current plan, and the pinned one."""
 
-    def __init__(self, app: NarrowspaceApp) -> None:
-        self.app = app
+    def __init__(self, ctx: Context) -> None:
+        self.ctx = ctx
+        self.handles: ResultHandles | None = None
         self.pinned: Plan | None = None
         """The plan pinned for comparison, or None."""
         self.compiled: tuple[int, int] | None = None
@@ -85,15 +208,41 @@ class Results:
         """Why the newest change was not planned (an internal error) while the previous
         plan stays on screen; None once a change plans again."""
 
-    def _handles(self) -> Handles:
-        h = self.app.handles
-        assert h is not None, "results before the GUI was built"
-        return h
+    def _handles(self) -> ResultHandles:
+        assert self.handles is not None, "results before the GUI was built"
+        return self.handles
+
+    def build(self, gui: viser.GuiApi) -> None:
+        h = self.handles = build_results(gui)
+        on_value(self.ctx, h.path_cell, lambda v, c: self.pick_cell(int(v)))
+        h.pin.on_click(lambda e: self.pin())
+        h.unpin.on_click(lambda e: self.unpin())
+
+    def show(self, outcome: Outcome, refines: Plan | None) -> None:
+        self.failure = None
+        if outcome.compiled:
+            self.compiled = (outcome.request_id, outcome.compiled)
+        p = outcome.plan
+        if p is None:
+            self.show_no_path(outcome.error)
+            return
+        self.show_table()
+        if refines is None:
+            self.show_chart(p)
+        self.show_check_chart(p)
+
+    def show_failure(self, error: str) -> None:
+        self.failure = error
+        self.show_table()
+
+    def option_changed(self, option: str) -> None:
+        if option == "pinned":
+            self.redraw_pinned()
 
     def show_table(self) -> None:
         """The metrics of the current plan (and the pinned one), with notes below."""
-        app = self.app
-        out = app.outcome
+        ctx = self.ctx
+        out = ctx.outcome
         if out is None or out.plan is None:
             return
         cur = metrics(out.plan)
@@ -104,12 +253,12 @@ class Results:
         rows = [f"| {k} | {v} | {pin[k]} |" if pin else f"| {k} | {v} |" for k, v in cur.items()]
         note = ""
         p = out.plan
-        if p.trajectory is None and p.trajectory_error and app.robot_ok:
+        if p.trajectory is None and p.trajectory_error and ctx.robot_ok:
             note = f"\n\nno arm trajectory: {p.trajectory_error}"
         if p.trajectory is not None:
             note += snapped_note(p)
-        if app.robot_note:
-            note += f"\n\n_{app.robot_note}_"
+        if ctx.robot_note:
+            note += f"\n\n_{ctx.robot_note}_"
         if self.failure:
             note += f"\n\n**last change not planned** ({self.failure}): previous plan shown"
         self._handles().result.content = head + "\n".join(rows) + note
@@ -157,7 +306,7 @@ class Results:
         the pinned plan's dashed beside them, and the picked path cell."""
         h = self._handles()
         if p is None:
-            out = self.app.outcome
+            out = self.ctx.outcome
             if out is None or out.plan is None:
                 return
             p = out.plan
@@ -188,7 +337,7 @@ class Results:
         pinned = f", pinned {len(pg)}" if self.pinned is not None else ""
         h.chart.title = f"Along the path ({len(g)} cells{pinned})"
         h.chart.visible = True
-        with self.app._programmatic():
+        with self.ctx.quiet():
             h.path_cell.max = max(1, len(g) - 1)
             set_value(h.path_cell, k)
         self.show_mark(p)
@@ -199,12 +348,12 @@ class Results:
 
     def pick_cell(self, k: int) -> None:
         """The Path cell slider: mark cell ``k`` of the current path."""
-        with self.app._lock, self.app.server.atomic():
+        with self.ctx.lock, self.ctx.server.atomic():
             self.marked = True
             self.show_chart()
 
     def show_mark(self, p: Plan | None) -> None:
-        view = self.app.view
+        view = self.ctx.view
         if view is None:
             return
         if p is None:
@@ -215,23 +364,23 @@ class Results:
 
     def pin(self) -> None:
         """Pin for comparison: keep the current plan's path and metrics on screen."""
-        app = self.app
-        with app._lock:
-            out = app.outcome
+        ctx = self.ctx
+        with ctx.lock:
+            out = ctx.outcome
             if out is None or out.plan is None:
                 return
             self.pinned = out.plan
-            with app.server.atomic():
+            with ctx.server.atomic():
                 self._handles().unpin.visible = True
                 self.redraw_pinned()
                 self.show_table()
                 self.show_chart()
 
     def unpin(self) -> None:
-        app = self.app
-        with app._lock:
+        ctx = self.ctx
+        with ctx.lock:
             self.pinned = None
-            with app.server.atomic():
+            with ctx.server.atomic():
                 self._handles().unpin.visible = False
                 self.redraw_pinned()
                 self.show_table()
@@ -247,10 +396,10 @@ class Results:
         h.result.content = "planning..."
 
     def redraw_pinned(self) -> None:
-        view, h = self.app.view, self._handles()
+        view = self.ctx.view
         assert view is not None
         xz = None
-        if self.pinned is not None and h.show_pinned.value:
+        if self.pinned is not None and self.ctx.showing("pinned"):
             xz = self.pinned.path_xz_m
         view.show_path("pinned", xz, PINNED_COLOUR)
 

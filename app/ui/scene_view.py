@@ -20,7 +20,8 @@ import viser
 
 from app.scene import Obstacle, Scene
 from app.scene.shapes import Footprint, Shape
-from app.ui.solids import box_edges, look_of
+from app.ui.kinds import look_of
+from app.ui.solids import box_edges
 
 if TYPE_CHECKING:
     import yourdfpy
@@ -423,7 +424,7 @@ class SceneView:
     def show_obstacles(
         self, obstacles: Sequence[Obstacle], footprints: Sequence[Footprint] = ()
     ) -> None:
-        """Draw each obstacle as what it is (:mod:`app.ui.solids`) under its own frame
+        """Draw each obstacle as what it is (:mod:`app.ui.kinds`) under its own frame
         ``/obstacles/<r>`` (moved as a whole by :meth:`preview_move`), with its footprint
         outlined in the plane; an obstacle drawn the same way already is not sent again."""
         for r, o in enumerate(obstacles):

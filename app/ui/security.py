@@ -174,6 +174,16 @@ def _disable_share_tunnel(server: viser.ViserServer, ws: infra.WebsockServer) ->
 # --------------------------------------------------------------------------------------
 
 
+def is_loopback(host: str) -> bool:
+    """Whether a host name or address is this machine only (127.0.0.0/8, ::1, localhost)."""
+    if host.strip("[]").lower() == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False
+
+
 def _normalize_host(host: str) -> str:
     """Lower-case a host name; put IPv6 literals in brackets. Raise on ports or junk."""
     name = host.strip().lower()

@@ -3,8 +3,7 @@
 A rectangle is a box, a polygon a prism extruded along the rail over its depth, a mesh
 itself. Every obstacle is drawn solid only behind the working plane and as edges in front
 of it (a solid in front, even a translucent one, would cover the plane the user clicks
-on); an obstacle without a depth is drawn :data:`UNBOUNDED_DRAW_M` either side of the
-plane. Its footprint (the section over the carry arm's slab, what actually blocks cells)
+on; :mod:`app.ui.kinds` says which of these functions draws which kind). Its footprint (the section over the carry arm's slab, what actually blocks cells)
 is outlined in the plane. Nothing here calls viser: :class:`app.ui.scene_view.SceneView`
 draws what these functions return.
 """
@@ -17,11 +16,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from app.scene.shapes import Footprint, MeshShape, PolygonShape, RectShape, Shape, convex_pieces
-
-UNBOUNDED_DRAW_M = 0.2
-"""How far either side of the plane an obstacle written without ``depth`` is drawn (it
-extends along the whole rail; drawing it so would fill the view)."""
 SHARP_EDGE_RAD = math.radians(20.0)
 """A mesh edge whose two faces meet at more than this angle is drawn (CAD faces are
 split into flat triangles; the edges between coplanar ones are not edges of the part)."""
@@ -37,74 +31,6 @@ class Solid:
     """(n, 3) float32, world metres."""
     faces: np.ndarray
     """(f, 3) uint32."""
-
-
-@dataclass(frozen=True)
-class ObstacleLook:
-    """One obstacle's drawing (see the module docstring)."""
-
-    box: tuple[tuple[float, float, float], tuple[float, float, float]] | None
-    """(lo, hi) corners of the box behind the plane (rectangles), or None."""
-    solid: Solid | None
-    """The triangles behind the plane (polygons, meshes), or None."""
-    edges: np.ndarray
-    """(k, 2, 3) float32 segments: the obstacle's edges over its whole extent."""
-    outline: np.ndarray
-    """(m, 2, 3) float32 segments: the footprint's outline at the height given."""
-
-
-def y_extent(shape: Shape, plane_y_m: float) -> tuple[float, float]:
-    """The drawn extent along the rail (an unbounded depth is drawn near the plane)."""
-    if isinstance(shape, MeshShape):
-        return float(shape.vertices_m[:, 1].min()), float(shape.vertices_m[:, 1].max())
-    if shape.depth_m is None:
-        return plane_y_m - UNBOUNDED_DRAW_M, plane_y_m + UNBOUNDED_DRAW_M
-    return shape.depth_m
-
-
-def look_of(
-    shape: Shape, footprint: Footprint | None, plane_y_m: float, y_cut_m: float, outline_y_m: float
-) -> ObstacleLook:
-    """The drawing of one shape: solid beyond ``y_cut_m`` (the plane, seen from -y),
-    edges everywhere, the footprint outlined at ``outline_y_m``."""
-    ymin, ymax = y_extent(shape, plane_y_m)
-    cut = float(np.clip(y_cut_m, ymin, ymax))
-    outline = outline_segments(footprint.pieces if footprint is not None else (), outline_y_m)
-    if isinstance(shape, RectShape):
-        xmin, zmin, xmax, zmax = shape.rect_m
-        box = ((xmin, cut, zmin), (xmax, ymax, zmax)) if cut < ymax else None
-        edges = box_edges((xmin, ymin, zmin), (xmax, ymax, zmax))
-        return ObstacleLook(box, None, edges, outline)
-    if isinstance(shape, PolygonShape):
-        ring = np.asarray(shape.vertices_m, dtype=np.float64)
-        solid = prism(convex_pieces(ring), ring, cut, ymax) if cut < ymax else None
-        return ObstacleLook(None, solid, prism_edges(ring, ymin, ymax), outline)
-    v = np.asarray(shape.vertices_m, dtype=np.float64)
-    f = np.asarray(shape.faces, dtype=np.int64)
-    return ObstacleLook(None, mesh_beyond(v, f, cut), feature_edges(v, f), outline)
-
-
-def xz_bounds(shape: Shape) -> tuple[float, float, float, float]:
-    """(xmin, zmin, xmax, zmax) of a shape in the working plane's axes, metres."""
-    if isinstance(shape, RectShape):
-        return shape.rect_m
-    if isinstance(shape, PolygonShape):
-        v = np.asarray(shape.vertices_m, dtype=np.float64)
-        return (
-            float(v[:, 0].min()),
-            float(v[:, 1].min()),
-            float(v[:, 0].max()),
-            float(v[:, 1].max()),
-        )
-    v = np.asarray(shape.vertices_m, dtype=np.float64)
-    return float(v[:, 0].min()), float(v[:, 2].min()), float(v[:, 0].max()), float(v[:, 2].max())
-
-
-def anchor_of(shape: Shape, plane_y_m: float) -> tuple[float, float, float]:
-    """Where an obstacle's name is shown: 1 cm above the top centre of its near face
-    (the face towards the default camera, at the low end of its drawn depth)."""
-    xmin, _, xmax, zmax = xz_bounds(shape)
-    return ((xmin + xmax) / 2, y_extent(shape, plane_y_m)[0], zmax + 0.01)
 
 
 def box_edges(lo: Sequence[float], hi: Sequence[float]) -> np.ndarray:

@@ -37,12 +37,14 @@ from typing import TYPE_CHECKING, Any
 
 from app.errors import NarrowspaceError, SceneError
 from app.scene import Scene, parse_scene
-from app.scene.shapes import MeshShape, read_mesh
+from app.scene.shapes import read_mesh
+from app.ui.context import Room
+from app.ui.kinds import kind
 
 if TYPE_CHECKING:
     import viser
 
-    from app.ui.app import NarrowspaceApp
+    from app.ui.context import Context
 
 logger = logging.getLogger(__name__)
 
@@ -82,11 +84,12 @@ def obstacle_name(upload_name: str, part: str, parts: int, taken: set[str]) -> s
     return name
 
 
-class Upload:
-    """The Load mesh button's work, and the folder the uploaded parts live in."""
+class Upload(Room):
+    """The Load mesh button's work, and the folder the uploaded parts live in (the
+    button itself is the Editor folder's)."""
 
-    def __init__(self, app: NarrowspaceApp) -> None:
-        self.app = app
+    def __init__(self, ctx: Context) -> None:
+        self.ctx = ctx
         self._folder: Path | None = None
         self._count = itertools.count(1)
         self._lock = threading.Lock()
@@ -102,9 +105,13 @@ class Upload:
         its mesh files may lie in are its own and those of the meshes it names now."""
         roots = {scene.base_dir}
         for o in scene.obstacles:
-            if isinstance(o.shape, MeshShape) and o.shape.source != "inline":
-                roots.add(Path(o.shape.source).resolve().parent)
+            source = kind(o.shape).mesh_file(o.shape)
+            if source is not None and source != "inline":
+                roots.add(Path(source).resolve().parent)
         self._scene_roots = tuple(sorted(roots))
+
+    def reset(self) -> None:
+        self.note_scene(self.ctx.scene)
 
     def mesh_roots(self) -> tuple[Path, ...]:
         """Where the mesh files of an edited scene may lie."""
@@ -140,25 +147,25 @@ class Upload:
     def refused(self, client: viser.ClientHandle | None, filename: str, why: str) -> None:
         """The server refused a transfer (:func:`app.ui.security.limit_uploads`): say so.
         Runs on viser's event loop, so it only queues a notification."""
-        self.app.notify(client, "Upload refused", f"{_shown(filename)}: {why}")
+        self.ctx.notify(client, "Upload refused", f"{_shown(filename)}: {why}")
 
     def accept(self, filename: str, content: bytes, client: viser.ClientHandle | None) -> bool:
         """An uploaded file: add its parts as obstacles, or say why not. Heavy work
         (reading, sectioning) happens before the app's lock is taken."""
-        app = self.app
+        ctx = self.ctx
         title = "Mesh not loaded"
         shown = _shown(filename)
         suffix = Path(re.split(r"[\\/]", filename)[-1]).suffix.lower()
         if len(content) > MAX_UPLOAD_BYTES:
-            app.notify(
+            ctx.notify(
                 client, title, f"{shown} is {len(content):,} bytes, at most {MAX_UPLOAD_BYTES:,}"
             )
             return False
         if suffix not in MESH_SUFFIXES:
-            app.notify(client, title, f"{shown} is not a mesh file ({', '.join(MESH_SUFFIXES)})")
+            ctx.notify(client, title, f"{shown} is not a mesh file ({', '.join(MESH_SUFFIXES)})")
             return False
         if self._folder_bytes() + len(content) > MAX_FOLDER_BYTES:
-            app.notify(
+            ctx.notify(
                 client,
                 title,
                 f"the app holds {MAX_FOLDER_BYTES:,} bytes of uploads already; restart it to upload more",
@@ -167,15 +174,15 @@ class Upload:
         try:
             new, notes = self._obstacles(filename, content, suffix)
         except NarrowspaceError as e:
-            app.notify(client, title, f"{shown}: {e}")
+            ctx.notify(client, title, f"{shown}: {e}")
             return False
-        with app._lock:
-            if not app.edit(lambda d: d["obstacles"].extend(copy.deepcopy(new)), client):
+        with ctx.lock:
+            if not ctx.edit(lambda d: d["obstacles"].extend(copy.deepcopy(new)), client):
                 return False
-            first = len(app.scene.obstacles) - len(new)
-            app.editor.select(first, client)
+            first = len(ctx.scene.obstacles) - len(new)
+            ctx.select(first, client)
         parts = f"{len(new)} part{'s' if len(new) != 1 else ''}"
-        app.notify(
+        ctx.notify(
             client,
             "Mesh loaded",
             f"{shown}: {parts} added as obstacles ({', '.join(o['name'] for o in new)})"
@@ -193,7 +200,7 @@ class Upload:
 
         from app.tools.cad_import import guess_scale, read_parts
 
-        app = self.app
+        ctx = self.ctx
         path = self._new_path(suffix)
         path.write_bytes(content)
         try:
@@ -205,9 +212,9 @@ class Upload:
         if triangles > MAX_UPLOAD_TRIANGLES:
             raise NarrowspaceError(f"has {triangles:,} triangles, at most {MAX_UPLOAD_TRIANGLES:,}")
         scale = guess_scale(parts)
-        with app._lock:
-            scene, doc = app.scene, copy.deepcopy(app.doc)
-        slab = app.planner.slab(scene)
+        with ctx.lock:
+            scene, doc = ctx.scene, copy.deepcopy(ctx.doc)
+        slab = ctx.planner.slab(scene)
         (x0, x1), (z0, z1) = scene.grid.x_range, scene.grid.z_range
         taken = {o.name for o in scene.obstacles}
         new: list[dict[str, Any]] = []
@@ -257,7 +264,7 @@ class Upload:
         # geometry in the planner's cache (its key ignores names and weights).
         doc["obstacles"] = [*doc.get("obstacles", []), *new]
         with contextlib.suppress(SceneError):
-            app.planner.geometry(
+            ctx.planner.geometry(
                 parse_scene(doc, source=scene.source, mesh_roots=self.mesh_roots())
             )
         return new, notes

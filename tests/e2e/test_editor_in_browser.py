@@ -17,7 +17,7 @@ import trimesh
 import yaml
 from browser_helpers import aim_camera, gui_row, project, shot, wait_for
 
-from app.ui import controls
+from app.ui.editor import obstacle_option
 from app.ui.upload import MAX_UPLOAD_BYTES
 
 pytestmark = pytest.mark.e2e
@@ -105,11 +105,11 @@ def open_editor_and_select(app, page, r: int) -> None:
     if not gui_row(page, "Obstacle").first.is_visible():
         page.get_by_text("Editor", exact=True).click()
     gui_row(page, "Obstacle").locator("input").first.click()
-    option = controls.obstacle_option(r, app.scene.obstacles[r].name)
+    option = obstacle_option(r, app.scene.obstacles[r].name)
     page.get_by_role("option", name=option, exact=True).click()
     wait_for(lambda: app.editor.selected == r, 10, f"obstacle {r} selected on the server")
-    with app._lock:  # held by the selection until its handles are made
-        assert app.editor._gizmos, "the selection's handles"
+    with app.lock:  # held by the selection until its handles are made
+        assert app.gizmos._gizmos, "the selection's handles"
 
 
 def planned(app) -> list[list[int]]:
@@ -134,8 +134,8 @@ def test_dragging_an_obstacle_moves_it_replans_exports_it_and_ctrl_z_undoes_it(a
     path0 = app.outcome.plan.path_cells.tolist()
     face_plane(app, client)
     open_editor_and_select(app, page, OUTER)
-    anchor = app.editor._anchors["move"]
-    gizmo = app.editor._gizmos["move"]
+    anchor = app.gizmos._anchors["move"]
+    gizmo = app.gizmos._gizmos["move"]
     start = find_square(page, client, gizmo, "editor_selected")
     scale = px_per_m(page, client, anchor)
     mouse_drag(page, start, (0.0, 0.1 * scale))  # screen down = -z
@@ -169,8 +169,8 @@ def test_dragging_a_corner_square_resizes_the_rectangle(app, page):
     x0, z0, x1, z1 = app.scene.obstacles[INNER].shape.rect_m
     face_plane(app, client)
     open_editor_and_select(app, page, INNER)
-    anchor = app.editor._anchors["corner2"]  # upper right
-    gizmo = app.editor._gizmos["corner2"]
+    anchor = app.gizmos._anchors["corner2"]  # upper right
+    gizmo = app.gizmos._gizmos["corner2"]
     start = find_square(page, client, gizmo, "editor_corner")
     scale = px_per_m(page, client, anchor)
     mouse_drag(page, start, (0.04 * scale, 0.08 * scale))  # right and down
@@ -192,15 +192,15 @@ def test_a_drag_over_the_goal_is_refused_and_the_square_snaps_back(app, page):
     rect0 = app.scene.obstacles[BOTTOM].shape.rect_m
     face_plane(app, client)
     open_editor_and_select(app, page, BOTTOM)
-    anchor = app.editor._anchors["move"].copy()
-    start = find_square(page, client, app.editor._gizmos["move"], "editor_bottom")
+    anchor = app.gizmos._anchors["move"].copy()
+    start = find_square(page, client, app.gizmos._gizmos["move"], "editor_bottom")
     scale = px_per_m(page, client, anchor)
     mouse_drag(page, start, (0.0, -0.06 * scale))  # up, over the goal's cell
     page.get_by_text("Change refused").first.wait_for(timeout=10_000)
     assert app.notifications[-1][1].startswith("goal: cell (15, 3) is inside obstacle 'bottom'")
     assert app.scene.obstacles[BOTTOM].shape.rect_m == rect0
-    wait_for(lambda: app.editor._dragged is False, 10, "the handles made anew")
-    gizmo = app.editor._gizmos["move"]
+    wait_for(lambda: app.gizmos._dragged is False, 10, "the handles made anew")
+    gizmo = app.gizmos._gizmos["move"]
     assert gizmo.position == pytest.approx(anchor)
     back = find_square(page, client, gizmo, "editor_snapped_back")
     assert np.hypot(back[0] - start[0], back[1] - start[1]) < 4.0
@@ -216,7 +216,7 @@ def test_clicking_an_obstacle_in_3d_selects_it(app, page):
     u, v = to_screen(page, client, centre)
     page.mouse.click(u - 0.5, v - 0.5)  # viser 1.1.1: clicks land half a pixel off
     wait_for(lambda: app.editor.selected == INNER, 10, "the click to select")
-    option = controls.obstacle_option(INNER, app.scene.obstacles[INNER].name)
+    option = obstacle_option(INNER, app.scene.obstacles[INNER].name)
     wait_for(
         lambda: gui_row(page, "Obstacle").locator("input").first.input_value() == option,
         10,

@@ -39,7 +39,7 @@ def toast(page, title: str) -> None:
 
 def preset(app, page, name: str) -> None:
     page.get_by_role("button", name=name, exact=True).click()
-    want = np.asarray(app.camera_preset(name)[0])
+    want = np.asarray(app.scenes.camera_preset(name)[0])
     wait_for(lambda: np.allclose(client_of(app).camera.position, want, atol=1e-3), 10, "the camera")
     time.sleep(0.5)
 

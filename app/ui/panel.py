@@ -1,0 +1,319 @@
+"""The :class:`~app.ui.context.Context` the rooms see, over any set of rooms.
+
+:class:`Panel` holds the shared state (the document, the lock, the latest outcome, the
+3-D view), the edit path and publishing, and calls the :class:`~app.ui.context.Room`
+hooks on its rooms, in their order. It does not know which rooms there are:
+:class:`app.ui.app.NarrowspaceApp` composes them and answers what only one room knows
+(the selection, the View options, where meshes may lie).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import threading
+from collections.abc import Callable, Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import viser
+
+from app.errors import NarrowspaceError
+from app.planning.planner import Planner, build_cost_field
+from app.ui.context import Colour, Field, Room
+from app.ui.controls import Quiet
+from app.ui.document import Document, obstacles_changed
+from app.ui.entries import Entries
+from app.ui.state import Outcome, PlanWorker
+
+if TYPE_CHECKING:
+    from app.planning.planner import Plan
+    from app.scene import Scene
+    from app.scene.shapes import Footprint
+    from app.ui.history import History
+    from app.ui.scene_view import SceneView
+
+logger = logging.getLogger(__name__)
+
+
+def field_of(planner: Planner, robot_ok: bool, out: Outcome) -> Field | None:
+    """(G, masks, feasible) to draw for an outcome.
+
+    A failed plan has no Plan, but the user still needs the cost field and the arm's
+    feasibility to pick a better start or goal: rebuild them (both are cached by the
+    planner, so this is a few milliseconds).
+    """
+    if out.plan is not None:
+        p = out.plan
+        return p.cost_field, p.geometry.masks, p.feasible
+    try:
+        scene = out.scene
+        geom = planner.geometry(scene)
+        start, goal = scene.start.cell_in(geom.grid), scene.goal.cell_in(geom.grid)
+        G = build_cost_field(scene, geom, start, goal).G
+        feasible = None
+        if scene.search.arm_constraints and robot_ok:
+            feasible = np.asarray(planner.feasibility(scene).feasible, dtype=bool)
+        return G, geom.masks, feasible
+    except Exception:  # the failure itself is already reported
+        logger.debug("no field preview for a failed plan", exc_info=True)
+        return None
+
+
+class Panel:
+    """The rooms' context: shared state, the edit path, publishing, the hooks' calls."""
+
+    rooms: tuple[Room, ...] = ()
+    """Every room, in the panel's order (set by the composition root)."""
+
+    def __init__(self, document: Document, planner: Planner) -> None:
+        self.document = document
+        self.planner = planner
+        self._lock = threading.RLock()
+        """Guards the document, the outcome and every room's state. Callbacks run on
+        viser's thread pool, the worker publishes and playback ticks on their own threads."""
+        self._quiet = Quiet()
+        self.scene_name = ""
+        self.scene_paths: dict[str, str] = {}
+        self.robot_ok = False
+        self.robot_note: str | None = None
+        self.compiling = False
+        """The planner's kernels are being compiled (a first run): no plan, no rest pose
+        yet; the page says so."""
+        self.outcome: Outcome | None = None
+        self._field: Field | None = None
+        self.notifications: list[tuple[str, str]] = []
+        """Every (title, body) notification shown, newest last (tests read this)."""
+        self._min_request_id = 0
+        """Outcomes of older requests are of a scene switched away from."""
+        self.first_published = threading.Event()
+        """Set once the first outcome (a plan or why there is none) is on the page."""
+        self._server: viser.ViserServer | None = None
+        self.view: SceneView | None = None
+        self.worker = PlanWorker(self._plan, self._publish, refine=self._refine)
+        self.entries = Entries(self._lock, self.notify)
+        """Reviews of typed values once the typing pauses (refused, clamped, unusual)."""
+
+    # ----------------------------------------------- answered by the composition root
+
+    @property
+    def selected(self) -> int | None:
+        return None
+
+    def select(self, r: int | None, client: viser.ClientHandle | None = None) -> None:
+        """The selection is obstacle r: the root sets it, then every room follows."""
+        with self._lock:
+            for room in self.rooms:
+                room.selection_changed()
+
+    def showing(self, option: str) -> bool:
+        return False
+
+    def mesh_roots(self) -> Sequence[Path]:
+        """Where the mesh files of an edited scene may lie."""
+        return ()
+
+    def _plan(self, scene: Scene) -> Plan:
+        if self.compiling:
+            from app.tools.kernels import warm
+
+            warm()
+            with self.lock:
+                self.compiling = False
+        if not self.robot_ok:
+            scene = replace(scene, search=replace(scene.search, arm_constraints=False))
+            return self.planner.plan(scene, with_trajectory=False, reuse=True)
+        # reuse: a start-only change follows the cached cost-to-go; the worker then
+        # publishes at once and fills in the A* metrics (Planner.complete) afterwards.
+        return self.planner.plan(scene, reuse=True, certify=False)
+
+    def _refine(self, p: Plan) -> Plan:
+        """After the plan is on screen: the A* metrics of a reused path, then the 3-D
+        check of its motion (a refused motion comes back without its trajectory)."""
+        return self.planner.certify(self.planner.complete(p), refuse=False)
+
+    # ---------------------------------------------------------------- state read
+
+    @property
+    def lock(self) -> threading.RLock:
+        return self._lock
+
+    @property
+    def server(self) -> viser.ViserServer:
+        assert self._server is not None, "call start() first"
+        return self._server
+
+    @property
+    def scene(self) -> Scene:
+        return self.document.scene
+
+    @property
+    def doc(self) -> dict[str, Any]:
+        return self.document.doc
+
+    @property
+    def history(self) -> History:
+        return self.document.history
+
+    @property
+    def scene_names(self) -> list[str]:
+        return list(self.scene_paths)
+
+    @property
+    def field(self) -> Field | None:
+        return self._field
+
+    def quiet(self) -> contextlib.AbstractContextManager[None]:
+        return self._quiet()
+
+    def is_quiet(self) -> bool:
+        return self._quiet.on()
+
+    def footprints(self, scene: Scene) -> tuple[Footprint, ...]:
+        """Each obstacle's section over the arm's slab (cached by the planner); none
+        when the planner cannot take the slab (no robot model)."""
+        try:
+            return self.planner.geometry(scene).footprints
+        except NarrowspaceError:
+            return ()
+
+    def notify(
+        self,
+        client: viser.ClientHandle | None,
+        title: str,
+        body: str,
+        colour: Colour = "red",
+        seconds: float | None = 8.0,
+    ) -> list[viser.NotificationHandle]:
+        """Show a notification to one client (None = every connected client); it closes
+        itself after ``seconds`` (None: when closed by the user or by its handle)."""
+        self.notifications.append((title, body))
+        clients = [client] if client is not None else list(self.server.get_clients().values())
+        handles = []
+        for c in clients:
+            try:
+                handles.append(
+                    c.add_notification(
+                        title,
+                        body,
+                        auto_close_seconds=seconds,
+                        color=colour,
+                        with_close_button=True,
+                    )
+                )
+            except Exception:  # a client that just disconnected
+                logger.debug("notification to a gone client dropped", exc_info=True)
+        return handles
+
+    # ---------------------------------------------------------------- the hooks
+
+    def sync(self) -> None:
+        with self._lock, self.quiet():
+            for room in self.rooms:
+                room.sync()
+
+    def option_changed(self, option: str) -> None:
+        for room in self.rooms:
+            room.option_changed(option)
+
+    # ----------------------------------------------------------------- editing
+
+    def try_edit(
+        self, mutate: Callable[[dict[str, Any]], None], *, replay: bool = False
+    ) -> str | None:
+        """Apply ``mutate`` to a copy of the document and plan it if valid; the
+        SceneError's one-line message if not (nothing changes, nobody is told). See
+        :meth:`app.ui.document.Document.apply`."""
+        with self._lock:
+            before, why = self.document.apply(mutate, self.mesh_roots(), replay=replay)
+            if before is not None:
+                self._request()  # first: the worker starts while the changes are drawn
+                self._after_edit(before)
+            return why
+
+    def edit(
+        self, mutate: Callable[[dict[str, Any]], None], client: viser.ClientHandle | None = None
+    ) -> bool:
+        """Apply ``mutate`` to a copy of the document; plan it if valid.
+
+        Invalid (SceneError): notify, put the controls back to the last good document,
+        return False. Never blocks on planning. (Number boxes go through
+        :func:`app.ui.controls.wire_number` instead, which waits for the typing to pause.)
+        """
+        with self._lock:
+            why = self.try_edit(mutate)
+            if why is not None:
+                self.notify(client, "Change refused", why)
+                self.sync()
+            return why is None
+
+    def _after_edit(self, before: Scene) -> None:
+        """Every room shows an accepted edit; one that changed the obstacles redraws
+        them and re-syncs every room, in one message to the browser."""
+        if not obstacles_changed(before, self.scene) or self.view is None:
+            for room in self.rooms:
+                room.after_edit(before)
+            return
+        with self.server.atomic():
+            self.view.show_obstacles(self.scene.obstacles, self.footprints(self.scene))
+            for room in self.rooms:
+                room.after_edit(before)
+            self.sync()
+
+    def _request(self) -> int:
+        with self._lock:
+            return self.worker.request(self.scene)
+
+    # -------------------------------------------------------------- publishing
+
+    def _publish(self, out: Outcome) -> None:
+        with self._lock:
+            if out.request_id < self._min_request_id:
+                return  # planned for a scene that has been switched away from
+            prev = self.outcome
+            if out.internal and prev is not None and prev.plan is not None:
+                # A bug in planning is not the user's "no path": keep the previous plan
+                # (path, playback, export) and say so.
+                with self.server.atomic():
+                    for room in self.rooms:
+                        room.show_failure(out.error or "internal error")
+                self.notify(
+                    None, "Planning failed", f"{out.error}; the previous plan is still shown"
+                )
+                return
+            if prev is not None and prev.request_id == out.request_id and prev.plan and out.plan:
+                self._publish_refined(prev.plan, out)
+            else:
+                self._publish_new(out)
+        if out.compiled and out.plan is not None:
+            self.notify(
+                None,
+                "Compiling kernels (first run)",
+                f"numba compiled {out.compiled} kernels for this plan "
+                f"({out.plan.plan_time_s:.1f} s); they are cached, so later plans and "
+                "later starts take milliseconds",
+                "blue",
+            )
+        if out.plan is None:
+            title = "Planning failed" if out.internal else "No path"
+            self.notify(None, title, out.error or "planning failed")
+        self.first_published.set()
+
+    def _publish_new(self, out: Outcome) -> None:
+        """A new plan (or why there is none): every room draws what it shows of it."""
+        with self.server.atomic():
+            self.outcome = out
+            self._field = field_of(self.planner, self.robot_ok, out)
+            for room in self.rooms:
+                room.show(out, None)
+
+    def _publish_refined(self, before: Plan, out: Outcome) -> None:
+        """The worker's second publish of a request (the A* metrics of a reused path,
+        the 3-D check): the same path and field, so only what changed is sent; the
+        browser re-renders the panel, not the heat map and the paths."""
+        with self.server.atomic():
+            self.outcome = out
+            for room in self.rooms:
+                room.show(out, before)
