@@ -66,7 +66,8 @@ def test_fine_grid_drawing_is_downsampled(fine_plan, free_port):
     no more than MAX_DISPLAY_CELLS per side; the grid control goes up to 1000."""
     import viser
 
-    from app.ui.scene_view import MAX_DISPLAY_CELLS, SceneView, heat_image
+    from app.ui.heat import MAX_DISPLAY_CELLS, heat_image
+    from app.ui.scene_view import SceneView
     from app.ui.settings import build_settings
 
     p = fine_plan

@@ -13,7 +13,7 @@ import yaml
 
 from app.scene import default_scene_path, parse_scene, parse_scene_text, read_scene_document
 from app.ui.app import NarrowspaceApp
-from app.ui.scene_view import heat_image
+from app.ui.heat import heat_image
 from app.ui.security import is_loopback as _is_loopback
 from app.ui.state import Outcome, PlanWorker
 
@@ -695,7 +695,7 @@ def test_camera_presets_frame_what_they_say():
     """Face the plane looks straight along +y at it; Whole robot keeps the robot's
     bounds and the plane inside the field of view; From the front looks from -x."""
     from app.scene import load_scene
-    from app.ui.scene_view import CAMERA_FOV_RAD, camera_view
+    from app.ui.camera import CAMERA_FOV_RAD, camera_view
 
     scene = load_scene()
     pos, look = camera_view("Face the plane", scene)

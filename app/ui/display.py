@@ -16,7 +16,7 @@ import viser
 
 from app.ui.context import Room
 from app.ui.controls import ORDER_VIEW
-from app.ui.scene_view import CUP_PATH_COLOUR, PATH_COLOUR
+from app.ui.palette import CUP_PATH_COLOUR, PATH_COLOUR
 
 if TYPE_CHECKING:
     from app.planning.planner import Plan

@@ -7,17 +7,16 @@ import html
 import numpy as np
 
 from app.scene import Scene
-from app.ui.scene_view import (
+from app.ui.heat import HeatScale, ramp_rgb
+from app.ui.palette import (
     CUP_PATH_COLOUR,
     GOAL_COLOUR,
     INFEASIBLE_COLOUR,
     PATH_COLOUR,
     PINNED_COLOUR,
     START_COLOUR,
-    HeatScale,
     hex_colour,
     obstacle_colour,
-    ramp_rgb,
 )
 
 

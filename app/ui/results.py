@@ -16,7 +16,7 @@ import viser.uplot
 
 from app.ui.context import Room
 from app.ui.controls import ORDER_RESULT, on_value, set_value
-from app.ui.scene_view import MARK_COLOUR, PINNED_COLOUR, hex_colour
+from app.ui.palette import MARK_COLOUR, PINNED_COLOUR, hex_colour
 
 if TYPE_CHECKING:
     from app.planning.planner import Plan

@@ -1,4 +1,7 @@
-"""Drawing the scene in viser: robot, obstacle boxes, working plane, heat map, path.
+"""Drawing the scene in viser: robot, obstacles, working plane, heat map, paths.
+
+(Colours: :mod:`app.ui.palette`; the heat map's image: :mod:`app.ui.heat`; the camera:
+:mod:`app.ui.camera`.)
 
 World frame = the robot's base frame, +z up; the carry arm works in the x-z plane at
 y = ``scene.plane_y_m``. The camera looks at that plane from -y, so +x is to the right.
@@ -8,7 +11,6 @@ Every function here only draws; nothing plans.
 from __future__ import annotations
 
 import contextlib
-import functools
 import logging
 import math
 from collections.abc import Callable, Sequence
@@ -20,7 +22,17 @@ import viser
 
 from app.scene import Obstacle, Scene
 from app.scene.shapes import Footprint, Shape
+from app.ui.heat import block_any, display_step, heat_image
 from app.ui.kinds import look_of
+from app.ui.palette import (
+    CLOSEST_COLOUR,
+    EXPANDED_COLOUR,
+    GOAL_COLOUR,
+    MARK_COLOUR,
+    SLAB_COLOUR,
+    START_COLOUR,
+    obstacle_colour,
+)
 from app.ui.solids import box_edges
 
 if TYPE_CHECKING:
@@ -31,45 +43,6 @@ if TYPE_CHECKING:
 
 logger = logging.getLogger(__name__)
 
-# One palette for everything drawn, chosen so that no two kinds of thing share a hue and
-# each stays apart for colour-blind viewers too: the robot keeps its URDF colours (carry
-# arm orange, weld arm blue, frame grey); the heat map is white to blue; obstacles take
-# muted, mid-light tones (Paul Tol's "muted" and "light" schemes without orange, blue,
-# green, yellow and purple); the paths are dark and saturated (black grid path, magenta
-# executed path, a dashed purple pinned path), so they read on every cell colour,
-# including the grey stripes of arm-infeasible cells. The GUI legend uses the same names.
-OBSTACLE_COLOURS: tuple[tuple[int, int, int], ...] = (
-    (68, 170, 153),  # teal
-    (153, 153, 51),  # olive
-    (150, 140, 180),  # lavender grey
-    (221, 204, 119),  # sand
-    (140, 120, 100),  # grey brown
-    (136, 204, 238),  # pale cyan
-    (136, 34, 85),  # wine
-    (90, 100, 110),  # slate
-)
-START_COLOUR = (0, 158, 115)
-GOAL_COLOUR = (250, 210, 20)
-PATH_COLOUR = (20, 20, 20)
-"""The grid path (the cells whose metrics the paper reports)."""
-CUP_PATH_COLOUR = (205, 20, 150)
-"""The cup's executed path (the smoothed, timed trajectory), drawn thin over the cell path."""
-PINNED_COLOUR = (110, 40, 170)
-"""The pinned plan's grid path, drawn dashed."""
-MARK_COLOUR = (230, 30, 30)
-"""The path cell picked under the Result chart (a ring on the 3-D path)."""
-EXPANDED_COLOUR = (80, 80, 80)
-CLOSEST_COLOUR = (230, 30, 30)
-"""The 3-D check's closest pair during playback (the red of every warning here)."""
-SLAB_COLOUR = (120, 120, 120)
-"""The wire box of the arm's slab along the rail."""
-INFEASIBLE_COLOUR = np.array([205, 205, 205], dtype=np.float64)
-HEAT_RAMP = ("PuBu", 0.05, 0.85)
-"""matplotlib colormap and the part of it the heat map uses (white-ish to dark blue)."""
-MAX_DISPLAY_CELLS = 200
-"""Heat maps above this many cells per side are shown downsampled."""
-TARGET_IMAGE_PX = 480
-"""Small grids are upscaled (nearest) to about this size so PNG cells stay sharp."""
 # The plane's overlays sit a few millimetres in front of it (towards the camera at -y)
 # so they do not z-fight with each other.
 LIFT_HEAT_M = 0.001
@@ -77,218 +50,6 @@ LIFT_GRID_M = 0.002
 LIFT_OUTLINE_M = 0.004
 """The obstacles' footprint outlines: above the grid, under the paths."""
 LIFT_PATH_M = 0.006
-
-
-def obstacle_colour(r: int) -> tuple[int, int, int]:
-    return OBSTACLE_COLOURS[r % len(OBSTACLE_COLOURS)]
-
-
-def hex_colour(rgb: tuple[int, int, int]) -> str:
-    return "#{:02x}{:02x}{:02x}".format(*rgb)
-
-
-CAMERA_FOV_RAD = math.radians(30.0)
-"""Vertical field of view of the default camera: narrow, so the boxes' depth hides
-little of the plane."""
-
-
-def camera_pose(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
-    """Default camera (position, look_at): in front of the working plane (at -y), a
-    little to the right and above, so the rail along y does not run into the lens.
-
-    The distance fits the plane into the vertical field of view with some margin.
-    """
-    (x0, x1), (z0, z1) = scene.grid.x_range, scene.grid.z_range
-    cx, cz = (x0 + x1) / 2, (z0 + z1) / 2
-    span = max(x1 - x0, (z1 - z0) * 1.4) * 1.25
-    dist = 0.5 * span / math.tan(CAMERA_FOV_RAD / 2) + 0.35
-    look_at = np.array([cx, scene.plane_y_m, cz])
-    direction = np.array([0.3, -1.0, 0.3])
-    position = look_at + dist * direction / np.linalg.norm(direction)
-    return position, look_at
-
-
-CAMERA_VIEWS = ("Face the plane", "From the front", "Whole robot")
-"""The camera presets of the Scene folder."""
-_VIEW_ASPECT = 1.4
-"""Width / height the presets frame for (the canvas beside the control panel)."""
-_PANEL_SHIFT = 0.12
-"""The control panel floats over about the right quarter of the canvas: presets aim
-this fraction of the visible width right of what they frame, to centre it in the rest."""
-
-
-def _fit_distance(half_w: float, half_h: float) -> float:
-    """Camera distance that fits a half-width x half-height box into the field of view."""
-    t = math.tan(CAMERA_FOV_RAD / 2)
-    return max(half_h / t, half_w / (t * _VIEW_ASPECT))
-
-
-def camera_view(
-    name: str, scene: Scene, robot_bounds: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray]:
-    """(position, look_at) of a camera preset (up is +z).
-
-    "Face the plane": straight at the working plane from -y, the plane filling the view.
-    "From the front": from the box's open front (-x, where the cup comes in), a little
-    from the camera's side and above, so the front walls and the gap under the ceiling
-    show in depth. "Whole robot": the robot's bounds (2, 3) and the box, all in view.
-    """
-    (x0, x1), (z0, z1) = scene.grid.x_range, scene.grid.z_range
-    y = scene.plane_y_m
-    centre = np.array([(x0 + x1) / 2, y, (z0 + z1) / 2])
-    t = math.tan(CAMERA_FOV_RAD / 2)
-    if name == "Face the plane":
-        d = _fit_distance((x1 - x0) / 2, (z1 - z0) / 2) * 1.22
-        aim = centre + np.array([_PANEL_SHIFT * 2 * d * t * _VIEW_ASPECT, 0.0, 0.0])
-        return aim + np.array([0.0, -d, 0.0]), aim
-    if name == "From the front":
-        direction = np.array([-1.0, -0.55, 0.45])
-        d = _fit_distance((x1 - x0) / 2, (z1 - z0) / 2) * 1.35
-        return centre + d * direction / np.linalg.norm(direction), centre
-    if name == "Whole robot":
-        pts = [np.array([[x0, y - 0.3, z0], [x1, y + 0.3, z1]])]
-        if robot_bounds is not None:
-            pts.append(np.asarray(robot_bounds, dtype=np.float64).reshape(2, 3))
-        lo = np.min([p.min(axis=0) for p in pts], axis=0)
-        hi = np.max([p.max(axis=0) for p in pts], axis=0)
-        mid = (lo + hi) / 2
-        radius = float(np.linalg.norm(hi - lo)) / 2
-        direction = np.array([0.55, -1.0, 0.45])
-        d = radius / math.sin(CAMERA_FOV_RAD / 2) * 1.02
-        return mid + d * direction / np.linalg.norm(direction), mid
-    raise ValueError(f"unknown camera view {name!r}; one of {', '.join(CAMERA_VIEWS)}")
-
-
-@functools.lru_cache(maxsize=8)
-def _stripes(h: int, w: int, width: int) -> np.ndarray:
-    """(h, w) bool diagonal stripes, ``width`` pixels wide (cached: sizes repeat)."""
-    out = ((np.arange(h)[:, None] + np.arange(w)[None, :]) // width) % 2 == 0
-    out.setflags(write=False)
-    return out
-
-
-def display_step(shape: tuple[int, ...]) -> int:
-    """Stride that brings a grid down to at most MAX_DISPLAY_CELLS per side."""
-    return max(1, math.ceil(max(shape) / MAX_DISPLAY_CELLS))
-
-
-def block_any(mask: np.ndarray, step: int) -> np.ndarray:
-    """(nx, nz) bool -> (ceil(nx / step), ceil(nz / step)): True where any cell of the
-    step x step block is (so a sparse set such as the expanded cells stays visible)."""
-    if step == 1:
-        return np.asarray(mask, dtype=bool)
-    nx, nz = mask.shape
-    bx, bz = -(-nx // step), -(-nz // step)
-    pad = np.zeros((bx * step, bz * step), dtype=bool)
-    pad[:nx, :nz] = mask
-    return np.asarray(pad.reshape(bx, step, bz, step).any(axis=(1, 3)))
-
-
-@dataclass(frozen=True)
-class HeatScale:
-    """The heat map's colour scale for one cost field: log G from ``lo_G`` to ``hi_G``."""
-
-    lo_G: float
-    """Smallest positive finite G of the field (the light end of the ramp); 1 if none."""
-    hi_G: float
-    """Largest finite G (the dark end); equal to ``lo_G`` for a flat field."""
-    has_zero: bool
-    """Some free cell has G = 0 (the empirical method's start and goal): drawn at the
-    light end, since log 0 has no place on the scale."""
-
-    @classmethod
-    def of(cls, G: np.ndarray) -> HeatScale:
-        """The scale of a cost field G (nx, nz); inf (obstacle) cells are left out."""
-        G = np.asarray(G, dtype=np.float64)
-        positive = np.isfinite(G) & (G > 0)
-        if not positive.any():
-            return cls(1.0, 1.0, bool((G == 0).any()))
-        lo = float(np.min(G, where=positive, initial=np.inf))
-        hi = float(np.max(G, where=positive, initial=-np.inf))
-        return cls(lo, hi, bool((G == 0).any()))
-
-    @property
-    def flat(self) -> bool:
-        return self.hi_G <= self.lo_G * (1 + 1e-12)
-
-    def position(self, G: np.ndarray) -> np.ndarray:
-        """Where each G sits on the ramp, in [0, 1]: 0 at ``lo_G`` (and for G = 0), 1 at
-        ``hi_G``, log-spaced. NaN-free for every G >= 0; inf maps to 1."""
-        G = np.asarray(G, dtype=np.float64)
-        if self.flat:
-            return np.zeros(G.shape)
-        safe = np.clip(np.nan_to_num(G, nan=self.lo_G, posinf=self.hi_G), self.lo_G, self.hi_G)
-        t = np.log(safe / self.lo_G) / math.log(self.hi_G / self.lo_G)
-        return np.asarray(np.clip(t, 0.0, 1.0))
-
-    def ticks(self, n: int = 3) -> list[float]:
-        """``n`` log-spaced values from ``lo_G`` to ``hi_G`` for the colour bar's labels."""
-        if self.flat:
-            return [self.lo_G]
-        return [float(v) for v in np.geomspace(self.lo_G, self.hi_G, n)]
-
-
-def ramp_rgb(t: np.ndarray) -> np.ndarray:
-    """Ramp positions t in [0, 1] (any shape) -> RGB in 0..255 float, shape t.shape + (3,)."""
-    from matplotlib import colormaps
-
-    name, a, b = HEAT_RAMP
-    return np.asarray(colormaps[name](a + (b - a) * np.asarray(t))[..., :3] * 255.0)
-
-
-def heat_image(
-    G: np.ndarray,
-    masks: np.ndarray,
-    feasible: np.ndarray | None,
-    *,
-    show_cost: bool = True,
-    show_infeasible: bool = True,
-    grid_lines: bool = False,
-) -> np.ndarray:
-    """RGB image (H, W, 3) uint8 of a cost field, first row = lowest z.
-
-    G: (nx, nz) cost (inf on obstacles, any value >= 0 elsewhere); masks: (q, nx, nz)
-    per obstacle; feasible: (nx, nz) bool or None. Free cells: G on the white-to-blue
-    ramp of :class:`HeatScale` (log-scaled; G = 0 at the light end); obstacle cells: the
-    obstacle's colour; arm-infeasible free cells: light grey stripes.
-    Grids finer than MAX_DISPLAY_CELLS per side are sampled every ``display_step``
-    cells *before* colouring (the browser needs no more, and colouring 1e6 cells costs
-    tens of milliseconds); the colour scale still spans the whole grid's G.
-    """
-    step = display_step(G.shape)
-    G_full = np.asarray(G)
-    G = G_full[::step, ::step]
-    masks = np.asarray(masks)[:, ::step, ::step]
-    nx, nz = G.shape
-    occupied = masks.any(axis=0)
-    free = ~occupied & np.isfinite(G)
-    rgb = np.full((nx, nz, 3), 250.0)
-    if show_cost and free.any():
-        # The scale spans every free cell of the full grid, not only the sampled ones.
-        t = HeatScale.of(G_full).position(G[free])
-        rgb[free] = ramp_rgb(t)
-    for r in range(masks.shape[0]):
-        rgb[masks[r]] = np.array(obstacle_colour(r), dtype=np.float64) * 0.85
-    infeasible = np.zeros((nx, nz), dtype=bool)
-    if show_infeasible and feasible is not None:
-        infeasible = ~np.asarray(feasible)[::step, ::step] & ~occupied
-        rgb[infeasible] = INFEASIBLE_COLOUR
-    # (x, z) -> image (row = z, column = x). viser 1.1.1 draws image row 0 at the
-    # local -y edge once the plane is rotated into world x-z (seen in a screenshot).
-    cells = np.ascontiguousarray(np.transpose(rgb, (1, 0, 2)).astype(np.uint8))
-    stripes_on = np.ascontiguousarray(infeasible.T)
-    sz, sx = cells.shape[:2]
-    k = max(1, TARGET_IMAGE_PX // max(sx, sz))
-    img = np.repeat(np.repeat(cells, k, axis=0), k, axis=1)  # nearest upscale (sz*k, sx*k, 3)
-    if stripes_on.any():
-        big = np.repeat(np.repeat(stripes_on, k, axis=0), k, axis=1)
-        img[big & _stripes(sz * k, sx * k, max(2, k // 3))] = (INFEASIBLE_COLOUR * 0.75).astype(
-            np.uint8
-        )
-    if grid_lines and k >= 4:
-        img[::k] = (img[::k] * 0.8).astype(np.uint8)
-        img[:, ::k] = (img[:, ::k] * 0.8).astype(np.uint8)
-    return img
 
 
 def _plane_wxyz() -> tuple[float, float, float, float]:

@@ -10,9 +10,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 import viser
 
+from app.ui.camera import CAMERA_FOV_RAD, CAMERA_VIEWS, camera_pose, camera_view
 from app.ui.context import Room
 from app.ui.controls import ORDER_SCENE, on_value, set_value
-from app.ui.scene_view import CAMERA_FOV_RAD, CAMERA_VIEWS, camera_pose, camera_view
 
 if TYPE_CHECKING:
     from app.ui.context import Context

@@ -27,7 +27,7 @@ def serve(
     ``allowed_hosts``: extra host names the page may be opened under (see
     :func:`app.ui.security.harden`), e.g. the machine's name when ``host="0.0.0.0"``.
     """
-    app = NarrowspaceApp(scene_path, host, port, urdf_path, allowed_hosts=allowed_hosts)
+    ui_app = NarrowspaceApp(scene_path, host, port, urdf_path, allowed_hosts=allowed_hosts)
     if not is_loopback(host):
         print(
             f"narrowspace: warning: listening on {host}: anyone who can reach this machine "
@@ -36,17 +36,17 @@ def serve(
         )
     try:
         t0 = time.perf_counter()
-        app.start()
-        print(f"narrowspace: open {app.url}  (Ctrl-C to stop)", flush=True)
-        if app.compiling:
+        ui_app.start()
+        print(f"narrowspace: open {ui_app.url}  (Ctrl-C to stop)", flush=True)
+        if ui_app.compiling:
             print("narrowspace: first run: compiling the planner (about 12 s)...", flush=True)
         # Short waits: Ctrl-C's SIGINT may land on another thread, and then only the
         # main thread's next return to Python raises KeyboardInterrupt (a long sleep or
         # wait would keep it asleep).
         deadline = t0 + FIRST_PLAN_WAIT_S
-        while not app.first_published.wait(SIGNAL_POLL_S) and time.perf_counter() < deadline:
+        while not ui_app.first_published.wait(SIGNAL_POLL_S) and time.perf_counter() < deadline:
             pass
-        if app.first_published.is_set():
+        if ui_app.first_published.is_set():
             print(
                 f"narrowspace: first plan shown ({time.perf_counter() - t0:.1f} s after start)",
                 flush=True,
@@ -56,5 +56,5 @@ def serve(
     except KeyboardInterrupt:
         pass
     finally:
-        app.stop()
+        ui_app.stop()
         print("narrowspace: stopped", flush=True)

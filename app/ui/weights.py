@@ -27,8 +27,8 @@ from app.ui.controls import (
     show_number,
     wire_weight,
 )
+from app.ui.heat import HeatScale
 from app.ui.legend import colour_bar_html, legend_html
-from app.ui.scene_view import HeatScale
 
 if TYPE_CHECKING:
     from app.planning.planner import Plan

@@ -48,7 +48,7 @@ def download(page, button: str) -> bytes:
 def test_page_loads_and_canvas_is_not_blank(app, page):
     """The page renders the scene: many colours, the black grid path and the magenta
     executed path are on screen."""
-    from app.ui.scene_view import CUP_PATH_COLOUR, PATH_COLOUR
+    from app.ui.palette import CUP_PATH_COLOUR, PATH_COLOUR
 
     time.sleep(1.5)
     img = shot(page, "page_loads")

@@ -263,7 +263,7 @@ def test_a_mesh_file_chosen_in_the_browser_becomes_obstacles(app, page, tmp_path
     time.sleep(1.5)
     img = shot(page, "editor_uploaded").astype(int)
     # The new block is drawn in its obstacle colour at the plane's top left.
-    from app.ui.scene_view import obstacle_colour
+    from app.ui.palette import obstacle_colour
 
     u, v = to_screen(page, client, np.array([0.1, app.scene.plane_y_m + 0.05, 0.95]))
     patch = img[int(v) - 3 : int(v) + 4, int(u) - 3 : int(u) + 4]
