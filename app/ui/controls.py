@@ -160,9 +160,14 @@ def wire_weight(
     handle: viser.GuiInputHandle[Any],
     obstacle: Callable[[], int | None],
     base: tuple[float, float] | None = None,
+    then: Callable[[], None] | None = None,
 ) -> None:
     """An obstacle's weight ω (the Weights folder's slider, the Editor's box): one
-    wiring for one value. ``obstacle`` says whose weight (None: nobody's)."""
+    wiring for one value. ``obstacle`` says whose weight (None: nobody's); ``then``
+    runs after a value is in force (the Editor's box: every room shows it, the slider
+    too). Not the slider's own: while a slider is dragged its handle holds values whose
+    callbacks are still queued, and a re-sync would put an older one back.
+    """
 
     def key() -> str | None:
         r = obstacle()
@@ -175,7 +180,10 @@ def wire_weight(
         def mutate(d: dict[str, Any]) -> None:
             d["obstacles"][r]["weight"] = v
 
-        return ctx.try_edit(mutate)
+        why = ctx.try_edit(mutate)
+        if why is None and then is not None:
+            then()
+        return why
 
     wire_number(ctx, handle, key, apply, base)
 

@@ -193,7 +193,7 @@ class Editor(Room):
         h = self.handles = build_editor(gui, self._upload_hint)
         on_value(ctx, h.obstacle, lambda v, c: ctx.select(self._index_of(str(v)), c))
         on_value(ctx, h.name, self._on_name)
-        wire_weight(ctx, h.weight, lambda: self.selected)
+        wire_weight(ctx, h.weight, lambda: self.selected, then=ctx.sync)
         for k, box in enumerate(h.rect):
             on_value(ctx, box, functools.partial(self._on_rect, k))
         on_value(ctx, h.bounded, self._on_bounded)

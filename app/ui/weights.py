@@ -7,6 +7,7 @@ obstacle added or deleted); its explicit order keeps its place in the panel.
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 from dataclasses import dataclass, replace
@@ -160,7 +161,7 @@ class Weights(Room):
         ctx = self.ctx
         w = self.handles = build_weights(gui, ctx.scene)
         for r, slider in enumerate(w.weights):
-            wire_weight(ctx, slider, lambda r=r: r, WEIGHT_RANGE)  # type: ignore[misc]
+            wire_weight(ctx, slider, functools.partial(int, r), WEIGHT_RANGE)
 
         def auto(v: object, client: viser.ClientHandle | None) -> None:
             on = bool(v)
@@ -209,16 +210,8 @@ class Weights(Room):
         self.rebuild()
 
     def after_edit(self, before: Scene) -> None:
-        scene = self.ctx.scene
-        if len(before.obstacles) != len(scene.obstacles):
+        if len(before.obstacles) != len(self.ctx.scene.obstacles):
             self.rebuild()
-            return
-        # A weight changed elsewhere (the Editor's box, an undo) shows here too; the
-        # slider that made the change already shows it.
-        for slider, o in zip(self._h().weights, scene.obstacles, strict=False):
-            if float(slider.value) != float(o.weight):
-                with self.ctx.quiet():
-                    show_number(slider, float(o.weight), WEIGHT_RANGE)
 
     def sync(self) -> None:
         if self.handles is None:
