@@ -828,9 +828,18 @@ def test_serve_prints_url_warns_off_loopback_and_stops_on_ctrl_c(free_port):
                 assert proc.poll() is None, proc.communicate()
                 assert time.monotonic() < deadline, "server did not come up"
                 time.sleep(0.2)
-        time.sleep(0.3)  # the URL line follows the bind
+        # The URL line follows the bind once the page is built, which takes seconds on
+        # a loaded machine: signal only after it is out.
+        lines: list[str] = []
+        reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")))
+        reader.start()
+        while not any("open http" in line for line in lines):
+            assert proc.poll() is None and time.monotonic() < deadline, "no URL line"
+            time.sleep(0.1)
         proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=20)
+        _, err = proc.communicate(timeout=20)
+        reader.join(timeout=5)
+        out = "".join(lines)
     finally:
         if proc.poll() is None:
             proc.kill()
