@@ -1,0 +1,234 @@
+"""The scene model: frozen dataclasses, each field declaring its scene-file key once.
+
+A field's metadata (made by :func:`key`) names its YAML key (a dotted path inside the
+section the dataclass is, ``plane.origin``), the check that reads it and, when the
+trajectory export shows it, its name there. Parsing, dumping and the export's ``plan``
+block iterate over these declarations (:func:`yaml_keys`, :func:`exported`) instead of
+spelling the keys again.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from app.scene import checks
+from app.scene.grid import Grid
+from app.scene.shapes import Shape
+
+METHODS = ("paper", "uniform", "empirical")
+"""The cost methods a scene may name (app.planning.cost.COST_METHODS implements them)."""
+COMBINES = ("max", "sum")
+WEIGHTINGS = ("divide", "multiply")
+"""How omega_r enters G: ``divide`` is equation (2), ``multiply`` the opposite reading."""
+CONNECTIVITIES = (4, 8)
+# A 2000 x 2000 grid already needs ~1 GB across cost field, distance fields, search
+# arrays and the arm feasibility map; beyond it a laptop starts swapping.
+MAX_CELLS = 4_000_000
+MAX_SCENE_BYTES = 1_000_000
+DEFAULT_SCENE = "product_box.yaml"
+DEFAULT_RINGS = (8.0, 4.0, 2.0)
+
+
+def _plain(v: Any) -> Any:
+    """A model value as YAML writes it (tuples become lists)."""
+    return [_plain(x) for x in v] if isinstance(v, (tuple, list)) else v
+
+
+def key(
+    yaml: str,
+    check: checks.Check | None = None,
+    *,
+    dump: Callable[[Any], Any] = _plain,
+    export: str | None = None,
+) -> dict[str, Any]:
+    """The metadata of a field: its YAML key, the check that reads a document value
+    into it (None: the section's own rule reads it, as for a key holding several fields),
+    how it is written back, and its name in the trajectory export (None: not shown)."""
+    return {"yaml": yaml, "check": check, "dump": dump, "export": export}
+
+
+def yaml_fields(cls: type) -> list[dataclasses.Field[Any]]:
+    """The fields of a model dataclass that a scene file holds, in declaration order."""
+    return [f for f in dataclasses.fields(cls) if "yaml" in f.metadata]
+
+
+def yaml_keys(cls: type, under: str = "") -> tuple[str, ...]:
+    """The keys a mapping of ``cls`` may have (``under``: inside that key), in order."""
+    out: list[str] = []
+    for f in yaml_fields(cls):
+        parts = f.metadata["yaml"].split(".")
+        if under:
+            if len(parts) < 2 or parts[0] != under:
+                continue
+            parts = parts[1:]
+        if parts[0] and parts[0] not in out:
+            out.append(parts[0])
+    return tuple(out)
+
+
+def exported(obj: object) -> dict[str, Any]:
+    """The fields of ``obj`` the trajectory export shows, by their export names."""
+    return {
+        f.metadata["export"]: _plain(getattr(obj, f.name))
+        for f in yaml_fields(type(obj))
+        if f.metadata["export"] is not None
+    }
+
+
+def base_dir_of(source: str) -> Path:
+    """The folder a scene's mesh paths are relative to: its file's, else the cwd."""
+    p = Path(source)
+    return p.resolve().parent if p.is_file() or p.suffix in (".yaml", ".yml") else Path.cwd()
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """One obstacle r of the paper: a named shape with a weight."""
+
+    name: str = field(metadata=key("name"))
+    """Shown in the UI and used as the key of the weight in exports (default: its
+    place in the list, ``obstacle 3``)."""
+    shape: Shape = field(metadata=key(""))
+    """A rectangle, polygon or mesh (see :mod:`app.scene.shapes`), metres, world frame;
+    written in its kind's own keys."""
+    weight: float = field(default=1.0, metadata=key("weight", checks.positive))
+    """omega_r of equation (2), > 0."""
+
+
+CELL_SUFFIX = "_cell"
+"""``start_cell`` / ``goal_cell``: an endpoint written as a cell rather than in metres."""
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    """A start or goal, given either in metres or as a cell (exactly one is set)."""
+
+    xz_m: tuple[float, float] | None = None
+    cell: tuple[int, int] | None = None
+
+    def cell_in(self, grid: Grid) -> tuple[int, int]:
+        """The grid cell of this endpoint (raises ValueError when outside the grid)."""
+        if self.cell is not None:
+            i, j = self.cell
+            if not (0 <= i < grid.shape[0] and 0 <= j < grid.shape[1]):
+                raise ValueError(
+                    f"cell {self.cell} is outside the {grid.shape[0]}x{grid.shape[1]} grid"
+                )
+            return (i, j)
+        assert self.xz_m is not None
+        return grid.cell_of(self.xz_m)
+
+    def yaml_key(self, kind: str) -> str:
+        """The scene key it was written with: ``start`` / ``goal`` or ``*_cell``."""
+        return kind if self.xz_m is not None else f"{kind}{CELL_SUFFIX}"
+
+    def to_yaml(self) -> list[float] | list[int]:
+        return list(self.cell) if self.cell is not None else list(self.xz_m or ())
+
+
+@dataclass(frozen=True)
+class CostSpec:
+    """How G(i, j) is built (paper section 4.1 and the three experiments of 4.2)."""
+
+    method: Literal["paper", "uniform", "empirical"] = field(
+        default="paper", metadata=key("method", checks.one_of(METHODS), export="method")
+    )
+    C: float | None = field(
+        default=None,
+        metadata=key("C", checks.auto_or_positive, dump=lambda c: "auto" if c is None else c),
+    )
+    """The adjustment parameter of equation (2); None = auto (smallest C with min G = 1)."""
+    combine: Literal["max", "sum"] = field(
+        default="max", metadata=key("combine", checks.one_of(COMBINES), export="combine")
+    )
+    """max: G = C / min_r(w_r Dmin_r) (equation 2 for the nearest-weighted obstacle); sum."""
+    rings: tuple[float, ...] | None = field(default=DEFAULT_RINGS, metadata=key("empirical.rings"))
+    """Empirical G at distance 1, 2, ... from the nearest obstacle; 1 beyond."""
+    empirical_grid: tuple[tuple[float, ...], ...] | None = field(
+        default=None, metadata=key("empirical.grid")
+    )
+    """Empirical G written as seen: nz rows of nx values, first row = top (highest z)."""
+    weighting: Literal["divide", "multiply"] = field(
+        default="divide",
+        metadata=key("weighting", checks.one_of(WEIGHTINGS), export="weighting"),
+    )
+    """How omega_r enters the paper's G. divide: C / (w_r Dmin_r), equation (2), where a
+    larger weight makes the obstacle's cells cheaper; multiply: C w_r / Dmin_r, the
+    paper's words ("set according to the possibility of collision"): larger keeps away."""
+
+
+@dataclass(frozen=True)
+class SearchSpec:
+    connectivity: Literal[4, 8] = field(
+        default=4,
+        metadata=key(
+            "connectivity", checks.one_of(CONNECTIVITIES, "4 or 8"), export="connectivity"
+        ),
+    )
+    heuristic_weight: float = field(
+        default=1.0,
+        metadata=key("heuristic_weight", checks.at_least(1.0), export="heuristic_weight"),
+    )
+    """epsilon >= 1; the path cost is at most epsilon times the optimum."""
+    arm_constraints: bool = field(
+        default=True, metadata=key("arm_constraints", checks.boolean, export="arm_constraints")
+    )
+    """True: search only cells where the whole arm fits; False: the paper's setting."""
+    arm_margin_m: float = field(
+        default=0.005, metadata=key("arm_margin", checks.at_least(0.0), export="arm_margin_m")
+    )
+    """Whole-arm clearance a cell needs to count as feasible, metres. Checking only cell
+    centres at 0 m lets the swept motion between two neighbours graze a wall; 5 mm keeps
+    it clear at every resolution of the built-in scenes."""
+
+
+@dataclass(frozen=True)
+class TrajectorySpec:
+    smoothing: bool = field(default=True, metadata=key("smoothing", checks.boolean))
+    """Shortcut the grid staircase where the whole-arm clearance allows it."""
+    max_acceleration: float = field(default=2.0, metadata=key("max_acceleration", checks.positive))
+    """Acceleration limit of every carry joint, rad/s^2 (m/s^2 for the rail)."""
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A validated scene. Build it with :func:`load_scene` or :func:`parse_scene`."""
+
+    name: str = field(metadata=key("name"))
+    origin_m: tuple[float, float] = field(metadata=key("plane.origin"))
+    """(x, z) of the lower-left corner of cell (0, 0), metres."""
+    size_m: tuple[float, float] = field(metadata=key("plane.size"))
+    """(width along x, height along z) of the planning plane, metres."""
+    plane_y_m: float = field(metadata=key("plane.rail"))
+    """y of the working plane along the rail (the carry arm's rail position), metres."""
+    shape: tuple[int, int] = field(metadata=key("grid", export="grid"))
+    """(nx, nz): cells along x (index i) and along z (index j)."""
+    obstacles: tuple[Obstacle, ...] = field(metadata=key("obstacles"))
+    start: Endpoint = field(metadata=key("start"))
+    """Written as ``start: [x, z]`` or ``start_cell: [i, j]``."""
+    goal: Endpoint = field(metadata=key("goal"))
+    cost: CostSpec = field(default_factory=CostSpec, metadata=key("cost"))
+    search: SearchSpec = field(default_factory=SearchSpec, metadata=key("search"))
+    trajectory: TrajectorySpec = field(default_factory=TrajectorySpec, metadata=key("trajectory"))
+    source: str = "<scene>"
+    """Where the scene came from, for messages only (not in the file)."""
+
+    @property
+    def grid(self) -> Grid:
+        return Grid(self.origin_m, self.size_m, self.shape)
+
+    @property
+    def base_dir(self) -> Path:
+        """The folder mesh paths are relative to: the scene file's (else the cwd)."""
+        return base_dir_of(self.source)
+
+    @property
+    def weights(self) -> np.ndarray:
+        """(q,) float64 omega_r."""
+        return np.array([o.weight for o in self.obstacles], dtype=np.float64)
