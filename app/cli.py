@@ -41,6 +41,7 @@ def _scene_arg(value: str | None) -> str | None:
 def _cmd_plan(args: argparse.Namespace) -> int:
     from rich.console import Console
 
+    from app.planning.cost import COST_METHODS
     from app.planning.planner import Planner
     from app.scene import load_scene
 
@@ -68,7 +69,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     c = "-" if p.C_used is None else f"{p.C_used:.6g}"
     how = (
         f" (combine {scene.cost.combine}, weighting {scene.cost.weighting}, C {c})"
-        if scene.cost.method == "paper"
+        if COST_METHODS[scene.cost.method].uses_C
         else ""
     )
     con.print(f"[bold]{scene.name}[/bold]  ({scene.source})")

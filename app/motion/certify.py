@@ -24,8 +24,9 @@ from __future__ import annotations
 
 import math
 import threading
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import coal
 import numba
@@ -34,7 +35,7 @@ import numpy as np
 from app.motion.collision import densify
 from app.motion.kinematics import CarryArm, fk, rail_for_plane
 from app.motion.robot import CollisionPrimitive
-from app.scene.shapes import Y_UNBOUNDED_M, PolygonShape, RectShape, Shape, convex_pieces
+from app.scene.shapes import BoxSolid, ConvexSolid, MeshSolid, Shape
 
 CHECKER = f"coal {coal.__version__} (signed distance: GJK to 1e-12 m, EPA)"
 """What the certificate's numbers come from, as exports name it."""
@@ -180,9 +181,6 @@ class Certifier:
                 if d < best[0]:
                     best = (d, (pa.owner, pb.owner), pts)
         return best
-
-    def _pose_static(self, i: int) -> np.ndarray:
-        return self._static_pose.get(i, np.eye(4))
 
     def _distance(
         self, a: int, Ta: np.ndarray | None, b: int, Tb: np.ndarray | None
@@ -365,46 +363,52 @@ def _robot_part(link: str, prim: CollisionPrimitive, T_world_link: np.ndarray) -
     return _Part(link, prim.name, link, geom, None, T, spheres, aabb)
 
 
-def _obstacle_parts(name: str, shape: Shape) -> list[_Part]:
-    owner = repr(name)
-    none = np.zeros((0, 4))
-    if isinstance(shape, RectShape):
-        xmin, zmin, xmax, zmax = shape.rect_m
-        y0, y1 = shape.depth_m or (-Y_UNBOUNDED_M, Y_UNBOUNDED_M)
-        lo, hi = np.array([xmin, y0, zmin]), np.array([xmax, y1, zmax])
-        T = np.eye(4)
-        T[:3, 3] = (lo + hi) / 2
-        box = coal.Box(*(hi - lo))
-        return [_Part(owner, "piece 1", None, box, None, T, none, np.stack([lo, hi]))]
-    if isinstance(shape, PolygonShape):
-        y0, y1 = shape.depth_m or (-Y_UNBOUNDED_M, Y_UNBOUNDED_M)
-        out = []
-        for k, piece in enumerate(convex_pieces(np.asarray(shape.vertices_m, dtype=float))):
-            verts = _prism(piece, y0, y1)
-            aabb = np.stack([verts.min(axis=0), verts.max(axis=0)])
-            out.append(
-                _Part(owner, f"piece {k + 1}", None, _convex(verts), None, np.eye(4), none, aabb)
-            )
-        return out
+def _box_part(owner: str, piece: str, solid: BoxSolid) -> _Part:
+    lo, hi = np.asarray(solid.lo_m, dtype=float), np.asarray(solid.hi_m, dtype=float)
+    T = np.eye(4)
+    T[:3, 3] = (lo + hi) / 2
+    return _Part(owner, piece, None, coal.Box(*(hi - lo)), None, T, _NO_SPHERES, np.stack([lo, hi]))
+
+
+def _convex_part(owner: str, piece: str, solid: ConvexSolid) -> _Part:
+    verts = np.asarray(solid.vertices_m, dtype=float)
+    aabb = np.stack([verts.min(axis=0), verts.max(axis=0)])
+    return _Part(owner, piece, None, _convex(verts), None, np.eye(4), _NO_SPHERES, aabb)
+
+
+def _mesh_part(owner: str, piece: str, solid: MeshSolid) -> _Part:
     import trimesh
 
-    v = np.asarray(shape.vertices_m, dtype=float)
+    v = np.asarray(solid.vertices_m, dtype=float)
+    faces = np.asarray(solid.faces, dtype=np.int64)
     bvh = coal.BVHModelOBBRSS()
-    bvh.beginModel(len(v), len(shape.faces))
+    bvh.beginModel(len(v), len(faces))
     bvh.addVertices(v)
-    bvh.addTriangles(np.asarray(shape.faces, dtype=np.int64))
+    bvh.addTriangles(faces)
     bvh.endModel()
-    solid = trimesh.Trimesh(vertices=v, faces=shape.faces, process=False)
+    inside = trimesh.Trimesh(vertices=v, faces=faces, process=False)
     box = np.stack([v.min(axis=0), v.max(axis=0)])
-    return [_Part(owner, "mesh", None, bvh, solid, np.eye(4), none, box)]
+    return _Part(owner, piece, None, bvh, inside, np.eye(4), _NO_SPHERES, box)
 
 
-def _prism(piece: np.ndarray, y0: float, y1: float) -> np.ndarray:
-    """(2k, 3) vertices of the prism piece (k, 2) [x, z] x [y0, y1]."""
-    k = len(piece)
-    lo = np.column_stack([piece[:, 0], np.full(k, y0), piece[:, 1]])
-    hi = np.column_stack([piece[:, 0], np.full(k, y1), piece[:, 1]])
-    return np.concatenate([lo, hi])
+_NO_SPHERES = np.zeros((0, 4))
+"""An obstacle part is bounded by its box only."""
+# How each kind of solid becomes a coal geometry (app.scene.shapes says which solids an
+# obstacle is made of; a new kind of shape reuses these).
+_PART_OF: dict[type, Callable[[str, str, Any], _Part]] = {
+    BoxSolid: _box_part,
+    ConvexSolid: _convex_part,
+    MeshSolid: _mesh_part,
+}
+
+
+def _obstacle_parts(name: str, shape: Shape) -> list[_Part]:
+    """The coal parts of an obstacle's solid: ``piece k`` (convex parts), ``mesh``."""
+    out = []
+    for k, solid in enumerate(shape.solids()):
+        piece = "mesh" if isinstance(solid, MeshSolid) else f"piece {k + 1}"
+        out.append(_PART_OF[type(solid)](repr(name), piece, solid))
+    return out
 
 
 def _convex(verts: np.ndarray) -> coal.ConvexBase:

@@ -52,7 +52,8 @@ IK_REASONS: tuple[str, ...] = (
 )
 """Human-readable text for each IK reason code (index = code)."""
 
-_AXIS_TOL = 1e-9
+AXIS_TOL = 1e-9
+"""How close to y (or to the x-z plane) a unit axis must be to count as exactly there."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -169,14 +170,14 @@ def carry_arm(model: RobotModel) -> CarryArm:
     rail_axis = np.asarray(rail.axis, dtype=float)
     rail_axis = rail_axis / np.linalg.norm(rail_axis)
     rail_world = T_rail0[:3, :3] @ rail_axis
-    if abs(abs(rail_world[1]) - 1.0) > _AXIS_TOL:
+    if abs(abs(rail_world[1]) - 1.0) > AXIS_TOL:
         raise RobotError(f"{path}: carry_rail axis is not along world y")
 
     T_origins = np.stack([j.origin for j in chain[1:]])
     axes = np.stack([np.asarray(j.axis, dtype=float) / np.linalg.norm(j.axis) for j in revs])
     signs = []
     for j, a in zip(revs, axes, strict=True):
-        if abs(abs(a[1]) - 1.0) > _AXIS_TOL:
+        if abs(abs(a[1]) - 1.0) > AXIS_TOL:
             raise RobotError(f"{path}: {j.name} axis is not parallel to the rail (y)")
         # Rotation by q about (0, a_y, 0) is Ry(a_y q), a planar rotation by -a_y q.
         signs.append(-float(np.sign(a[1])))

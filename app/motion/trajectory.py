@@ -72,15 +72,6 @@ class Trajectory:
         """Minimum whole-robot clearance along the densely sampled motion, metres."""
         return self.sweep.min_clearance_m
 
-    @property
-    def min_at_s(self) -> float:
-        """When along the motion that minimum occurs."""
-        k = self.sweep.at_param
-        i = min(int(k), len(self.times_s) - 1)
-        if i + 1 >= len(self.times_s):
-            return float(self.times_s[-1])
-        return float(self.times_s[i] + (k - i) * (self.times_s[i + 1] - self.times_s[i]))
-
 
 def _dedupe(path_xz: np.ndarray) -> np.ndarray:
     keep = np.ones(len(path_xz), dtype=bool)

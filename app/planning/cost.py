@@ -12,14 +12,21 @@ Three methods, one per experiment of section 4.2:
 
 Obstacle cells are ``inf`` in every field. Cells that only the arm rules out are not
 marked here: that is the planner's ``blocked`` mask.
+
+:data:`COST_METHODS` is the one table of the methods: how each builds its field from a
+scene's cost spec and what the planner's caches ask of it. A new method is one
+function here, one entry in the table and its name in ``app.scene.METHODS``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
+
+from app.scene import COMBINES, METHODS, WEIGHTINGS, CostSpec
 
 
 @dataclass(frozen=True)
@@ -77,10 +84,6 @@ def distance_fields(masks: np.ndarray) -> np.ndarray:
     return out
 
 
-WEIGHTINGS = ("divide", "multiply")
-"""How omega_r enters G: ``divide`` is equation (2), ``multiply`` the opposite reading."""
-
-
 def paper_cost(
     dmin: np.ndarray,
     weights: Sequence[float] | np.ndarray,
@@ -104,7 +107,7 @@ def paper_cost(
     w = np.asarray(weights, dtype=np.float64).reshape(-1, 1, 1)
     free = ~np.asarray(occupied, dtype=bool)
     if weighting not in WEIGHTINGS:
-        raise ValueError(f"weighting must be 'divide' or 'multiply', got {weighting!r}")
+        raise ValueError(f"weighting must be one of {', '.join(WEIGHTINGS)}, got {weighting!r}")
     with np.errstate(divide="ignore"):
         # per-obstacle term without C: 1 / (w_r D_r) or w_r / D_r
         if combine == "max":
@@ -114,7 +117,7 @@ def paper_cost(
         elif combine == "sum":
             shape_ = (1.0 / (w * dmin) if weighting == "divide" else w / dmin).sum(axis=0)
         else:
-            raise ValueError(f"combine must be 'max' or 'sum', got {combine!r}")
+            raise ValueError(f"combine must be one of {', '.join(COMBINES)}, got {combine!r}")
     if C is None:
         lo = shape_[free].min() if free.any() else 1.0
         C = float(1.0 / lo)
@@ -158,3 +161,75 @@ def empirical_cost(
         G[start] = 0.0
         G[goal] = 0.0
     return CostField(G, None)
+
+
+# ------------------------------------------------------------------------ the methods
+
+
+class Distances(Protocol):
+    """What a method builds its field from (a planner's Geometry is one)."""
+
+    @property
+    def occupied(self) -> np.ndarray:
+        """(nx, nz) bool, any obstacle."""
+        ...
+
+    @property
+    def dmin(self) -> np.ndarray:
+        """(q, nx, nz) float64 Dmin_r in cells."""
+        ...
+
+    @property
+    def dmin_nearest(self) -> np.ndarray:
+        """(nx, nz) float64 min_r Dmin_r."""
+        ...
+
+
+Ends = tuple[tuple[int, int], tuple[int, int]]
+"""(start cell, goal cell)."""
+
+
+@dataclass(frozen=True)
+class CostMethod:
+    """One way to build G, with what the planner's caches ask of it."""
+
+    experiment: str
+    """Which experiment of section 4.2 it is, for messages and docs."""
+    uses_endpoints: bool
+    """G depends on the start and goal (the empirical G = 0 there): a field cached for
+    other endpoints, or a goal-rooted cost-to-go followed from another start, is not
+    this method's field."""
+    uses_C: bool
+    """G is equation (2): scaled by C (``CostField.C_used`` is set) and shaped by the
+    weights, ``combine`` and ``weighting``."""
+    build: Callable[[CostSpec, np.ndarray, Distances, Ends | None], CostField]
+    """(cost spec, weights (q,), distances, (start, goal)) -> the field; ends None gives
+    the field without its endpoint terms (the same field when not uses_endpoints)."""
+
+
+def _uniform(spec: CostSpec, weights: np.ndarray, d: Distances, ends: Ends | None) -> CostField:
+    return uniform_cost(d.occupied)
+
+
+def _empirical(spec: CostSpec, weights: np.ndarray, d: Distances, ends: Ends | None) -> CostField:
+    # without ends no cell is zeroed, so the cells passed are never read
+    start, goal = ends or ((0, 0), (0, 0))
+    return empirical_cost(
+        d.dmin_nearest, d.occupied, start, goal, spec.rings, spec.empirical_grid,
+        zero_endpoints=ends is not None,
+    )  # fmt: skip
+
+
+def _paper(spec: CostSpec, weights: np.ndarray, d: Distances, ends: Ends | None) -> CostField:
+    return paper_cost(d.dmin, weights, d.occupied, spec.C, spec.combine, spec.weighting)
+
+
+COST_METHODS: dict[str, CostMethod] = {
+    "paper": CostMethod("Experiment 3, equation (2)", False, True, _paper),
+    "uniform": CostMethod("Experiment 1, G = 1", False, False, _uniform),
+    "empirical": CostMethod("Experiment 2, hand-set G", True, False, _empirical),
+}
+"""Every cost method by the name a scene's ``cost.method`` gives."""
+# The scene layer validates cost.method without importing planning: its list of names
+# and this table must agree.
+assert tuple(COST_METHODS) == METHODS, (tuple(COST_METHODS), METHODS)

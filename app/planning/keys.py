@@ -3,15 +3,9 @@
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import TYPE_CHECKING
 
+from app.planning.cost import COST_METHODS
 from app.scene import CostSpec, Endpoint, Scene, SearchSpec, TrajectorySpec
-
-# The robot modules are imported lazily: the paper's experiments (arm_constraints off)
-# must not pay for loading a URDF.
-if TYPE_CHECKING:
-    pass
-
 
 # Cache keys are scenes with the fields that cannot change a cached result blanked
 # out: every other field, including any added later, is part of the key. A hand-made
@@ -42,14 +36,14 @@ def _feasibility_key(scene: Scene) -> Scene:
 def _field_key(scene: Scene) -> Scene:
     """... and the cost field with its search mask (the start and goal only through the
     empirical method's G = 0 there)."""
-    empirical = scene.cost.method == "empirical"
+    ends = COST_METHODS[scene.cost.method].uses_endpoints
     return replace(
         scene,
         name="",
         source="",
         obstacles=tuple(replace(o, name="") for o in scene.obstacles),
-        start=scene.start if empirical else _NO_POINT,
-        goal=scene.goal if empirical else _NO_POINT,
+        start=scene.start if ends else _NO_POINT,
+        goal=scene.goal if ends else _NO_POINT,
         search=replace(scene.search, connectivity=4, heuristic_weight=1.0),
         trajectory=TrajectorySpec(),
     )

@@ -32,7 +32,7 @@ from app.planning.result import Geometry, Plan
 from app.planning.search import CostToGo, SearchResult, astar, cost_to_go, descend, path_cost
 from app.scene import Scene
 from app.scene.grid import Grid
-from app.scene.shapes import MeshShape, Shape, footprint, rasterize
+from app.scene.shapes import Shape, rasterize
 
 # The robot modules are imported lazily: the paper's experiments (arm_constraints off)
 # must not pay for loading a URDF.
@@ -48,7 +48,7 @@ _K = TypeVar("_K", bound=Hashable)
 
 def build_geometry(grid: Grid, shapes: Sequence[Shape], slab_m: tuple[float, float]) -> Geometry:
     """Footprints over the slab, their cells (equation 1's obstacle sets) and Dmin_r."""
-    footprints = tuple(footprint(shape, slab_m) for shape in shapes)
+    footprints = tuple(shape.footprint(slab_m) for shape in shapes)
     masks = rasterize(grid, footprints)
     dmin = costmod.distance_fields(masks)
     return Geometry(
@@ -60,16 +60,9 @@ def build_geometry(grid: Grid, shapes: Sequence[Shape], slab_m: tuple[float, flo
 def build_cost_field(
     scene: Scene, geom: Geometry, start: tuple[int, int], goal: tuple[int, int]
 ) -> costmod.CostField:
-    spec = scene.cost
-    if spec.method == "uniform":
-        return costmod.uniform_cost(geom.occupied)
-    if spec.method == "empirical":
-        return costmod.empirical_cost(
-            geom.dmin_nearest, geom.occupied, start, goal, spec.rings, spec.empirical_grid
-        )
-    return costmod.paper_cost(
-        geom.dmin, scene.weights, geom.occupied, spec.C, spec.combine, spec.weighting
-    )
+    """The scene's cost method's G on the geometry (see :data:`costmod.COST_METHODS`)."""
+    method = costmod.COST_METHODS[scene.cost.method]
+    return method.build(scene.cost, scene.weights, geom, (start, goal))
 
 
 def _search_inputs(
@@ -160,9 +153,9 @@ class Planner:
         geom = self.geometry(scene)
         lo, hi = geom.slab_m
         for r, (o, fp) in enumerate(zip(scene.obstacles, geom.footprints, strict=True)):
-            if isinstance(o.shape, MeshShape) and fp.empty:
+            if o.shape.must_meet_slab and fp.empty:
                 raise SceneError(
-                    f"obstacles[{r}].mesh",
+                    f"obstacles[{r}].{o.shape.kind}",
                     f"misses the carry arm's slab y [{lo:.3f}, {hi:.3f}] m at plane.rail = "
                     f"{scene.plane_y_m:g}: nothing of it is where the arm works",
                 )
@@ -339,7 +332,8 @@ class Planner:
         empirical field depends on the start (G = 0 there), and epsilon > 1 asks for
         weighted A*'s own path: both always search.
         """
-        if scene.cost.method == "empirical" or scene.search.heuristic_weight != 1.0:
+        uses_ends = costmod.COST_METHODS[scene.cost.method].uses_endpoints
+        if uses_ends or scene.search.heuristic_weight != 1.0:
             return None
         conn = scene.search.connectivity
         key = _cost_to_go_key(scene)

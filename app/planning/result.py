@@ -10,6 +10,7 @@ import numpy as np
 from app.planning.search import SearchResult
 from app.scene import Scene
 from app.scene.grid import Grid
+from app.scene.model import exported
 from app.scene.shapes import Footprint
 
 # The robot modules are imported lazily: the paper's experiments (arm_constraints off)
@@ -109,17 +110,13 @@ class Plan:
         """The ``plan`` block of the trajectory export (JSON-ready)."""
         s = self.scene
         traj = self.trajectory
+        # The scene's settings by their declared export names (app.scene.model.key).
         return {
-            "method": s.cost.method,
-            "combine": s.cost.combine,
-            "weighting": s.cost.weighting,
+            **exported(s.cost),
             "weights": {o.name: o.weight for o in s.obstacles},
             "C": self.C_used,
-            "grid": list(s.shape),
-            "connectivity": s.search.connectivity,
-            "heuristic_weight": s.search.heuristic_weight,
-            "arm_constraints": s.search.arm_constraints,
-            "arm_margin_m": s.search.arm_margin_m,
+            **exported(s),
+            **exported(s.search),
             "start_cell": list(self.start_cell),
             "goal_cell": list(self.goal_cell),
             "path_cells": self.search.path.tolist(),

@@ -25,7 +25,8 @@ from numba.cpython.unsafe.numbers import leading_zeros, trailing_zeros
 
 from app.errors import NoPathError
 
-_SQRT2 = math.sqrt(2.0)
+SQRT2 = math.sqrt(2.0)
+"""The length of a diagonal step, in cells (8-neighbour search and path costs)."""
 # numba's count-leading/trailing-zeros intrinsics (LLVM ctlz / cttz); Any because mypy
 # reads an intrinsic's call signature as its typing-time one
 _clz: Any = leading_zeros
@@ -709,7 +710,7 @@ def path_cost(costs: np.ndarray, path: np.ndarray) -> float:
         return 0.0
     diag = np.abs(np.diff(path, axis=0)).sum(axis=1) == 2
     steps = np.asarray(costs, dtype=np.float64)[path[1:, 0], path[1:, 1]]
-    steps = np.where(diag, steps * _SQRT2, steps)
+    steps = np.where(diag, steps * SQRT2, steps)
     return float(np.cumsum(steps)[-1])
 
 

@@ -39,6 +39,7 @@ import numpy as np
 from app.errors import RobotError
 from app.motion.collision.kernels import _many_serial, _place, _poly_sd
 from app.motion.kinematics import (
+    AXIS_TOL,
     CarryArm,
     fk,
     planar_pose,
@@ -54,8 +55,6 @@ MAX_JOINT_STEP_RAD = 1.0 * _DEG
 """... and at most this much motion of any revolute joint."""
 TOUCH_TOL_M = 1e-9
 """Clearances within this of zero are contact (rounding makes exact contact +-1e-16)."""
-_AXIS_TOL = 1e-9
-"""How close to y (or to the x-z plane) an axis must be to count as exactly there."""
 
 PAIR_OBSTACLE, PAIR_ROBOT, PAIR_SELF = 0, 1, 2
 """Pair kinds: an arm element against an obstacle, against a static part of the robot
@@ -257,7 +256,7 @@ def _elements_of(
     spheres = {i: T for i, (p, T) in enumerate(prims) if p.kind == "sphere"}
     used: set[int] = set()
     for p, T in prims:
-        if p.kind == "cylinder" and abs(T[1, 2]) <= _AXIS_TOL:  # axis in the x-z plane
+        if p.kind == "cylinder" and abs(T[1, 2]) <= AXIS_TOL:  # axis in the x-z plane
             r, length = p.size
             ends = [(T @ np.array([0.0, 0.0, s * length / 2, 1.0]))[[0, 2]] for s in (-1, 1)]
             caps = [_cap_sphere(prims, spheres, used, e, r, T[1, 3]) for e in ends]
@@ -270,7 +269,7 @@ def _elements_of(
             n = np.array([-d[1], d[0]]) * r
             core = np.array([ends[0] - n, ends[1] - n, ends[1] + n, ends[0] + n])
             out.append(_element(link, p.name, frame, _ccw(core), 0.0, T[1, 3], r, y_frame))
-        elif p.kind == "cylinder" and abs(abs(T[1, 2]) - 1.0) <= _AXIS_TOL:  # along y
+        elif p.kind == "cylinder" and abs(abs(T[1, 2]) - 1.0) <= AXIS_TOL:  # along y
             r, length = p.size
             core = T[[0, 2], 3][None]
             out.append(_element(link, p.name, frame, core, r, T[1, 3], length / 2, y_frame))
@@ -310,7 +309,7 @@ def _cap_sphere(
 def _axis_along_y(T: np.ndarray) -> int | None:
     """The local axis of a pose that lies along world y, if one does."""
     for k in range(3):
-        if abs(abs(T[1, k]) - 1.0) <= _AXIS_TOL:
+        if abs(abs(T[1, k]) - 1.0) <= AXIS_TOL:
             return k
     return None
 

@@ -14,7 +14,6 @@ GMode = Literal["accumulated", "entered"]
 Ties = Literal["goal-distance", "high-g", "low-g", "fifo", "lifo", "cell"]
 Steps = Literal["expanded", "generated", "pops"]
 
-_SQRT2 = math.sqrt(2.0)
 _TIES: tuple[Ties, ...] = ("goal-distance", "high-g", "low-g", "fifo", "lifo", "cell")
 # Figure 8 of the paper: the formula takes more steps than the empirical G below this
 # size, fewer from it on.

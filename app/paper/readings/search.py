@@ -9,7 +9,9 @@ import numba as nb
 import numpy as np
 
 from app.errors import NoPathError
-from app.paper.readings.readings import _SQRT2, _TIES, EXACT, Reading, Steps
+from app.paper.readings.readings import _TIES, EXACT, Reading, Steps
+from app.planning.cost import COST_METHODS
+from app.planning.search import SQRT2
 
 
 @dataclass(frozen=True)
@@ -213,13 +215,13 @@ def heuristic_params(
     mode = reading.heuristic
     if mode == "unscaled":
         return 1.0, 0.0
-    if mode == "C-all" or (mode == "C" and method == "paper"):
+    if mode == "C-all" or (mode == "C" and COST_METHODS[method].uses_C):
         if C is None:
             raise ValueError(f"reading {reading.name} needs the formula's C")
         return float(C), 0.0
     # A goal cheaper than hmin (the empirical G = 0) would make the last step
     # inconsistent; lowering h by one step of the difference keeps it consistent.
-    step = _SQRT2 if reading.connectivity == 8 else 1.0
+    step = SQRT2 if reading.connectivity == 8 else 1.0
     return hmin, step * max(0.0, hmin - goal_cost)
 
 
@@ -230,7 +232,7 @@ def path_cost(costs: np.ndarray, path: np.ndarray) -> float:
         return 0.0
     diag = np.abs(np.diff(path, axis=0)).sum(axis=1) == 2
     steps = costs[path[1:, 0], path[1:, 1]]
-    return float(np.cumsum(np.where(diag, steps * _SQRT2, steps))[-1])
+    return float(np.cumsum(np.where(diag, steps * SQRT2, steps))[-1])
 
 
 @dataclass(frozen=True)

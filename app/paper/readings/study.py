@@ -26,6 +26,7 @@ from app.paper.readings.readings import (
     Steps,
 )
 from app.paper.readings.search import SearchOutcome, _prepare, _Prepared, _run, search
+from app.planning.cost import COST_METHODS
 from app.scene import Scene
 
 
@@ -217,11 +218,12 @@ class _Searcher:
 
     def steps(self, reading: Reading, method: str) -> int:
         """The reading's step count only: no path is reconstructed."""
+        m = COST_METHODS[method]
         key = (
-            method, reading.heuristic if (reading.heuristic != "C" or method == "paper") else "min-G",
+            method, reading.heuristic if (reading.heuristic != "C" or m.uses_C) else "min-G",
             reading.epsilon, reading.g, reading.ties, reading.reopen, reading.lazy,
             reading.connectivity,
-            reading.empirical_zero if method == "empirical" else True,
+            reading.empirical_zero if m.uses_endpoints else True,
         )  # fmt: skip
         counts = self._memo.get(key)
         if counts is None:
