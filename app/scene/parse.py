@@ -104,10 +104,17 @@ def read_fields(cls: type[_T], m: Mapping[str, Any], where: str) -> dict[str, An
     return out
 
 
+def section_keys(cls: type) -> tuple[str, ...]:
+    """The keys of a section: its plain (checked) keys in order, then the keys its own
+    rule reads (as the dump writes them)."""
+    plain = [f.metadata["yaml"] for f in yaml_fields(cls) if f.metadata["check"] is not None]
+    return (*plain, *(k for k in yaml_keys(cls) if k not in plain))
+
+
 def _section(doc: Mapping[str, Any], where: str, cls: type[_T]) -> _T:
     """A section of plain keys (search, trajectory), read field by field."""
     m = checks.mapping(doc.get(where, {}), where)
-    checks.check_keys(m, yaml_keys(cls), where)
+    checks.check_keys(m, section_keys(cls), where)
     return cls(**read_fields(cls, m, where))
 
 
@@ -194,7 +201,7 @@ def _parse_obstacle(o: object, r: int, ctx: ShapeContext) -> Obstacle:
 
 def _parse_cost(doc: Mapping[str, Any], shape: tuple[int, int]) -> CostSpec:
     cdoc = checks.mapping(doc.get("cost", {}), "cost")
-    checks.check_keys(cdoc, yaml_keys(CostSpec), "cost")
+    checks.check_keys(cdoc, section_keys(CostSpec), "cost")
     plain = read_fields(CostSpec, cdoc, "cost")
     rings, egrid = _parse_empirical(cdoc.get("empirical"), shape)
     return CostSpec(**plain, rings=rings, empirical_grid=egrid)
