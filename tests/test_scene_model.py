@@ -194,3 +194,28 @@ def test_the_dump_keeps_the_documented_key_order():
     ]  # fmt: skip
     assert list(doc["cost"]) == ["method", "C", "combine", "weighting", "empirical"]
     assert list(doc["obstacles"][0]) == ["name", "rect", "depth", "weight"]
+
+
+def test_the_scene_layer_imports_nothing_above_it_and_no_heavy_library_at_load():
+    """app.scene is the bottom of the house: planning, motion, the UI and coal import it,
+    never the other way round (a module-level import; a lazy one inside a function that
+    needs trimesh or shapely is fine)."""
+    import ast
+    from pathlib import Path
+
+    import app.scene
+
+    root = Path(app.scene.__file__).parent
+    above = ("app.planning", "app.motion", "app.paper", "app.tools", "app.ui", "app.cli")
+    heavy = ("coal", "viser", "trimesh", "shapely", "numba")
+    for path in sorted(root.rglob("*.py")):
+        for node in ast.parse(path.read_text()).body:
+            names = (
+                [a.name for a in node.names]
+                if isinstance(node, ast.Import)
+                else [node.module or ""]
+                if isinstance(node, ast.ImportFrom)
+                else []
+            )
+            for name in names:
+                assert not name.startswith(above + heavy), f"{path.name} imports {name}"
