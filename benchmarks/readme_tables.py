@@ -28,7 +28,9 @@ BENCH = ROOT / "docs" / "bench"
 SPEED_MD = ROOT / "docs" / "speed.md"
 README = ROOT / "README.md"
 # The README's summary sits between these two lines, which this script keeps.
-SUMMARY_BEGIN = "<!-- speed summary: written by benchmarks/readme_tables.py from docs/bench/*.json -->"
+SUMMARY_BEGIN = (
+    "<!-- speed summary: written by benchmarks/readme_tables.py from docs/bench/*.json -->"
+)
 SUMMARY_END = "<!-- end of speed summary -->"
 
 PEERS = ("pyastar2d", "skimage MCP", "scipy csgraph", "networkx")
@@ -45,7 +47,9 @@ def _ms(x: float) -> str:
 
 def _span(values: list[float], fmt: str = "{:.2f}") -> str:
     lo, hi = min(values), max(values)
-    return fmt.format(lo) if fmt.format(lo) == fmt.format(hi) else f"{fmt.format(lo)}–{fmt.format(hi)}"
+    return (
+        fmt.format(lo) if fmt.format(lo) == fmt.format(hi) else f"{fmt.format(lo)}–{fmt.format(hi)}"
+    )
 
 
 def _astar_rows(d: dict[str, Any]) -> dict[tuple[str, int, str], dict[str, Any]]:

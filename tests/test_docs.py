@@ -40,9 +40,7 @@ def slug(heading: str) -> str:
     (letters, digits, spaces, '-' and '_' kept), spaces as '-'."""
     text = re.sub(r"!?\[([^\]]*)\]\([^)]*\)", r"\1", heading)  # a link keeps its text
     text = re.sub(r"[`*]", "", text).replace("\\", "").lower()
-    kept = "".join(
-        c for c in text if c in " -_" or unicodedata.category(c)[0] in ("L", "N")
-    )
+    kept = "".join(c for c in text if c in " -_" or unicodedata.category(c)[0] in ("L", "N"))
     return kept.replace(" ", "-")
 
 
@@ -156,7 +154,7 @@ def test_the_readme_test_command_is_what_ci_runs() -> None:
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
     assert 'pip install -e ".[test]" && python -m pytest' in readme
-    assert "python -m pip install -q -e \".[test]\"" in ci and "\npython -m pytest" in ci
+    assert 'python -m pip install -q -e ".[test]"' in ci and "\npython -m pytest" in ci
 
 
 def _readme_tables():

@@ -279,7 +279,7 @@ def replay_distances(
 ) -> tuple[float, str]:
     """(minimum 3-D signed distance, its pair) of an exported motion, from the file alone:
     the URDF and SRDF it names, its other joints, its points (linear in joint space
-    between them, sampled by the README's rule: <= 5 mm of cup travel, <= 1 degree of a
+    between them, sampled by docs/safety.md's rule: <= 5 mm of cup travel, <= 1 degree of a
     joint), yourdfpy's FK, coal on the URDF primitives; obstacles as (name, coal
     shape, world pose 4x4)."""
     from app.motion.collision import densify

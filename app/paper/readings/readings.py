@@ -96,8 +96,8 @@ EXACT = Reading("exact", "app.planning.search.astar in the paper's setting (the 
 # reopening and the natural step counter together, exact to their published code on a
 # grid of entering costs); and the last three, which combine h-C (the one aspect that
 # gives Table 1's order on its own) with the aspects the full sweep (:func:`combinations`)
-# shows move it most: neighbours, the empirical zero, ties. References are in the
-# README's study section.
+# shows move it most: neighbours, the empirical zero, ties. References are in
+# docs/paper.md.
 READINGS: tuple[Reading, ...] = (
     EXACT,
     Reading(
