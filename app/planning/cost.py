@@ -193,8 +193,6 @@ Ends = tuple[tuple[int, int], tuple[int, int]]
 class CostMethod:
     """One way to build G, with what the planner's caches ask of it."""
 
-    experiment: str
-    """Which experiment of section 4.2 it is, for messages and docs."""
     uses_endpoints: bool
     """G depends on the start and goal (the empirical G = 0 there): a field cached for
     other endpoints, or a goal-rooted cost-to-go followed from another start, is not
@@ -225,9 +223,9 @@ def _paper(spec: CostSpec, weights: np.ndarray, d: Distances, ends: Ends | None)
 
 
 COST_METHODS: dict[str, CostMethod] = {
-    "paper": CostMethod("Experiment 3, equation (2)", False, True, _paper),
-    "uniform": CostMethod("Experiment 1, G = 1", False, False, _uniform),
-    "empirical": CostMethod("Experiment 2, hand-set G", True, False, _empirical),
+    "paper": CostMethod(uses_endpoints=False, uses_C=True, build=_paper),  # Experiment 3
+    "uniform": CostMethod(uses_endpoints=False, uses_C=False, build=_uniform),  # Experiment 1
+    "empirical": CostMethod(uses_endpoints=True, uses_C=False, build=_empirical),  # Experiment 2
 }
 """Every cost method by the name a scene's ``cost.method`` gives."""
 # The scene layer validates cost.method without importing planning: its list of names
