@@ -9,9 +9,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from app.scene import load_scene
-from app.scene.shapes import MeshShape, PolygonShape, RectShape
+from app.scene.shapes import SHAPE_KINDS, MeshShape, PolygonShape, RectShape
 from app.ui.edits import CORNERS, corner_points, default_depth, free_squares, new_name, with_corner
-from app.ui.kinds import KINDS, describe, kind, xz_bounds, y_extent
+from app.ui.kinds import KINDS, describe, kind, mesh_file, xz_bounds, y_extent
 
 coord = st.floats(-2.0, 2.0, allow_nan=False)
 
@@ -58,8 +58,8 @@ def test_free_squares_avoid_every_occupied_cell_and_come_nearest_the_centre_firs
 
 
 def test_every_shape_kind_has_its_ui_and_says_what_it_is():
-    """One table entry per shape class; the Editor's line names the kind."""
-    assert set(KINDS) == {RectShape, PolygonShape, MeshShape}
+    """One table entry per kind the scene knows; the Editor's line names the kind."""
+    assert set(KINDS) == set(SHAPE_KINDS)
     rect = RectShape((0.1, 0.2, 0.4, 0.6), (-0.3, 0.3))
     poly = PolygonShape(((0.0, 0.0), (0.3, 0.0), (0.0, 0.2)))
     v = np.array([[0.0, -0.1, 0.0], [0.2, 0.1, 0.0], [0.0, 0.1, 0.3]])
@@ -73,5 +73,5 @@ def test_every_shape_kind_has_its_ui_and_says_what_it_is():
     assert y_extent(rect, 0.0) == (-0.3, 0.3) and y_extent(mesh, 0.0) == (-0.1, 0.1)
     assert y_extent(poly, 0.5)[0] < 0.5 < y_extent(poly, 0.5)[1]  # unbounded: near the plane
     assert len(kind(rect).corners(rect)) == 4 and kind(poly).corners(poly) == []
-    assert [kind(s).mesh_file(s) for s in (rect, poly, mesh)] == [None, None, "/x/box.stl"]
+    assert [mesh_file(s) for s in (rect, poly, mesh)] == [None, None, "/x/box.stl"]
     assert [kind(s).has_depth for s in (rect, poly, mesh)] == [True, True, False]

@@ -38,7 +38,7 @@ from app.scene.shapes import Footprint
 from app.ui.context import Room
 from app.ui.controls import ORDER_EDITOR, on_value, set_value, wire_weight
 from app.ui.edits import default_depth, free_squares, metres, move_entry, new_name, with_corner
-from app.ui.kinds import describe, kind
+from app.ui.kinds import describe, kind, mesh_file
 
 if TYPE_CHECKING:
     from app.motion.trajectory import Trajectory
@@ -284,7 +284,7 @@ class Editor(Room):
                     "Pick an obstacle above, or click one in 3-D, to move or resize it."
                 )
             else:
-                source = ui.mesh_file(o.shape)
+                source = mesh_file(o.shape)
                 h.info.content = describe(
                     o.shape, None if source is None else self._mesh_name(source)
                 )
@@ -301,7 +301,7 @@ class Editor(Room):
                 set_value(h.name, o.name)
                 set_value(h.weight, float(o.weight))
                 if ui.has_rect_boxes:
-                    for box, v in zip(h.rect, ui.xz_bounds(o.shape), strict=True):
+                    for box, v in zip(h.rect, o.shape.xz_bounds(), strict=True):
                         set_value(box, float(v))
                 if ui.has_depth:
                     depth = ui.depth(o.shape)

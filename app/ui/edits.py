@@ -12,6 +12,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from app.scene.shapes import kind_of_entry
+
 if TYPE_CHECKING:
     from app.scene import Scene
 
@@ -34,21 +36,12 @@ def metres(v: float) -> float:
 
 def move_entry(entry: dict[str, Any], dx: float, dz: float) -> None:
     """Move one obstacle's document entry by (dx, dz) metres in the plane, in its own
-    keys: a rect's corners, a polygon's vertices, a mesh's ``pose.xyz``."""
-    if "rect" in entry:
-        x0, z0, x1, z1 = (float(v) for v in entry["rect"])
-        entry["rect"] = [metres(x0 + dx), metres(z0 + dz), metres(x1 + dx), metres(z1 + dz)]
-    elif "polygon" in entry:
-        entry["polygon"] = [
-            [metres(float(x) + dx), metres(float(z) + dz)] for x, z in entry["polygon"]
-        ]
-    else:
-        pose = entry.get("pose")
-        pose = dict(pose) if isinstance(pose, dict) else {}
-        x, y, z = (float(v) for v in pose.get("xyz", [0.0, 0.0, 0.0]))
-        pose["xyz"] = [metres(x + dx), metres(y), metres(z + dz)]
-        pose.setdefault("rpy", [0.0, 0.0, 0.0])
-        entry["pose"] = pose
+    keys (a rect's corners, a polygon's vertices, a mesh's ``pose.xyz``: its kind's
+    :meth:`~app.scene.shapes.ShapeKind.move_entry`), written in metres to DIGITS."""
+    shape = kind_of_entry(entry)
+    if shape is None:
+        raise ValueError(f"not an obstacle entry of a known kind: {sorted(entry)}")
+    shape.move_entry(entry, dx, dz, metres)
 
 
 def with_corner(rect: list[float], k: int, x: float, z: float) -> list[float]:

@@ -24,7 +24,7 @@ from app.errors import NarrowspaceError
 from app.scene import Scene, dump_scene, scene_to_dict
 from app.ui.context import Room
 from app.ui.controls import ORDER_EXPORT
-from app.ui.kinds import kind
+from app.ui.kinds import mesh_file
 
 if TYPE_CHECKING:
     from app.ui.context import Context
@@ -42,7 +42,7 @@ def scene_zip(scene: Scene, stem: str) -> bytes:
     names: dict[str, str] = {}
     files: dict[str, bytes] = {}
     for entry, o in zip(doc["obstacles"], scene.obstacles, strict=True):
-        source = kind(o.shape).mesh_file(o.shape)
+        source = mesh_file(o.shape)
         if source is None:
             continue
         if source not in names:
@@ -108,7 +108,7 @@ class Export(Room):
         with ctx.lock:
             if what == "scene":
                 scene = ctx.scene
-                if any(kind(o.shape).mesh_file(o.shape) for o in scene.obstacles):
+                if any(mesh_file(o.shape) for o in scene.obstacles):
                     name = download_name(ctx.scene_name, "scene", "zip")
                     return name, scene_zip(scene, name.removesuffix(".zip"))
                 return download_name(ctx.scene_name, "scene", "yaml"), dump_scene(scene).encode()

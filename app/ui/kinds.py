@@ -1,10 +1,12 @@
 """What the browser app does with each kind of obstacle shape, in one table.
 
-:data:`KINDS` maps a shape's class to its :class:`ShapeUi`: its extent in the plane and
-along the rail as drawn, its drawing (:mod:`app.ui.solids` makes the arrays), the
-Editor's line about it, its handles in 3-D and number boxes, and the mesh file it names.
-A new kind of shape is one more :class:`ShapeUi` and one line in :data:`KINDS`; nothing
-else in the UI asks which kind a shape is.
+:data:`KINDS` maps a shape's kind (its scene-file key, ``shape.kind``) to its
+:class:`ShapeUi`: its drawing (:mod:`app.ui.solids` makes the arrays), the Editor's line
+about it, its handles in 3-D and its number boxes. What a shape knows itself (its extent
+in the plane and along the rail, the files it names, how its entry moves) comes from the
+shape (:class:`app.scene.shapes.ShapeKind`). A new kind of shape is one more
+:class:`ShapeUi` and one line in :data:`KINDS`; nothing else in the UI asks which kind a
+shape is.
 """
 
 from __future__ import annotations
@@ -61,21 +63,10 @@ class ShapeUi(Generic[S]):
     has_depth = True
     """The Editor shows the depth along the rail (a mesh's extent is its own)."""
 
-    def xz_bounds(self, shape: S) -> tuple[float, float, float, float]:
-        """(xmin, zmin, xmax, zmax) in the working plane's axes, metres."""
-        raise NotImplementedError
-
     def depth(self, shape: S) -> tuple[float, float] | None:
         """The ``depth: [ymin, ymax]`` written for the shape (None: unbounded, or a kind
         without one)."""
         return None
-
-    def y_extent(self, shape: S, plane_y_m: float) -> tuple[float, float]:
-        """The drawn extent along the rail (an unbounded depth is drawn near the plane)."""
-        depth = self.depth(shape)
-        if depth is None:
-            return plane_y_m - UNBOUNDED_DRAW_M, plane_y_m + UNBOUNDED_DRAW_M
-        return depth
 
     def look(self, shape: S, ymin: float, ymax: float, cut: float) -> Drawn:
         """(box, solid, edges): solid beyond ``cut`` along y, edges over [ymin, ymax]."""
@@ -89,19 +80,12 @@ class ShapeUi(Generic[S]):
         """(x, z) of each resize handle (CORNERS order); none for most kinds."""
         return []
 
-    def mesh_file(self, shape: S) -> str | None:
-        """The mesh file the shape was read from (None: none, or inline)."""
-        return None
-
 
 class RectUi(ShapeUi[RectShape]):
     has_rect_boxes = True
 
     def depth(self, shape: RectShape) -> tuple[float, float] | None:
         return shape.depth_m
-
-    def xz_bounds(self, shape: RectShape) -> tuple[float, float, float, float]:
-        return shape.rect_m
 
     def look(self, shape: RectShape, ymin: float, ymax: float, cut: float) -> Drawn:
         xmin, zmin, xmax, zmax = shape.rect_m
@@ -123,15 +107,6 @@ class PolygonUi(ShapeUi[PolygonShape]):
     def depth(self, shape: PolygonShape) -> tuple[float, float] | None:
         return shape.depth_m
 
-    def xz_bounds(self, shape: PolygonShape) -> tuple[float, float, float, float]:
-        v = np.asarray(shape.vertices_m, dtype=np.float64)
-        return (
-            float(v[:, 0].min()),
-            float(v[:, 1].min()),
-            float(v[:, 0].max()),
-            float(v[:, 1].max()),
-        )
-
     def look(self, shape: PolygonShape, ymin: float, ymax: float, cut: float) -> Drawn:
         ring = np.asarray(shape.vertices_m, dtype=np.float64)
         solid = prism(convex_pieces(ring), ring, cut, ymax) if cut < ymax else None
@@ -144,18 +119,6 @@ class PolygonUi(ShapeUi[PolygonShape]):
 class MeshUi(ShapeUi[MeshShape]):
     has_depth = False
 
-    def xz_bounds(self, shape: MeshShape) -> tuple[float, float, float, float]:
-        v = np.asarray(shape.vertices_m, dtype=np.float64)
-        return (
-            float(v[:, 0].min()),
-            float(v[:, 2].min()),
-            float(v[:, 0].max()),
-            float(v[:, 2].max()),
-        )
-
-    def y_extent(self, shape: MeshShape, plane_y_m: float) -> tuple[float, float]:
-        return float(shape.vertices_m[:, 1].min()), float(shape.vertices_m[:, 1].max())
-
     def look(self, shape: MeshShape, ymin: float, ymax: float, cut: float) -> Drawn:
         v = np.asarray(shape.vertices_m, dtype=np.float64)
         f = np.asarray(shape.faces, dtype=np.int64)
@@ -166,31 +129,30 @@ class MeshUi(ShapeUi[MeshShape]):
         scale = f", scale {shape.scale:g}" if shape.scale != 1.0 else ""
         return f"mesh from {src}{scale}: drag its handle to move it (its pose.xyz)"
 
-    def mesh_file(self, shape: MeshShape) -> str | None:
-        return shape.source
 
-
-KINDS: dict[type, ShapeUi[Any]] = {
-    RectShape: RectUi(),
-    PolygonShape: PolygonUi(),
-    MeshShape: MeshUi(),
-}
-"""Each shape class's behaviour in the browser app."""
+KINDS: dict[str, ShapeUi[Any]] = {"rect": RectUi(), "polygon": PolygonUi(), "mesh": MeshUi()}
+"""Each shape kind's behaviour in the browser app, by its scene-file key."""
 
 
 def kind(shape: Shape) -> ShapeUi[Any]:
     """The behaviour of a shape's kind."""
-    return KINDS[type(shape)]
+    return KINDS[shape.kind]
 
 
 def xz_bounds(shape: Shape) -> tuple[float, float, float, float]:
     """(xmin, zmin, xmax, zmax) of a shape in the working plane's axes, metres."""
-    return kind(shape).xz_bounds(shape)
+    return shape.xz_bounds()
 
 
 def y_extent(shape: Shape, plane_y_m: float) -> tuple[float, float]:
     """The drawn extent along the rail (an unbounded depth is drawn near the plane)."""
-    return kind(shape).y_extent(shape, plane_y_m)
+    return shape.y_range((plane_y_m - UNBOUNDED_DRAW_M, plane_y_m + UNBOUNDED_DRAW_M))
+
+
+def mesh_file(shape: Shape) -> str | None:
+    """The mesh file a shape was read from (None: none, or an inline mesh)."""
+    files = shape.source_files()
+    return files[0] if files else None
 
 
 def look_of(

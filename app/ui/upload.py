@@ -39,7 +39,7 @@ from app.errors import NarrowspaceError, SceneError
 from app.scene import Scene, parse_scene
 from app.scene.shapes import read_mesh
 from app.ui.context import Room
-from app.ui.kinds import kind
+from app.ui.kinds import mesh_file
 
 if TYPE_CHECKING:
     import viser
@@ -105,8 +105,8 @@ class Upload(Room):
         its mesh files may lie in are its own and those of the meshes it names now."""
         roots = {scene.base_dir}
         for o in scene.obstacles:
-            source = kind(o.shape).mesh_file(o.shape)
-            if source is not None and source != "inline":
+            source = mesh_file(o.shape)
+            if source is not None:
                 roots.add(Path(source).resolve().parent)
         self._scene_roots = tuple(sorted(roots))
 
