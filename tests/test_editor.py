@@ -187,7 +187,8 @@ def test_dragging_the_move_handle_moves_the_rectangle_replans_and_exports_it(app
     after_path = path_of(app)
     assert after_path != before_path
     # The handles stand at the moved rectangle.
-    assert app.gizmos._gizmos["move"].position[2] == pytest.approx((0.09 + 0.52) / 2)
+    with app.lock:  # the drag's thread holds it until the handles are made anew
+        assert app.gizmos._gizmos["move"].position[2] == pytest.approx((0.09 + 0.52) / 2)
     name, data = app.export_bytes("scene")
     assert name.endswith(".yaml")
     exported = parse_scene(parse_scene_text(data), source="exported")
@@ -212,7 +213,10 @@ def test_dragging_a_corner_resizes_the_rectangle(app, problems):
 
     asyncio.run(scenario())
     assert app.scene.obstacles[INNER].shape.rect_m == pytest.approx((x0, z0, x1 + 0.03, z1 - 0.08))
-    assert app.gizmos._gizmos["corner2"].position[[0, 2]] == pytest.approx([x1 + 0.03, z1 - 0.08])
+    with app.lock:  # the drag's thread holds it until the handles are made anew
+        assert app.gizmos._gizmos["corner2"].position[[0, 2]] == pytest.approx(
+            [x1 + 0.03, z1 - 0.08]
+        )
     path_of(app)
     assert problems.all() == []
 
