@@ -16,7 +16,6 @@ from hypothesis import strategies as st
 from app.errors import IkError, RobotError
 from app.motion.kinematics import (
     BRANCHES,
-    CARRY_JOINTS,
     IK_OUT_OF_REACH,
     cup_xyz,
     fk,
@@ -36,16 +35,14 @@ def urdf(arm):
     return yourdfpy.URDF.load(arm.urdf_path, load_meshes=False)
 
 
-def test_urdf_loads_with_meshes_and_no_warnings(caplog):
+def test_urdf_loads_with_meshes_and_no_warnings(arm, caplog):
     """The built-in URDF loads in yourdfpy (meshes too) without any warning."""
     path = default_urdf_path()
     with caplog.at_level(logging.DEBUG):
         u = yourdfpy.URDF.load(path)
     bad = [r for r in caplog.records if r.levelno >= logging.WARNING]
     assert not bad, [r.getMessage() for r in bad]
-    assert set(CARRY_JOINTS) | {"weld_rail", "weld_shoulder", "weld_elbow", "weld_wrist"} <= set(
-        u.actuated_joint_names
-    )
+    assert set(arm.joint_names) | set(arm.parked_q) <= set(u.actuated_joint_names)
     # Every visual mesh was found (a dropped mesh leaves an empty scene geometry).
     assert len(u.scene.geometry) >= 10
     for j in u.actuated_joint_names:
@@ -92,11 +89,14 @@ def test_the_robot_description_reads_the_urdf_as_yourdfpy_does(arm, urdf):
     rng = np.random.default_rng(2)
     lo = np.array([model.joints[n].limit.lower for n in model.actuated_joint_names])
     hi = np.array([model.joints[n].limit.upper for n in model.actuated_joint_names])
-    for cfg in rng.uniform(lo, hi, size=(20, len(lo))):
+    cfgs = rng.uniform(lo, hi, size=(20, len(lo)))
+    many = model.link_poses_many(cfgs)
+    for i, cfg in enumerate(cfgs):
         urdf.update_cfg(cfg)
         ours = model.link_poses(cfg)
         for link in model.links:
             np.testing.assert_allclose(ours[link], urdf.get_transform(link), atol=1e-12)
+            np.testing.assert_array_equal(many[link][i], ours[link])
 
 
 def test_limits_come_from_urdf(arm, urdf):
@@ -162,7 +162,8 @@ def test_joint_limit_reason(arm, tmp_path):
     w = q[3]
     new = f'lower="{w + 0.1:.4f}" upper="{w + 0.2:.4f}" velocity="3.0"'
     p = tmp_path / "robot.urdf"
-    p.write_text(src.replace(lo, new))
+    p.write_text(src.replace(lo, new, 1))  # the carry wrist (the weld wrist comes later)
+    shutil.copy(Path(arm.urdf_path).with_suffix(".srdf"), p.with_suffix(".srdf"))
     arm2 = load_robot(str(p))
     with pytest.raises(IkError, match="wrist joint limit"):
         ik_one(arm2, (0.6, 0.5), 0.0, "up")
@@ -182,10 +183,20 @@ def test_broken_and_incomplete_urdf_raise_robot_error(arm, tmp_path):
     with pytest.raises(RobotError, match="bad.urdf"):
         load_robot(str(bad))
     src = Path(arm.urdf_path).read_text()
-    p = tmp_path / "noelbow.urdf"
-    p.write_text(src.replace('name="carry_elbow"', 'name="carry_knee"'))
-    with pytest.raises(RobotError, match="carry_elbow"):
-        load_robot(str(p))
+    p = tmp_path / "prismatic_elbow.urdf"
+    p.write_text(
+        src.replace('name="carry_elbow" type="revolute"', 'name="carry_elbow" type="prismatic"')
+    )
+    with pytest.raises(
+        RobotError,
+        match="no SRDF beside it .prismatic_elbow.srdf. to define <group name='carry_arm'>",
+    ):
+        load_robot(str(p))  # the arm is a group of the SRDF, and there is none beside it
+    p2 = p.with_name("prismatic_elbow_2.urdf")  # a new path: a file is read once per process
+    shutil.copy(p, p2)
+    shutil.copy(Path(arm.urdf_path).with_suffix(".srdf"), p2.with_suffix(".srdf"))
+    with pytest.raises(RobotError, match="carry_elbow must be revolute"):
+        load_robot(str(p2))
 
 
 def test_loads_from_copy_elsewhere(arm, tmp_path):

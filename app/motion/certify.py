@@ -14,9 +14,8 @@ coal is asked only where it can matter: each primitive is covered by spheres, ea
 obstacle by its bounding box, and a pair whose sphere bound cannot beat the closest
 pair found so far at that sample is not evaluated (a sound bound: it never hides a
 closer pair). Every sample's minimum is exact; so is the motion's. Distances of convex
-pairs come from GJK run to a 1e-12 tolerance (python-fcl 0.7, with its tolerance fixed,
-gave cylinder pairs up to 0.1 mm too long: more than a safety check may round),
-penetrations from EPA. A mesh obstacle is a surface to coal: a part wholly inside it is found by a
+pairs come from GJK run to a 1e-12 tolerance (:mod:`app.motion.distance`, the request
+the SRDF generator shares), penetrations from EPA. A mesh obstacle is a surface to coal: a part wholly inside it is found by a
 point-in-mesh test of the part's centre.
 """
 
@@ -32,11 +31,12 @@ import numba
 import numpy as np
 
 from app.motion.collision import densify
+from app.motion.distance import GJK_TOLERANCE, REQUEST, primitive_shape, transform
 from app.motion.kinematics import CarryArm, fk, rail_for_plane
 from app.motion.robot import CollisionPrimitive
 from app.scene.shapes import Y_UNBOUNDED_M, PolygonShape, RectShape, Shape, convex_pieces
 
-CHECKER = f"coal {coal.__version__} (signed distance: GJK to 1e-12 m, EPA)"
+CHECKER = f"coal {coal.__version__} (signed distance: GJK to {GJK_TOLERANCE:g} m, EPA)"
 """What the certificate's numbers come from, as exports name it."""
 GJK_TOL_M = 1e-9
 """A margin counts as met within this much (GJK converges to 1e-12 m here; 1e-9 m also
@@ -153,7 +153,7 @@ class Certifier:
             for i, p in enumerate(parts)
         }
         self._static_tf = {  # posed once: only the moving parts change per query
-            i: coal.Transform3s(T[:3, :3], T[:3, 3]) for i, T in self._static_pose.items()
+            i: transform(T) for i, T in self._static_pose.items()
         }
         self.static_min = self._static_minimum(static)
         self._prepare_bounds()
@@ -190,10 +190,10 @@ class Certifier:
         """Signed distance and closest points of parts a and b, the moving ones posed at
         Ta / Tb (None: a static part, posed once)."""
         pa, pb = self.parts[a], self.parts[b]
-        tfa = self._static_tf[a] if Ta is None else coal.Transform3s(Ta[:3, :3], Ta[:3, 3])
-        tfb = self._static_tf[b] if Tb is None else coal.Transform3s(Tb[:3, :3], Tb[:3, 3])
+        tfa = self._static_tf[a] if Ta is None else transform(Ta)
+        tfb = self._static_tf[b] if Tb is None else transform(Tb)
         res = coal.DistanceResult()
-        d = float(coal.distance(pa.geom, tfa, pb.geom, tfb, _REQUEST, res))
+        d = float(coal.distance(pa.geom, tfa, pb.geom, tfb, REQUEST, res))
         pts = np.array([res.getNearestPoint1(), res.getNearestPoint2()], dtype=float)
         for mesh_part, other, T in ((pb, a, Ta), (pa, b, Tb)):
             if mesh_part.mesh is not None and d > 0.0:
@@ -318,37 +318,25 @@ def _bounds_kernel(T, sph, starts, counts, boxes, pa, pb, box_b):  # pragma: no 
     return lb
 
 
-def _request() -> coal.DistanceRequest:
-    req = coal.DistanceRequest()
-    req.enable_signed_distance = True
-    req.gjk_tolerance = 1e-12
-    req.gjk_max_iterations = 1000
-    return req
-
-
-_REQUEST = _request()
-
-
 def _aabb_gap(a: np.ndarray, b: np.ndarray) -> float:
     gap = np.maximum(np.maximum(a[0] - b[1], b[0] - a[1]), 0.0)
     return float(np.linalg.norm(gap))
 
 
 def _robot_part(link: str, prim: CollisionPrimitive, T_world_link: np.ndarray) -> _Part:
-    geom: coal.CollisionGeometry
+    geom = primitive_shape(prim)
     if prim.kind == "sphere":
-        geom, half = coal.Sphere(prim.size[0]), np.full(3, prim.size[0])
+        half = np.full(3, prim.size[0])
         spheres = np.array([[0.0, 0.0, 0.0, prim.size[0]]])
     elif prim.kind == "cylinder":
         r, length = prim.size
-        geom, half = coal.Cylinder(r, length), np.array([r, r, length / 2])
+        half = np.array([r, r, length / 2])
         n = max(1, math.ceil(length / (2 * r)))
         zs = (np.arange(n) + 0.5) / n * length - length / 2
         rad = math.sqrt(r * r + (length / (2 * n)) ** 2)
         spheres = np.array([[0.0, 0.0, z, rad] for z in zs])
     else:
-        sx, sy, sz = prim.size
-        geom, half = coal.Box(sx, sy, sz), np.array([sx, sy, sz]) / 2
+        half = np.array(prim.size) / 2
         k = int(np.argmax(prim.size))
         n = max(1, math.ceil(prim.size[k] / max(1e-9, 2 * min(prim.size))))
         sub = np.array(prim.size, dtype=float)

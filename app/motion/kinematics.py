@@ -1,9 +1,5 @@
-"""Carry-arm kinematics: FK and closed-form IK, everything read from the URDF.
-
-The carry arm is a prismatic rail joint (along world y) followed by three revolute
-joints (shoulder, elbow, wrist) whose axes are parallel to the rail, so the arm moves
-in the x-z plane at y = rail position. Link offsets, joint axes and limits are read
-from the URDF through yourdfpy; nothing here repeats a dimension of the robot.
+"""Arm kinematics: FK and closed-form IK of an arm (:class:`CarryArm`, read from the
+robot description by :mod:`app.motion.arm`), vectorized and compiled.
 
 Planar convention used internally: a pose in the working plane is (x, z, theta) with
 theta measured counter-clockwise from +x towards +z. A rotation ``Ry(beta)`` about
@@ -18,20 +14,15 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from app.errors import IkError, RobotError
-from app.motion.robot import RobotModel, load_robot_model
+from app.errors import IkError
 
-CARRY_JOINTS: tuple[str, str, str, str] = (
-    "carry_rail",
-    "carry_shoulder",
-    "carry_elbow",
-    "carry_wrist",
-)
-CUP_LINK = "carry_cup"
-WELD_JOINTS: tuple[str, str, str, str] = ("weld_rail", "weld_shoulder", "weld_elbow", "weld_wrist")
-# Where the weld arm waits while the carry arm works: far along the rail and folded up,
-# so it never enters the carry arm's working plane.
-WELD_PARK_Q: tuple[float, float, float, float] = (0.8, 1.4, -2.6, 1.0)
+# The arm description is read in app.motion.arm; its names stay importable from here,
+# where the planner, the collision model and the UI have always found them.
+from app.motion.arm import CarryArm
+from app.motion.arm import arm_of as arm_of
+from app.motion.arm import carry_arm as carry_arm
+from app.motion.arm import load_robot as load_robot
+from app.motion.arm import planar_pose as planar_pose
 
 BRANCHES: tuple[str, str] = ("up", "down")
 """Elbow branches: "up" = elbow above the shoulder-wrist line, "down" = below it."""
@@ -52,68 +43,6 @@ IK_REASONS: tuple[str, ...] = (
 )
 """Human-readable text for each IK reason code (index = code)."""
 
-_AXIS_TOL = 1e-9
-
-
-@dataclass(frozen=True, eq=False)
-class CarryArm:
-    """The carry arm as read from one URDF file. All lengths in metres, angles in rad."""
-
-    model: RobotModel
-    """The whole robot description this arm was read from (collision geometry, SRDF)."""
-    urdf_path: str
-    """The URDF this was read from (absolute path)."""
-    joint_names: tuple[str, ...]
-    """(4,) rail, shoulder, elbow, wrist, in chain order."""
-    link_names: tuple[str, ...]
-    """(5,) child links of the 4 joints, then the cup tool frame."""
-    lower: np.ndarray
-    """(4,) lower position limits (m for the rail, rad for the others)."""
-    upper: np.ndarray
-    """(4,) upper position limits."""
-    velocity: np.ndarray
-    """(4,) velocity limits (m/s, rad/s)."""
-    effort: np.ndarray
-    """(4,) effort limits (N, N m)."""
-    T_base_rail0: np.ndarray
-    """(4, 4) rail joint frame in the base (= world) frame at zero rail travel."""
-    rail_axis: np.ndarray
-    """(3,) unit rail axis in the rail joint frame."""
-    T_joint_origins: np.ndarray
-    """(4, 4, 4) origin transform of shoulder, elbow, wrist, cup joint (parent -> child)."""
-    rot_axes: np.ndarray
-    """(3, 3) unit axes of shoulder, elbow, wrist in their joint frames."""
-    axis_sign: np.ndarray
-    """(3,) +1 if a revolute joint turns its link counter-clockwise in the x-z plane."""
-    origin_xz_m: np.ndarray
-    """(4, 2) planar translation of the shoulder, elbow, wrist, cup joint origins."""
-    origin_theta_rad: np.ndarray
-    """(4,) planar rotation of those joint origins."""
-    plane_y_offset_m: float
-    """World y of the working plane at zero rail travel."""
-    rail_sign: float
-    """World-y direction of positive rail travel (+1 or -1)."""
-    shoulder_xz_m: np.ndarray
-    """(2,) shoulder axis position in the world x-z plane (does not move with the rail)."""
-    upper_arm_m: float
-    """Shoulder-to-elbow distance."""
-    forearm_m: float
-    """Elbow-to-wrist distance."""
-    cup_offset_xz_m: np.ndarray
-    """(2,) wrist-axis-to-cup-face vector in the world plane when the cup is level."""
-    theta_wrist_level_rad: float
-    """Planar angle of the wrist link frame at which the cup faces straight down."""
-    urdf_joint_order: tuple[str, ...]
-    """Actuated joint names in yourdfpy's order (for full-robot configurations)."""
-
-    def full_cfg(self, q_carry: np.ndarray) -> np.ndarray:
-        """(len(urdf_joint_order),) whole-robot configuration: carry joints from
-        ``q_carry`` (4,), the weld arm parked, any other joint at 0."""
-        q_carry = np.asarray(q_carry, dtype=float).reshape(4)
-        values = dict(zip(self.joint_names, q_carry, strict=True))
-        values.update(zip(WELD_JOINTS, WELD_PARK_Q, strict=True))
-        return np.array([values.get(n, 0.0) for n in self.urdf_joint_order])
-
 
 @dataclass(frozen=True)
 class IkSolution:
@@ -130,148 +59,6 @@ class IkSolution:
     """(2, *S) bool: reachable and inside every joint limit."""
     reason: np.ndarray
     """(2, *S) int8 reason code, index into IK_REASONS (0 = ok)."""
-
-
-def planar_pose(T: np.ndarray) -> tuple[float, float, float]:
-    """(x, z, theta) of a transform that rotates only about y (theta counter-clockwise
-    from +x towards +z): Ry(beta) = [[c, 0, s], [0, 1, 0], [-s, 0, c]] is a planar
-    rotation by -beta."""
-    return float(T[0, 3]), float(T[2, 3]), -math.atan2(T[0, 2], T[0, 0])
-
-
-def _planar(T: np.ndarray, where: str, path: str) -> tuple[np.ndarray, float]:
-    """:func:`planar_pose` of a URDF transform, refusing one that leaves the x-z plane."""
-    if abs(T[1, 1] - 1.0) > 1e-9:
-        raise RobotError(f"{path}: {where} rotates out of the x-z plane (only y rotations allowed)")
-    x, z, theta = planar_pose(T)
-    return np.array([x, z]), theta
-
-
-def load_robot(urdf_path: str | None = None) -> CarryArm:
-    """Read the carry arm from a URDF (None = the built-in one).
-
-    Raises RobotError (one line naming the file) if the file is missing or broken or the
-    carry-arm chain is not a rail along y followed by three revolute joints about y.
-    """
-    return carry_arm(load_robot_model(urdf_path))
-
-
-def carry_arm(model: RobotModel) -> CarryArm:
-    """The carry arm of a robot description (see :func:`load_robot`)."""
-    path = model.urdf_path
-    chain = _carry_chain(model.joints, path)
-    rail, *revs, _ = chain
-    lower, upper, vel, eff = _limits(chain[:4], path)
-
-    # Rail joint frame in the base frame: the base-to-parent transform times the origin.
-    T_base_parent = model.link_poses()[rail.parent]
-    T_rail0 = T_base_parent @ rail.origin
-    rail_axis = np.asarray(rail.axis, dtype=float)
-    rail_axis = rail_axis / np.linalg.norm(rail_axis)
-    rail_world = T_rail0[:3, :3] @ rail_axis
-    if abs(abs(rail_world[1]) - 1.0) > _AXIS_TOL:
-        raise RobotError(f"{path}: carry_rail axis is not along world y")
-
-    T_origins = np.stack([j.origin for j in chain[1:]])
-    axes = np.stack([np.asarray(j.axis, dtype=float) / np.linalg.norm(j.axis) for j in revs])
-    signs = []
-    for j, a in zip(revs, axes, strict=True):
-        if abs(abs(a[1]) - 1.0) > _AXIS_TOL:
-            raise RobotError(f"{path}: {j.name} axis is not parallel to the rail (y)")
-        # Rotation by q about (0, a_y, 0) is Ry(a_y q), a planar rotation by -a_y q.
-        signs.append(-float(np.sign(a[1])))
-
-    xz0, th0 = _planar(T_rail0, "carry_rail origin", path)
-    origin_xz, origin_th = [], []
-    for j, T in zip(chain[1:4], T_origins[:3], strict=True):
-        xz, th = _planar(T, f"{j.name} origin", path)
-        origin_xz.append(xz)
-        origin_th.append(th)
-    # The cup frame may be flipped (it faces down); only its offset is planar.
-    origin_xz.append(T_origins[3][[0, 2], 3])
-    origin_th.append(0.0)
-    origin_xz_a = np.array(origin_xz)
-    origin_th_a = np.array(origin_th)
-    # The rail frame's own planar pose is folded into the shoulder origin.
-    shoulder_xz = xz0 + _rot(th0) @ origin_xz_a[0]
-    y_offset = float(T_rail0[1, 3] + sum(T[1, 3] for T in T_origins))
-
-    # Cup frame orientation relative to the wrist frame decides which wrist angle is
-    # "level": the cup's approach axis (its +z) must point along world -z.
-    v = T_origins[3][:3, 2]
-    if abs(v[1]) > 1e-9:
-        raise RobotError(f"{path}: carry_cup z axis is not in the x-z plane")
-    theta_level = -math.pi / 2 - math.atan2(v[2], v[0])
-    cup_offset = _rot(theta_level) @ origin_xz_a[3]
-
-    return CarryArm(
-        model=model,
-        urdf_path=path,
-        joint_names=CARRY_JOINTS,
-        link_names=(*(j.child for j in (rail, *revs)), CUP_LINK),
-        lower=np.array(lower),
-        upper=np.array(upper),
-        velocity=np.array(vel),
-        effort=np.array(eff),
-        T_base_rail0=T_rail0,
-        rail_axis=rail_axis,
-        T_joint_origins=T_origins,
-        rot_axes=axes,
-        axis_sign=np.array(signs),
-        origin_xz_m=origin_xz_a,
-        origin_theta_rad=origin_th_a + np.array([th0, 0.0, 0.0, 0.0]),
-        plane_y_offset_m=y_offset,
-        rail_sign=float(np.sign(rail_world[1])),
-        shoulder_xz_m=shoulder_xz,
-        upper_arm_m=float(np.linalg.norm(origin_xz_a[1])),
-        forearm_m=float(np.linalg.norm(origin_xz_a[2])),
-        cup_offset_xz_m=cup_offset,
-        theta_wrist_level_rad=theta_level,
-        urdf_joint_order=model.actuated_joint_names,
-    )
-
-
-def _carry_chain(joints: dict, path: str) -> list:
-    """The carry arm's joints rail, shoulder, elbow, wrist, cup, checked for their types
-    and for following each other; raises RobotError naming what is wrong."""
-    missing = [n for n in (*CARRY_JOINTS, "carry_cup_joint") if n not in joints]
-    if missing:
-        raise RobotError(f"{path}: missing joint(s) {', '.join(missing)}")
-    rail, *revs = (joints[n] for n in CARRY_JOINTS)
-    cup_joint = joints["carry_cup_joint"]
-    if rail.type != "prismatic":
-        raise RobotError(f"{path}: carry_rail must be prismatic, is {rail.type}")
-    for j in revs:
-        if j.type not in ("revolute", "continuous"):
-            raise RobotError(f"{path}: {j.name} must be revolute, is {j.type}")
-    chain = [rail, *revs, cup_joint]
-    for parent, child in zip(chain[:-1], chain[1:], strict=True):
-        if child.parent != parent.child:
-            raise RobotError(f"{path}: {child.name} does not follow {parent.name} in the chain")
-    if cup_joint.child != CUP_LINK or cup_joint.type != "fixed":
-        raise RobotError(f"{path}: carry_cup_joint must be fixed with child link {CUP_LINK}")
-    return chain
-
-
-def _limits(joints: list, path: str) -> tuple[list[float], list[float], list[float], list[float]]:
-    """(lower, upper, velocity, effort) of each joint; raises RobotError if one lacks them."""
-    lower, upper, vel, eff = [], [], [], []
-    for j in joints:
-        lim = j.limit
-        if lim is None or lim.lower is None or lim.upper is None or not lim.velocity:
-            raise RobotError(f"{path}: {j.name} lacks position/velocity limits")
-        if not lim.lower < lim.upper:
-            raise RobotError(f"{path}: {j.name} has lower limit >= upper limit")
-        lower.append(float(lim.lower))
-        upper.append(float(lim.upper))
-        vel.append(float(lim.velocity))
-        eff.append(float(lim.effort or 0.0))
-    return lower, upper, vel, eff
-
-
-def _rot(theta: float) -> np.ndarray:
-    c, s = math.cos(theta), math.sin(theta)
-    return np.array([[c, -s], [s, c]])
 
 
 def _axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:

@@ -1,9 +1,14 @@
-"""The robot description: the URDF read once, shared by everything that computes.
+"""The robot description: the URDF and its SRDF read once, shared by everything that computes.
 
 :func:`load_robot_model` parses a URDF (and, beside it, the SRDF of the same stem) into
 a :class:`RobotModel`: its joints (type, parent, child, origin, axis, limits), every
-link's collision primitives with their poses, and the link pairs the SRDF disables;
-:meth:`RobotModel.link_poses` is the forward kinematics of the whole tree. The carry
+link's collision primitives with their poses, the link pairs the SRDF disables, and the
+robot's identity as MoveIt keeps it in the SRDF: the planning groups (``<group>`` with
+a ``<chain>`` or a list of ``<joint>`` elements; the tool link is the chain's tip, or an
+``<end_effector>``'s parent link) and their named poses (``<group_state>``, e.g. where
+an arm parks while the other works). :meth:`RobotModel.link_poses` is the forward
+kinematics of the whole tree. No module outside the robot description names a joint
+or a link. The carry
 arm's kinematics (:mod:`app.motion.kinematics`), the in-plane collision model
 (:mod:`app.motion.collision`) and the 3-D certificate (:mod:`app.motion.certify`) all start from
 this one object, so no module repeats a dimension of the robot.
@@ -27,6 +32,7 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 
 from app.errors import RobotError
+from app.motion.srdf import GroupState, JointLink, PlanningGroup, read_srdf
 
 if TYPE_CHECKING:
     import yourdfpy
@@ -107,6 +113,36 @@ class RobotModel:
     disabled_pairs: dict[frozenset[str], str]
     """{link a, link b} -> the SRDF's reason ("Adjacent", "Never", ...) for every pair
     whose collisions the SRDF disables."""
+    groups: dict[str, PlanningGroup]
+    """The SRDF's planning groups by name, in file order (empty without an SRDF)."""
+    group_states: tuple[GroupState, ...]
+    """The SRDF's named poses, in file order."""
+    visual_meshes: dict[str, tuple[str, ...]]
+    """Link name -> the mesh file names its ``<visual>`` elements draw, as written (a
+    path relative to the URDF's folder), for links that draw any."""
+
+    def group(self, name: str) -> PlanningGroup:
+        """The planning group ``name``; raises RobotError naming the groups there are."""
+        if self.srdf_path is None:
+            srdf = Path(self.urdf_path).with_suffix(".srdf").name
+            raise RobotError(
+                f"{self.urdf_path}: no SRDF beside it ({srdf}) to define <group name={name!r}>"
+            )
+        if name not in self.groups:
+            have = ", ".join(self.groups) or "none"
+            raise RobotError(f"{self.srdf_path}: no <group name={name!r}> (groups: {have})")
+        return self.groups[name]
+
+    def group_state(self, group: str, name: str) -> dict[str, float]:
+        """Joint -> value of the named pose ``name`` of ``group``; raises RobotError
+        naming the states the group has."""
+        for st in self.group_states:
+            if st.group == group and st.name == name:
+                return dict(st.values)
+        have = ", ".join(st.name for st in self.group_states if st.group == group) or "none"
+        raise RobotError(
+            f"{self.srdf_path}: no <group_state name={name!r} group={group!r}> (its states: {have})"
+        )
 
     @property
     def actuated_joint_names(self) -> tuple[str, ...]:
@@ -119,6 +155,35 @@ class RobotModel:
         ``cfg`` in the order of :attr:`actuated_joint_names` (None: all zero)."""
         values = np.zeros(len(self.actuated_joint_names)) if cfg is None else cfg
         return _link_poses(self, tuple(float(v) for v in values))
+
+    def link_poses_many(self, cfgs: np.ndarray) -> dict[str, np.ndarray]:
+        """:meth:`link_poses` of many configurations at once: cfgs (n, dof) in the order
+        of :attr:`actuated_joint_names` -> {link: (n, 4, 4)} (the same products)."""
+        cfgs = np.atleast_2d(np.asarray(cfgs, dtype=float))
+        index = {name: k for k, name in enumerate(self.actuated_joint_names)}
+        by_parent: dict[str, list[Joint]] = {}
+        for j in self.joints.values():
+            by_parent.setdefault(j.parent, []).append(j)
+        poses = {self.root: np.broadcast_to(np.eye(4), (len(cfgs), 4, 4))}
+        stack = [self.root]
+        while stack:
+            link = stack.pop()
+            for j in by_parent.get(link, ()):
+                q = cfgs[:, index[j.name]] if j.name in index else np.zeros(len(cfgs))
+                poses[j.child] = poses[link] @ j.origin @ _motions(j, q)
+                stack.append(j.child)
+        return poses
+
+    def moving_joints(self, link: str) -> tuple[str, ...]:
+        """The actuated joints between the root and ``link``, root first."""
+        parent = {j.child: j for j in self.joints.values()}
+        out = []
+        while link in parent:
+            j = parent[link]
+            if j.type != "fixed" and not j.mimic:
+                out.append(j.name)
+            link = j.parent
+        return tuple(reversed(out))
 
     def collision_checked(self, a: str, b: str) -> bool:
         """True if collisions between links ``a`` and ``b`` must be checked."""
@@ -196,12 +261,33 @@ def _load(path: str) -> RobotModel:
     if len(roots) != 1 or len(children) != len(joints):
         raise RobotError(f"{path}: cannot parse URDF (the links do not form one tree)")
     collision = {el.get("name", ""): _primitives(el, path) for el in root.findall("link")}
+    visuals = {
+        str(el.get("name")): tuple(
+            str(m.get("filename")) for m in el.iterfind("visual/geometry/mesh") if m.get("filename")
+        )
+        for el in root.findall("link")
+    }
     srdf = Path(path).with_suffix(".srdf")
     srdf_path = str(srdf) if srdf.is_file() else None
-    disabled = _read_srdf(srdf_path, set(links)) if srdf_path else {}
+    disabled: dict[frozenset[str], str] = {}
+    groups: dict[str, PlanningGroup] = {}
+    states: tuple[GroupState, ...] = ()
+    if srdf_path is not None:
+        ends = {j.name: JointLink(j.parent, j.child, *_range(j)) for j in joints.values()}
+        srdf_doc = read_srdf(srdf_path, set(links), ends)
+        disabled, groups, states = srdf_doc.disabled_pairs, srdf_doc.groups, srdf_doc.group_states
     return RobotModel(
-        path, str(root.get("name", "")), joints, links, roots[0], collision, srdf_path, disabled
-    )
+        path, str(root.get("name", "")), joints, links, roots[0], collision, srdf_path, disabled,
+        groups, states, {k: v for k, v in visuals.items() if v},
+    )  # fmt: skip
+
+
+def _range(j: Joint) -> tuple[float, float]:
+    """(lower, upper) position limits of a joint, infinite where it has none."""
+    lim = j.limit
+    lo = lim.lower if lim is not None and lim.lower is not None else -math.inf
+    hi = lim.upper if lim is not None and lim.upper is not None else math.inf
+    return lo, hi
 
 
 def _floats(text: str | None, n: int, default: tuple[float, ...], where: str) -> np.ndarray:
@@ -251,6 +337,21 @@ def _axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
             [z * x * C - y * s, z * y * C + x * s, c + z * z * C],
         ]
     )
+
+
+def _motions(joint: Joint, q: np.ndarray) -> np.ndarray:
+    """(n, 4, 4) :meth:`Joint.motion` at each value of q (n,)."""
+    T = np.broadcast_to(np.eye(4), (len(q), 4, 4)).copy()
+    if joint.type in ("revolute", "continuous"):
+        x, y, z = joint.axis
+        c, s = np.cos(q), np.sin(q)
+        C = 1.0 - c
+        T[:, 0, 0], T[:, 0, 1], T[:, 0, 2] = c + x * x * C, x * y * C - z * s, x * z * C + y * s
+        T[:, 1, 0], T[:, 1, 1], T[:, 1, 2] = y * x * C + z * s, c + y * y * C, y * z * C - x * s
+        T[:, 2, 0], T[:, 2, 1], T[:, 2, 2] = z * x * C - y * s, z * y * C + x * s, c + z * z * C
+    elif joint.type == "prismatic":
+        T[:, :3, 3] = joint.axis[None, :] * q[:, None]
+    return T
 
 
 def _joint(el: ET.Element, path: str) -> Joint:
@@ -329,19 +430,3 @@ def _primitives(link: ET.Element, path: str) -> tuple[CollisionPrimitive, ...]:
             continue  # meshes are drawn, not checked: see the README's safety model
         out.append(CollisionPrimitive(lname, name, kind, size, T))  # type: ignore[arg-type]
     return tuple(out)
-
-
-def _read_srdf(path: str, links: set[str]) -> dict[frozenset[str], str]:
-    try:
-        root = ET.parse(path).getroot()
-    except (OSError, ET.ParseError) as exc:
-        raise RobotError(f"{path}: cannot parse SRDF ({exc})") from exc
-    out: dict[frozenset[str], str] = {}
-    for el in root.iter("disable_collisions"):
-        a, b = el.get("link1"), el.get("link2")
-        for name in (a, b):
-            if name not in links:
-                raise RobotError(f"{path}: disable_collisions names unknown link {name!r}")
-        assert a is not None and b is not None
-        out[frozenset((a, b))] = el.get("reason", "")
-    return out
