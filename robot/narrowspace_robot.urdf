@@ -6,7 +6,7 @@
      seen with x to the right and z up). The carry arm ends in a suction cup; its tool
      frame carry_cup sits at the cup face with +z pointing down (approach direction).
      Dimensions are chosen so that the carry arm can thread the product box's gap
-     under the ceiling on the elbow-up branch; see app/kinematics.py for how they are read.
+     under the ceiling on the elbow-up branch; see app/motion/arm.py for how they are read.
 
      Side by side, as real folding arms are built: each forearm lies beside its upper
      arm, not in line with it. The elbow joint origin carries y = +d and the wrist joint

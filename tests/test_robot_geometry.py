@@ -12,10 +12,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
+import yourdfpy
 from app.robot import make_meshes, make_srdf
+from app.robot import self_collision as sc
+from app.robot.side_by_side import side_by_side
 from shapely.geometry import Point, Polygon
 
-from app.motion.kinematics import WELD_PARK_Q, fk, load_robot
+from app.motion.kinematics import fk, load_robot
+from app.motion.robot import CollisionPrimitive, default_urdf_path, load_robot_model
 
 CARRY_MOVING = (
     "carry_carriage",
@@ -32,19 +36,27 @@ FRESH_N = 2_000
 
 @pytest.fixture(scope="module")
 def model():
-    return make_srdf.load_model(make_srdf.URDF)
+    return sc.load_shapes()
+
+
+@pytest.fixture(scope="module")
+def urdf():
+    """The same URDF read by yourdfpy: the geometry rules below are checked on another
+    reader's view of the file than the generators'."""
+    return yourdfpy.URDF.load(default_urdf_path(), load_meshes=False)
 
 
 @pytest.fixture(scope="module")
 def disabled():
-    return make_srdf.read_disabled(make_srdf.SRDF)
+    """{(link1, link2) sorted: reason} of the SRDF's disable_collisions entries."""
+    return {sc.key(*sorted(p)): reason for p, reason in load_robot_model().disabled_pairs.items()}
 
 
 @pytest.fixture(scope="module")
 def fresh_poses(model):
     """(n, L, 4, 4) link poses of a fresh random sample."""
-    q = make_srdf.sample_configurations(model, FRESH_N, FRESH_SEED)
-    return make_srdf.link_poses(model, q)
+    q = sc.sample_configurations(model, FRESH_N, FRESH_SEED)
+    return sc.link_poses(model, q)
 
 
 @pytest.fixture(scope="module")
@@ -52,24 +64,25 @@ def fresh(model, fresh_poses):
     """Signed distance of every non-adjacent link pair on the fresh sample:
     (pairs, (n, P)). Adjacent pairs are left out: they overlap by design at their
     joint (see the elbow test for what else they may not do)."""
-    adjacent = make_srdf.adjacent_pairs(model)
-    pairs = [p for p in make_srdf.all_pairs(model) if p not in adjacent]
-    return pairs, make_srdf.pair_distances(model, fresh_poses, pairs)
+    adjacent = sc.adjacent_pairs(model)
+    pairs = [p for p in sc.all_pairs(model) if p not in adjacent]
+    return pairs, sc.pair_distances(model, fresh_poses, pairs, make_srdf.THRESHOLD_M)
 
 
-def _collisions(model):
+def _collisions(model, urdf):
     for link, prims in model.prims.items():
-        for p, col in zip(prims, model.urdf.link_map[link].collisions, strict=True):
+        for p, col in zip(prims, urdf.link_map[link].collisions, strict=True):
+            assert p.name == col.name, (link, p.name)
             yield link, p, col
 
 
 # ---------------------------------------------------------------- primitive rules
 
 
-def test_every_link_with_a_drawing_has_collision_primitives_only(model):
+def test_every_link_with_a_drawing_has_collision_primitives_only(urdf):
     """URDF box, cylinder or sphere only (no collision meshes), and every drawn link
     has collision geometry."""
-    for name, link in model.urdf.link_map.items():
+    for name, link in urdf.link_map.items():
         if link.visuals:
             assert link.collisions, name
         for col in link.collisions:
@@ -78,10 +91,10 @@ def test_every_link_with_a_drawing_has_collision_primitives_only(model):
             assert sum(x is not None for x in (g.box, g.cylinder, g.sphere)) == 1, (name, col.name)
 
 
-def test_primitives_turn_about_y_only(model):
+def test_primitives_turn_about_y_only(model, urdf):
     """Each origin rotates about the link's y axis only (a cylinder may instead lie
     along y); any y offset is allowed (the housings span two planes)."""
-    for link, _p, col in _collisions(model):
+    for link, _p, col in _collisions(model, urdf):
         T = col.origin if col.origin is not None else np.eye(4)
         R = T[:3, :3]
         about_y = abs(R[1, 1] - 1.0) < 1e-12
@@ -89,15 +102,15 @@ def test_primitives_turn_about_y_only(model):
         assert about_y or along_y, (link, col.name, R)
 
 
-def test_primitives_stay_symmetric_about_a_plane_y_const_in_every_configuration(model):
+def test_primitives_stay_symmetric_about_a_plane_y_const_in_every_configuration(model, urdf):
     """In the world frame, at random configurations: a cylinder's axis is along or
     across world y, a box has an edge along world y. So each primitive is symmetric
     about a plane y = const of its own, and its section by that plane is its shadow
     on the x-z plane (what the distance test below builds on)."""
-    q = make_srdf.sample_configurations(model, 50, 3)
-    poses = make_srdf.link_poses(model, q)
+    q = sc.sample_configurations(model, 50, 3)
+    poses = sc.link_poses(model, q)
     y = np.array([0.0, 1.0, 0.0])
-    for link, p, col in _collisions(model):
+    for link, p, col in _collisions(model, urdf):
         R = (poses[:, model.links.index(link)] @ p.T_link_prim)[:, :3, :3]
         if col.geometry.cylinder is not None:
             c = np.abs(R[:, :, 2] @ y)
@@ -109,27 +122,27 @@ def test_primitives_stay_symmetric_about_a_plane_y_const_in_every_configuration(
 def _y_span(model, poses, link, name):
     """(n,) lowest and highest world y of one primitive."""
     p = next(p for p in model.prims[link] if p.name == name)
-    return make_srdf._y_extent(p, poses[:, model.links.index(link)] @ p.T_link_prim)
+    return sc.y_extent(p, poses[:, model.links.index(link)] @ p.T_link_prim)
 
 
 @pytest.mark.parametrize(
     ("arm", "tool", "root"),
     [("carry", "carry_cup", "tool_shaft"), ("weld", "weld_tip", "gun_body")],
 )
-def test_side_by_side_layout(model, arm, tool, root):
+def test_side_by_side_layout(model, urdf, arm, tool, root):
     """The upper arm, the wrist link and the tool lie in the plane of the rail
     position, the forearm in the plane d beside it (elbow origin y = d, wrist origin
     y = -d, no other joint offsets y), and the elbow housing and the wrist hub each
     span from the far side of one plane's member to the far side of the other's (the
     hub: from the tool's root, which starts inside it, to the forearm)."""
-    jm = model.urdf.joint_map
+    jm = urdf.joint_map
     d = jm[f"{arm}_elbow"].origin[1, 3]
     assert d > 0 and jm[f"{arm}_wrist"].origin[1, 3] == -d
     for j in jm.values():
         if j.name.startswith(arm) and j.name not in (f"{arm}_elbow", f"{arm}_wrist"):
             assert j.origin is None or j.origin[1, 3] == 0.0, j.name
-    q = make_srdf.sample_configurations(model, 50, 4)
-    poses = make_srdf.link_poses(model, q)
+    q = sc.sample_configurations(model, 50, 4)
+    poses = sc.link_poses(model, q)
     plane = q[:, model.joint_names.index(f"{arm}_rail")]
     centre = {
         (link, p.name): (poses[:, model.links.index(link)] @ p.T_link_prim)[:, 1, 3] - plane
@@ -163,8 +176,8 @@ def test_each_forearm_clears_what_shares_the_upper_arms_plane_by_the_threshold(m
     """Along y, whatever the joints do: the forearm tube clears its upper arm's tube
     (the joint's elbow housing aside) and its tool by at least make_srdf's threshold,
     so nothing of one plane reaches into the other but the housings."""
-    q = make_srdf.sample_configurations(model, 50, 6)
-    beside = {b.pair: b for b in make_srdf.side_by_side(model, q)}
+    q = sc.sample_configurations(model, 50, 6)
+    beside = {b.pair: b for b in side_by_side(model, q, make_srdf.THRESHOLD_M)}
     assert set(beside) == {
         ("carry_cup", "carry_forearm"),
         ("carry_forearm", "carry_upper_arm"),
@@ -177,12 +190,10 @@ def test_each_forearm_clears_what_shares_the_upper_arms_plane_by_the_threshold(m
     assert beside[("carry_cup", "carry_forearm")].housings == ()
 
 
-def test_nothing_reaches_below_the_cup_face(model):
+def test_nothing_reaches_below_the_cup_face(model, urdf):
     """In the cup frame (+z points down, out of the face) no primitive has a point with
     z > 0: the face is the cup's lowest point."""
-    for p, col in zip(
-        model.prims["carry_cup"], model.urdf.link_map["carry_cup"].collisions, strict=True
-    ):
+    for p, col in zip(model.prims["carry_cup"], urdf.link_map["carry_cup"].collisions, strict=True):
         T, g = p.T_link_prim, col.geometry
         if g.sphere is not None:
             low = T[2, 3] + g.sphere.radius
@@ -207,13 +218,13 @@ def _inside(p_prim: np.ndarray, col) -> np.ndarray:
     return np.all(np.abs(p_prim) <= np.asarray(g.box.size) / 2 + INSIDE_TOL_M, axis=1)
 
 
-def test_every_visual_component_lies_inside_one_collision_primitive(model):
+def test_every_visual_component_lies_inside_one_collision_primitive(urdf):
     """Each connected piece of each visual mesh (as loaded from its file, vertices
     merged) has all its vertices inside a single collision primitive of its own link,
     in the link frame: a convex primitive then holds the whole piece."""
-    folder = Path(make_srdf.URDF).parent
+    folder = Path(default_urdf_path()).parent
     n_visuals = 0
-    for name, link in model.urdf.link_map.items():
+    for name, link in urdf.link_map.items():
         for vis in link.visuals:
             mesh = trimesh.load(folder / vis.geometry.mesh.filename, force="mesh")
             assert isinstance(mesh, trimesh.Trimesh)
@@ -236,9 +247,10 @@ def test_every_visual_component_lies_inside_one_collision_primitive(model):
 
 def test_meshes_on_disk_are_what_make_meshes_draws_from_the_urdf():
     """The committed meshes match the URDF's current primitives (rerun make_meshes)."""
-    root = ET.parse(make_meshes.URDF).getroot()
-    for stem, want in make_meshes.build_meshes(root).items():
-        got = trimesh.load(make_meshes.OUT / f"{stem}.stl", force="mesh")
+    model = load_robot_model()
+    out = Path(default_urdf_path()).parent / "meshes"
+    for stem, want in make_meshes.build_meshes(model).items():
+        got = trimesh.load(out / f"{stem}.stl", force="mesh")
         assert isinstance(got, trimesh.Trimesh)
         lo, hi = np.sort(got.vertices, axis=0), np.sort(want.vertices, axis=0)
         assert got.bounds == pytest.approx(want.bounds, abs=1e-6), stem
@@ -276,7 +288,7 @@ def _is_y_prism(T: np.ndarray, col) -> bool:
     return g.box is not None or (g.cylinder is not None and abs(abs(T[1, 2]) - 1) < 1e-9)
 
 
-def test_3d_distances_follow_from_the_primitives_sections(model):
+def test_3d_distances_follow_from_the_primitives_sections(model, urdf):
     """Between any two primitives of the carry arm and the base, coal's 3-D distance is
     the distance of their sections where they share a plane (overlap included); where
     their planes differ it is at least both the sections' distance and the gap along
@@ -286,21 +298,21 @@ def test_3d_distances_follow_from_the_primitives_sections(model):
     The tolerance is the polygonal circles': a 1024-gon lies up to 0.33 micrometres
     inside the collar's circle (r 70 mm)."""
     links = ("base_link", *CARRY_MOVING)
-    q = make_srdf.sample_configurations(model, 30, 5)
-    poses = make_srdf.link_poses(model, q)
+    q = sc.sample_configurations(model, 30, 5)
+    poses = sc.link_poses(model, q)
     n_shared = n_apart = 0
     for la, lb in itertools.combinations(links, 2):
-        cols = [dict(_collisions_of(model, link)) for link in (la, lb)]
+        cols = [dict(_collisions_of(model, urdf, link)) for link in (la, lb)]
         for pa, pb in itertools.product(model.prims[la], model.prims[lb]):
             ca, cb = cols[0][pa.name], cols[1][pb.name]
             for i in range(len(q)):
                 Ta = poses[i, model.links.index(la)] @ pa.T_link_prim
                 Tb = poses[i, model.links.index(lb)] @ pb.T_link_prim
-                d3 = make_srdf.signed_distance(pa, Ta, pb, Tb)
+                d3 = sc.prim_distance(pa, Ta, pb, Tb)
                 sa, sb = _section(Ta, ca), _section(Tb, cb)
                 d2 = 0.0 if sa.intersects(sb) else sa.distance(sb)
                 (lo_a, hi_a), (lo_b, hi_b) = (
-                    make_srdf._y_extent(pa, Ta[None]), make_srdf._y_extent(pb, Tb[None])
+                    sc.y_extent(pa, Ta[None]), sc.y_extent(pb, Tb[None])
                 )  # fmt: skip
                 gap = float(max(lo_a[0] - hi_b[0], lo_b[0] - hi_a[0]))
                 where = (la, pa.name, lb, pb.name, i)
@@ -326,18 +338,18 @@ def test_3d_distances_follow_from_the_primitives_sections(model):
     assert n_shared > 300 and n_apart > 300
 
 
-def _collisions_of(model, link):
-    for p, col in zip(model.prims[link], model.urdf.link_map[link].collisions, strict=True):
+def _collisions_of(model, urdf, link):
+    for p, col in zip(model.prims[link], urdf.link_map[link].collisions, strict=True):
         yield p.name, col
 
 
 # ---------------------------------------------------------------- the SRDF
 
 
-def test_srdf_parses_and_names_only_links_of_the_urdf(model):
-    root = ET.parse(make_srdf.SRDF).getroot()
-    assert root.tag == "robot" and root.get("name") == model.urdf.robot.name
-    links = set(model.urdf.link_map)
+def test_srdf_parses_and_names_only_links_of_the_urdf(urdf):
+    root = ET.parse(Path(default_urdf_path()).with_suffix(".srdf")).getroot()
+    assert root.tag == "robot" and root.get("name") == urdf.robot.name
+    links = set(urdf.link_map)
     for e in root.iter("disable_collisions"):
         assert {e.get("link1"), e.get("link2")} <= links, e.attrib
         assert e.get("link1") != e.get("link2")
@@ -346,12 +358,12 @@ def test_srdf_parses_and_names_only_links_of_the_urdf(model):
         assert {chain.get("base_link"), chain.get("tip_link")} <= links
 
 
-def test_srdf_disables_exactly_the_adjacent_pairs_as_adjacent(model, disabled):
-    adjacent = make_srdf.adjacent_pairs(model)
+def test_srdf_disables_exactly_the_adjacent_pairs_as_adjacent(model, urdf, disabled):
+    adjacent = sc.adjacent_pairs(model)
     assert len(adjacent) == 10
     assert {p for p, r in disabled.items() if r == "Adjacent"} == adjacent
-    for joint in model.urdf.joint_map.values():
-        assert make_srdf._key(joint.parent, joint.child) in disabled, joint.name
+    for joint in urdf.joint_map.values():
+        assert sc.key(joint.parent, joint.child) in disabled, joint.name
 
 
 def test_srdf_never_pairs_stay_clear_of_the_threshold_on_a_fresh_sample(fresh, disabled):
@@ -420,17 +432,17 @@ def test_upper_arm_and_forearm_meet_only_in_the_elbow_housing(model, fresh_poses
         def dist(name, upper=upper, prims=prims, tube_f=tube_f, T_f=T_f):
             p = prims[name]
             T = fresh_poses[:, model.links.index(upper)] @ p.T_link_prim
-            return make_srdf._prim_distances(p, T, tube_f, T_f, np.inf)
+            return sc.prim_distances(p, T, tube_f, T_f, np.inf)
 
         assert dist("tube").min() >= make_srdf.THRESHOLD_M - 1e-9, arm
         assert dist("elbow_housing").max() < 0.0, arm
 
 
-def test_wrist_links_are_only_a_hub_about_the_wrist_axis(model):
+def test_wrist_links_are_only_a_hub_about_the_wrist_axis(model, urdf):
     """The wrist links, adjacent to the forearms, hold nothing but a hub about the
     wrist axis, so skipping them hides no wrist angle."""
     for link in ("carry_wrist_link", "weld_wrist_link"):
-        for p, col in zip(model.prims[link], model.urdf.link_map[link].collisions, strict=True):
+        for p, col in zip(model.prims[link], urdf.link_map[link].collisions, strict=True):
             assert np.allclose(p.T_link_prim[[0, 2], 3], 0.0), (link, p.name)
             along_y = (
                 col.geometry.cylinder is not None and abs(abs(p.T_link_prim[1, 2]) - 1) < 1e-12
@@ -442,7 +454,7 @@ def test_the_two_arms_on_the_shared_rail_stay_checked(model, disabled, fresh):
     """No pair with one link on each rail is disabled, and their carriages touch."""
     carry = [link for link in model.links if link.startswith("carry")]
     weld = [link for link in model.links if link.startswith("weld")]
-    for pair in (make_srdf._key(a, b) for a in carry for b in weld):
+    for pair in (sc.key(a, b) for a in carry for b in weld):
         assert pair not in disabled, pair
     pairs, d = fresh
     assert (d[:, pairs.index(("carry_carriage", "weld_carriage"))] <= 0).any()
@@ -457,26 +469,32 @@ def test_upper_arms_cannot_reach_the_rail_beam_within_the_shoulder_limits(model,
         k = model.joint_names.index(f"{arm}_shoulder")
         q = np.zeros((400, len(model.joint_names)))
         q[:, k] = np.linspace(model.lower[k], model.upper[k], 400)
-        d = make_srdf.pair_distances(model, make_srdf.link_poses(model, q), [pair], np.inf)
+        d = sc.pair_distances(model, sc.link_poses(model, q), [pair], np.inf)
         assert d.min() >= make_srdf.THRESHOLD_M, (arm, d.min())
 
 
-def test_the_weld_park_pose_and_the_carry_fk_agree_with_yourdfpy(model):
-    """make_srdf places links with yourdfpy; that agrees with app.motion.kinematics.fk, and the
-    parked weld arm clears the carry arm at the rail middle."""
+def test_the_weld_park_pose_and_the_carry_fk_agree_with_yourdfpy(model, urdf):
+    """make_srdf places links with the app's whole-robot FK; that agrees with yourdfpy
+    and with app.motion.kinematics.fk, and the parked weld arm (the SRDF's park state)
+    clears the carry arm at the rail middle."""
     arm = load_robot()
     q_carry = np.array([0.0, 1.2, -2.0, 0.4])
     q = np.zeros(len(model.joint_names))
-    for n, v in zip((*arm.joint_names, "weld_rail", "weld_shoulder", "weld_elbow", "weld_wrist"),
-                    (*q_carry, *WELD_PARK_Q), strict=True):  # fmt: skip
+    for n, v in [*zip(arm.joint_names, q_carry, strict=True), *arm.parked_q.items()]:
         q[model.joint_names.index(n)] = v
-    poses = make_srdf.link_poses(model, q)[0]
+    np.testing.assert_array_equal(q, arm.full_cfg(q_carry))
+    poses = sc.link_poses(model, q)[0]
+    urdf.update_cfg(q)
+    for name in model.links:
+        np.testing.assert_allclose(
+            poses[model.links.index(name)], urdf.get_transform(name), atol=1e-12
+        )
     for name, T in fk(arm, q_carry).items():
         np.testing.assert_allclose(poses[model.links.index(name)], T, atol=1e-12)
     carry = [link for link in model.links if link.startswith("carry")]
     weld = [link for link in model.links if link.startswith("weld")]
-    pairs = [make_srdf._key(a, b) for a in carry for b in weld]
-    d = make_srdf.pair_distances(model, poses[None], pairs, np.inf)
+    pairs = [sc.key(a, b) for a in carry for b in weld]
+    d = sc.pair_distances(model, poses[None], pairs, np.inf)
     assert d.min() > 0.5
 
 
@@ -501,16 +519,13 @@ _T_FOREARM = np.array([
 
 def test_signed_distance_is_right_on_the_touching_case_that_aborted_python_fcl():
     """At contact the depth is ~0, 10 um further in it is -10 um, 10 um out +10 um."""
-    import yourdfpy
 
     def prim(r, length):
-        g = yourdfpy.Geometry(cylinder=yourdfpy.Cylinder(radius=r, length=length))
-        col = yourdfpy.Collision(name="c", origin=np.eye(4), geometry=g)
-        return make_srdf._primitive("l", "c", col)
+        return sc.primitive(CollisionPrimitive("l", "c", "cylinder", (r, length), np.eye(4)))
 
     shaft, forearm = prim(0.012, 0.16789710999999998831), prim(0.02, 0.825)
     for shift_m in (0.0, 1e-5, -1e-5):
         T = _T_FOREARM.copy()
         T[:3, 3] += shift_m * T[:3, 0]  # along the forearm, into the shaft for shift > 0
-        d = make_srdf.signed_distance(shaft, _T_SHAFT, forearm, T)
+        d = sc.prim_distance(shaft, _T_SHAFT, forearm, T)
         assert d == pytest.approx(-shift_m, abs=1e-7), shift_m
