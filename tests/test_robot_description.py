@@ -142,3 +142,24 @@ def test_srdf_problems_are_one_line_naming_the_element(tmp_path, edit, words):
         load_robot(_copy(tmp_path, edit))
     msg = str(info.value)
     assert words in msg and "\n" not in msg, msg
+
+
+def test_make_srdf_writes_the_groups_and_states_back_as_the_file_has_them():
+    """The generator keeps the SRDF's groups and named poses: what it would write for
+    them is in the file verbatim (so --check stays true after an edit to either)."""
+    from app.robot import make_srdf
+    from app.robot.self_collision import load_shapes
+
+    shapes = load_shapes()
+    written = make_srdf._groups_xml(shapes)
+    text = Path(shapes.model.srdf_path).read_text()
+    assert "\n".join(written) in text
+    assert any("group_state" in line for line in written)
+
+
+def test_the_generators_refuse_a_missing_urdf_in_one_line(tmp_path, capsys):
+    from app.robot import make_srdf
+
+    assert make_srdf.main(["--urdf", str(tmp_path / "none.urdf"), "--check"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("make_srdf: ") and "URDF file not found" in err and "\n" not in err
