@@ -131,9 +131,10 @@ def test_the_weld_arm_is_the_same_kind_of_arm(tmp_path):
          "joint weld_elbow value='x' is not a number"),
         (lambda s: s.replace('group="weld_arm"', 'group="weld_arms"'),
          "group_state 'park' needs a name and a group"),
-        (lambda s: s.replace('<group_state name="park"', '<group_state name="rest"'),
-         "no <group_state name='park' group='weld_arm'> (its states: rest)"),
-        (lambda s: s.replace('<group name="carry_arm">', '<group name="carry">'),
+        (lambda s: s.replace('<group_state name="park"', '<group_state name="waiting"'),
+         "no <group_state name='park' group='weld_arm'> (its states: waiting)"),
+        (lambda s: s.replace('<group name="carry_arm">', '<group name="carry">')
+                    .replace('group="carry_arm"', 'group="carry"'),
          "no <group name='carry_arm'> (groups: carry, weld_arm)"),
     ],
 )  # fmt: skip

@@ -182,7 +182,17 @@ def arm_of(model: RobotModel, group: str) -> CarryArm:
     parked: dict[str, float] = {}
     for other in model.groups.values():
         if other.name != g.name and not set(other.joints) & set(g.joints):
-            parked.update(model.group_state(other.name, PARK_STATE))
+            for name, v in model.group_state(other.name, PARK_STATE).items():
+                # The parked arm is posed there in every check: it must be a pose it can take.
+                lim = model.joints[name].limit
+                lo = lim.lower if lim is not None and lim.lower is not None else -math.inf
+                hi = lim.upper if lim is not None and lim.upper is not None else math.inf
+                if not lo <= v <= hi:
+                    raise RobotError(
+                        f"{model.srdf_path}: group_state {PARK_STATE} of {other.name}: joint "
+                        f"{name} value {v:g} is outside [{lo:g}, {hi:g}]"
+                    )
+                parked[name] = v
 
     return CarryArm(
         model=model,

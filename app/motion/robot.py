@@ -273,21 +273,13 @@ def _load(path: str) -> RobotModel:
     groups: dict[str, PlanningGroup] = {}
     states: tuple[GroupState, ...] = ()
     if srdf_path is not None:
-        ends = {j.name: JointLink(j.parent, j.child, *_range(j)) for j in joints.values()}
+        ends = {j.name: JointLink(j.parent, j.child) for j in joints.values()}
         srdf_doc = read_srdf(srdf_path, set(links), ends)
         disabled, groups, states = srdf_doc.disabled_pairs, srdf_doc.groups, srdf_doc.group_states
     return RobotModel(
         path, str(root.get("name", "")), joints, links, roots[0], collision, srdf_path, disabled,
         groups, states, {k: v for k, v in visuals.items() if v},
     )  # fmt: skip
-
-
-def _range(j: Joint) -> tuple[float, float]:
-    """(lower, upper) position limits of a joint, infinite where it has none."""
-    lim = j.limit
-    lo = lim.lower if lim is not None and lim.lower is not None else -math.inf
-    hi = lim.upper if lim is not None and lim.upper is not None else math.inf
-    return lo, hi
 
 
 def _floats(text: str | None, n: int, default: tuple[float, ...], where: str) -> np.ndarray:

@@ -2,8 +2,8 @@
 their named poses, read as MoveIt writes them.
 
 :func:`read_srdf` is the one SRDF reader; :func:`app.motion.robot.load_robot_model`
-calls it with what it read of the URDF (links, and each joint's parent, child and
-limits), so every name the SRDF uses is checked against the URDF here, one line per
+calls it with what it read of the URDF (links, and the two links of each joint), so
+every name the SRDF uses is checked against the URDF here, one line per
 problem naming the element.
 """
 
@@ -19,14 +19,10 @@ from app.errors import RobotError
 
 @dataclass(frozen=True)
 class JointLink:
-    """What the SRDF reader needs of one URDF joint."""
+    """What the SRDF reader needs of one URDF joint: the links it joins."""
 
     parent: str
     child: str
-    lower: float
-    """Lower position limit (-inf without one)."""
-    upper: float
-    """Upper position limit (+inf without one)."""
 
 
 @dataclass(frozen=True)
@@ -161,8 +157,7 @@ def _group_state(
             v = float(str(text))
         except ValueError:
             raise RobotError(f"{where}: joint {jname} value={text!r} is not a number") from None
-        lo, hi = joints[jname].lower, joints[jname].upper
-        if not (math.isfinite(v) and lo <= v <= hi):
-            raise RobotError(f"{where}: joint {jname} value {v:g} is outside [{lo:g}, {hi:g}]")
+        if not math.isfinite(v):
+            raise RobotError(f"{where}: joint {jname} value={text!r} is not a finite number")
         values.append((jname, v))
     return GroupState(str(group), str(name), tuple(values))

@@ -37,10 +37,10 @@ SLIDER_EVERY = 3
 """Move the time slider every 3rd playback frame (10 Hz): enough to follow, less traffic."""
 REST_CLEARANCE_M = 0.03
 """Whole-arm clearance a rest pose needs: clearly apart from every obstacle, not grazing."""
-REST_HOME_DEG = (90.0, 160.0, 0.0)
-"""(shoulder, elbow, wrist) the rest pose is chosen closest to: the upper arm straight up
-from the rail beam in front of the box, the forearm folded back down beside it, away
-from the box."""
+REST_STATE = "rest"
+"""The SRDF group state of the carry arm the rest pose is chosen closest to (the upper
+arm straight up from the rail beam in front of the box, the forearm folded back down
+beside it, away from the box); its rail value, if any, is not used."""
 REST_STEP_DEG = 4.0
 """Resolution of the search for a clear rest pose."""
 
@@ -57,7 +57,7 @@ class RestPose:
 
 
 def rest_pose(model: CollisionModel) -> RestPose:
-    """The pose closest to REST_HOME_DEG whose whole robot clearance (obstacles, the
+    """The pose closest to the arm's REST_STATE whose whole robot clearance (obstacles, the
     robot's static parts and the arm itself, as the planner checks it) is at least
     REST_CLEARANCE_M, at the model's rail position.
 
@@ -75,7 +75,8 @@ def rest_pose(model: CollisionModel) -> RestPose:
     ]
     S, E, W = (a.ravel() for a in np.meshgrid(*axes, indexing="ij"))
     Q = np.stack([np.full(S.shape, rail_for_plane(arm, model.plane_y_m)), S, E, W], axis=-1)
-    home = np.radians(REST_HOME_DEG)
+    rest = arm.model.group_state(arm.group, REST_STATE)
+    home = np.array([rest[n] for n in arm.joint_names[1:]])
     order = np.argsort((S - home[0]) ** 2 + (E - home[1]) ** 2 + (W - home[2]) ** 2, kind="stable")
     for lo in range(0, len(order), 2048):
         batch = order[lo : lo + 2048]
