@@ -18,7 +18,10 @@ The method is MoveIt Setup Assistant's (``compute_default_collisions.cpp`` in
    joints uniform within their URDF limits, fixed seed) is disabled only if, in
    addition, its closest approach within the joint limits (a dense grid over the joints
    that move it, then a local optimiser: robot/closest_approach.py) is at least
-   THRESHOLD_M. The header states that closest approach, rounded down.
+   THRESHOLD_M, and a branch-and-bound over those joints proves that no configuration
+   within the limits brings it closer than THRESHOLD_M (robot/never_proof.py). MoveIt
+   stops at "not seen colliding in the sample"; here a pair that cannot be proved apart
+   stays checked. The header states the closest approach found, rounded down.
 5. **The two arms**: a pair with one link on each rail is never disabled, whatever
    the distances (MoveIt has no such rule): the arms share the rail, their relative
    pose spans two joints the planner sets independently, and checking a pair that
@@ -46,6 +49,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from app.robot.closest_approach import GRID_POINTS, N_STARTS, closest_approach
+from app.robot.never_proof import prove_apart
 from app.robot.self_collision import (
     RobotShapes,
     adjacent_pairs,
@@ -82,6 +86,9 @@ class PairStats:
     else the sample's deepest contact (negative)."""
     two_arms: bool
     """One link on each rail: kept checked whatever the distances."""
+    proved_apart: bool
+    """A proof that no configuration within the limits brings the pair within the
+    threshold (only tried for a pair of one arm found no closer than it)."""
 
 
 def stated_mm(d_m: float) -> float:
@@ -114,7 +121,14 @@ def compute(
             closest = closest_approach(shapes, pair, q).distance_m
         rails = {rail(shapes, link) for link in pair}
         two_arms = None not in rails and len(rails) == 2
-        stats[pair] = PairStats(pair, float(contact[k]), closest, two_arms)
+        proved = False
+        if not two_arms and contact[k] == 0.0 and closest >= threshold_m:
+            proof = prove_apart(shapes, pair, threshold_m, q[0])
+            proved = proof.proved
+            if not proved:
+                print(f"make_srdf: {pair[0]} / {pair[1]} stays checked: not proved "
+                      f"{threshold_m * 1000:g} mm apart ({proof.reason})", file=sys.stderr)  # fmt: skip
+        stats[pair] = PairStats(pair, float(contact[k]), closest, two_arms, proved)
     return adjacent, stats
 
 
@@ -122,11 +136,14 @@ def never_pairs(
     stats: dict[tuple[str, str], PairStats], threshold_m: float = THRESHOLD_M
 ) -> set[tuple[str, str]]:
     """Pairs of one arm (or an arm and the base) in contact in no sample whose closest
-    approach is at least the threshold."""
+    approach is at least the threshold, proved."""
     return {
         p
         for p, s in stats.items()
-        if not s.two_arms and s.contact_fraction == 0.0 and s.closest_m >= threshold_m
+        if not s.two_arms
+        and s.contact_fraction == 0.0
+        and s.closest_m >= threshold_m
+        and s.proved_apart
     }
 
 
@@ -181,7 +198,10 @@ def srdf_text(
         f"         link and not the other: a grid of {GRID_POINTS} configurations over those",
         "         joints (limits included), then a bounded local optimiser from the",
         f"         {N_STARTS} closest grid points and the closest samples, found the closest",
-        "         approach stated (rounded down to 0.1 mm).",
+        "         approach stated (rounded down to 0.1 mm); and a branch-and-bound over",
+        f"         the same joints proves that no configuration comes within {mm} (a",
+        "         joint turning by dq moves a point by at most its distance from the axis",
+        "         times dq). A pair that cannot be proved apart stays checked.",
         "       A pair with one link on each rail is never disabled: the arms share the rail.",
         '     No pair is "Always" (the script fails on one) or "Default" (not used: both',
         "     carriages share rail 0 there, a contact that must stay checked).",
