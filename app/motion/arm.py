@@ -237,6 +237,9 @@ def _arm_chain(model: RobotModel, group: str, path: str) -> list[Joint]:
         names = ", ".join(j.name for j in chain)
         raise RobotError(f"{path}: group {group} must be {want}, has {names}")
     rail, *revs, tool = chain
+    if model.moving_joints(rail.parent):
+        # The rail's frame is taken at the zero configuration: it must not move.
+        raise RobotError(f"{path}: group {group} starts below a moving joint ({rail.parent})")
     if rail.type != "prismatic":
         raise RobotError(f"{path}: {rail.name} must be prismatic, is {rail.type}")
     for j in revs:
