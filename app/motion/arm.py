@@ -29,7 +29,8 @@ CARRY_GROUP = "carry_arm"
 PARK_STATE = "park"
 """The SRDF group state where a group waits while another group moves."""
 
-_AXIS_TOL = 1e-9
+AXIS_TOL = 1e-9
+"""How close to y (or to the x-z plane) a unit axis must be to count as exactly there."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,14 +145,14 @@ def arm_of(model: RobotModel, group: str) -> CarryArm:
     rail_axis = np.asarray(rail.axis, dtype=float)
     rail_axis = rail_axis / np.linalg.norm(rail_axis)
     rail_world = T_rail0[:3, :3] @ rail_axis
-    if abs(abs(rail_world[1]) - 1.0) > _AXIS_TOL:
+    if abs(abs(rail_world[1]) - 1.0) > AXIS_TOL:
         raise RobotError(f"{path}: {rail.name} axis is not along world y")
 
     T_origins = np.stack([j.origin for j in chain[1:]])
     axes = np.stack([np.asarray(j.axis, dtype=float) / np.linalg.norm(j.axis) for j in revs])
     signs = []
     for j, a in zip(revs, axes, strict=True):
-        if abs(abs(a[1]) - 1.0) > _AXIS_TOL:
+        if abs(abs(a[1]) - 1.0) > AXIS_TOL:
             raise RobotError(f"{path}: {j.name} axis is not parallel to the rail (y)")
         # Rotation by q about (0, a_y, 0) is Ry(a_y q), a planar rotation by -a_y q.
         signs.append(-float(np.sign(a[1])))
