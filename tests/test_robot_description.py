@@ -164,3 +164,19 @@ def test_the_generators_refuse_a_missing_urdf_in_one_line(tmp_path, capsys):
     assert make_srdf.main(["--urdf", str(tmp_path / "none.urdf"), "--check"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("make_srdf: ") and "URDF file not found" in err and "\n" not in err
+
+
+def test_make_meshes_with_urdf_writes_the_committed_meshes(tmp_path):
+    """``make_meshes.py --urdf`` on a copy writes, beside it, the very files committed
+    (its reader is the app's; which link draws a mesh is the URDF's visual)."""
+    from app.robot import make_meshes
+
+    p = tmp_path / "copy.urdf"
+    shutil.copy(URDF, p)
+    make_meshes.main(["--urdf", str(p)])
+    committed = sorted((URDF.parent / "meshes").glob("*.stl"))
+    assert [f.name for f in committed] == sorted(
+        f.name for f in (tmp_path / "meshes").glob("*.stl")
+    )
+    for f in committed:
+        assert (tmp_path / "meshes" / f.name).read_bytes() == f.read_bytes(), f.name
