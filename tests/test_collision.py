@@ -102,15 +102,15 @@ def convex_cores(draw):
             st.lists(st.tuples(st.floats(-0.4, 0.4), st.floats(-0.4, 0.4)), min_size=k, max_size=k)
         )
     )
+    if k >= 3:
+        hull = shapely.MultiPoint(pts).convex_hull
+        if hull.geom_type == "Polygon" and hull.area >= 1e-6:
+            return np.asarray(shapely.geometry.polygon.orient(hull, 1.0).exterior.coords)[:-1]
+        pts, k = pts[:2], 2  # a degenerate hull: a segment
     if k == 2 and np.linalg.norm(pts[1] - pts[0]) < 1e-6:
-        return pts[:1]  # shapely has no zero-length segments: a point it is
-    if k < 3:
-        return pts
-    hull = shapely.MultiPoint(pts).convex_hull
-    if hull.geom_type != "Polygon" or hull.area < 1e-6:
-        return pts[:2]
-    ring = np.asarray(shapely.geometry.polygon.orient(hull, 1.0).exterior.coords)[:-1]
-    return ring
+        # shapely has no zero-length segments (one 5e-324 long is inf away from all)
+        return pts[:1]
+    return pts
 
 
 def _shape_of(core: np.ndarray):

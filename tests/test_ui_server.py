@@ -837,9 +837,10 @@ def test_serve_prints_url_warns_off_loopback_and_stops_on_ctrl_c(free_port):
             assert proc.poll() is None and time.monotonic() < deadline, "no URL line"
             time.sleep(0.1)
         proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=20)
-        reader.join(timeout=5)
+        proc.wait(timeout=20)
+        reader.join(timeout=5)  # the reader alone reads stdout, to its end
         out = "".join(lines)
+        err = proc.stderr.read()
     finally:
         if proc.poll() is None:
             proc.kill()
