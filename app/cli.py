@@ -7,6 +7,7 @@ stderr and exit code 2, with no traceback and no output file written.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -80,8 +81,13 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     con.print(f"  start cell {p.start_cell} -> goal cell {p.goal_cell}")
     con.print(
         f"  expansions {p.expansions}   path cells {len(p.path_cells)}   path length {p.path_length_m:.3f} m"
-        f"   path cost {p.path_cost:.4g}   min clearance {p.min_clearance_cells:g} cells"
+        f"   path cost {p.path_cost:.4g}   min clearance {_cells(p.min_clearance_cells)}"
     )
+    if not p.geometry.occupied.any():
+        con.print(
+            f"  note: no obstacle meets the working plane at y = {scene.plane_y_m:g} m "
+            "(within the carry arm's slab): every cell costs 1"
+        )
     if p.trajectory is not None:
         t = p.trajectory
         con.print(
@@ -107,6 +113,13 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     for o in outputs:
         con.print(f"  wrote {o}")
     return 0
+
+
+def _cells(n: float) -> str:
+    """A distance in cells, in words: "1 cell", "3 cells", "- (no obstacle)"."""
+    if not math.isfinite(n):
+        return "- (no obstacle on the plane)"
+    return f"{n:g} cell" if n == 1 else f"{n:g} cells"
 
 
 def _compile_kernels_once() -> None:

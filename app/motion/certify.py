@@ -43,6 +43,9 @@ GJK_TOL_M = 1e-9
 absorbs the rounding of a pose). Contact is never rounded away: a negative or zero
 distance always fails."""
 
+MESH_NO_DEPTH_M = 1e3
+"""A signed distance below minus this is no depth but coal's "unknown" (-DBL_MAX)."""
+
 
 @dataclass(frozen=True)
 class Certificate:
@@ -80,7 +83,7 @@ class Certificate:
         d = self.min_clearance_m
         how = (
             f"overlap by {-d * 1000:.1f} mm" if d < 0 else
-            ("touch" if d == 0 else f"come within {d * 1000:.2f} mm")
+            ("touch or overlap" if d == 0 else f"come within {d * 1000:.2f} mm")
         )  # fmt: skip
         need = (
             f" (the margin is {self.margin_m * 1000:g} mm)" if self.margin_m > 0 and d > 0 else ""
@@ -194,6 +197,10 @@ class Certifier:
         tfb = self._static_tf[b] if Tb is None else coal.Transform3s(Tb[:3, :3], Tb[:3, 3])
         res = coal.DistanceResult()
         d = float(coal.distance(pa.geom, tfa, pb.geom, tfb, _REQUEST, res))
+        if not d > -MESH_NO_DEPTH_M:
+            # coal 3 gives -DBL_MAX for a primitive that cuts a mesh (no EPA on a BVH):
+            # contact of unknown depth, reported as 0 (what the Certificate documents)
+            d = 0.0
         pts = np.array([res.getNearestPoint1(), res.getNearestPoint2()], dtype=float)
         for mesh_part, other, T in ((pb, a, Ta), (pa, b, Tb)):
             if mesh_part.mesh is not None and d > 0.0:

@@ -100,6 +100,7 @@ def paper_cost(
 
     ``C=None`` picks the smallest C for which the minimum G over free cells is exactly 1
     (the paper: "C is used to adjust the G value bigger than 1"), for either weighting.
+    With no obstacle on the grid every free cell costs 1 (``C_used`` is the C given).
     """
     w = np.asarray(weights, dtype=np.float64).reshape(-1, 1, 1)
     free = ~np.asarray(occupied, dtype=bool)
@@ -115,6 +116,11 @@ def paper_cost(
             shape_ = (1.0 / (w * dmin) if weighting == "divide" else w / dmin).sum(axis=0)
         else:
             raise ValueError(f"combine must be 'max' or 'sum', got {combine!r}")
+    if not np.isfinite(dmin).any():
+        # No obstacle cell on the grid (no section reaches the plane): there is no
+        # distance to weigh, and C / inf would make every cell free of cost (or NaN for
+        # C = auto). Every free cell costs 1, as in Experiment 1.
+        return CostField(np.where(free, 1.0, np.inf), C)
     if C is None:
         lo = shape_[free].min() if free.any() else 1.0
         C = float(1.0 / lo)
