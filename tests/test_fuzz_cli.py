@@ -6,43 +6,51 @@ from __future__ import annotations
 import re
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from app import cli
+from app.scene import builtin_scenes, read_scene_document
 
-NUMBERS = st.one_of(
-    st.floats(-2.0, 2.0, allow_nan=False),
-    st.sampled_from([0, 1e-9, -1e-9, 1e-3, 0.05, 0.25, 0.45, 0.6, 1e6, -1e6, 1e300]),
-)
-"""Plausible and extreme values for a length, a weight or a rail (metres, unitless)."""
+EXTREMES = st.sampled_from([0, 1e-9, -1e-9, 1e-3, 0.25, 0.45, 0.6, -0.6, 1e6, -1e6, 1e300])
+"""Values at and past the edges for a length, a weight, a rail (metres, unitless)."""
 
 SMALL_GRID = st.integers(-1, 24)
 """Grid sizes around the valid minimum of 2, small enough to plan quickly."""
 
 
+def _near(base: float) -> st.SearchStrategy:
+    """Mostly the scene's value moved a little (plans), sometimes an extreme (refusals)."""
+    return st.one_of(
+        st.floats(-0.15, 0.15, allow_nan=False).map(lambda d: round(base + d, 4)),
+        st.floats(-2.0, 2.0, allow_nan=False),
+        EXTREMES,
+    )
+
+
 def _keys(scene: str) -> list[tuple[str, st.SearchStrategy]]:
-    rect_keys = [] if scene == "cad_box" else [
-        (f"obstacles[{r}].{k}[{i}]", NUMBERS)
-        for r in range(5) for k, n in (("rect", 4), ("depth", 2)) for i in range(n)
-    ]  # fmt: skip
-    return [
-        ("plane.rail", NUMBERS),
-        *((f"plane.origin[{i}]", NUMBERS) for i in range(2)),
-        *((f"plane.size[{i}]", NUMBERS) for i in range(2)),
-        *((f"grid[{i}]", SMALL_GRID) for i in range(2)),
-        *((f"obstacles[{r}].weight", NUMBERS) for r in range(5)),
-        *rect_keys,
-        *((f"{k}[{i}]", NUMBERS) for k in ("start", "goal") for i in range(2)),
-        ("cost.C", st.one_of(NUMBERS, st.just("auto"))),
+    """Every key of the scene's document with values to try: (key path, strategy)."""
+    doc = read_scene_document(builtin_scenes()[scene])
+    keys: list[tuple[str, st.SearchStrategy]] = [("plane.rail", _near(doc["plane"]["rail"]))]
+    for k in ("origin", "size"):
+        keys += [(f"plane.{k}[{i}]", _near(v)) for i, v in enumerate(doc["plane"][k])]
+    keys += [(f"grid[{i}]", SMALL_GRID) for i in range(2)]
+    for r, o in enumerate(doc["obstacles"]):
+        keys.append((f"obstacles[{r}].weight", _near(o["weight"])))
+        for k in ("rect", "depth"):
+            keys += [(f"obstacles[{r}].{k}[{i}]", _near(v)) for i, v in enumerate(o.get(k, ()))]
+    keys += [(f"{k}[{i}]", _near(v)) for k in ("start", "goal") for i, v in enumerate(doc[k])]
+    return keys + [
+        ("cost.C", st.one_of(_near(10.0), st.just("auto"))),
         ("cost.method", st.sampled_from(["paper", "uniform", "empirical", "x"])),
         ("cost.combine", st.sampled_from(["max", "sum", "min"])),
         ("cost.weighting", st.sampled_from(["divide", "multiply"])),
+        ("cost.empirical.rings", st.sampled_from(["[8,4,2]", "[0.5]", "[]", "[-1]"])),
         ("search.connectivity", st.sampled_from([4, 8, 6])),
-        ("search.heuristic_weight", NUMBERS),
+        ("search.heuristic_weight", _near(1.0)),
         ("search.arm_constraints", st.booleans()),
-        ("search.arm_margin", NUMBERS),
-        ("trajectory.max_acceleration", NUMBERS),
+        ("search.arm_margin", _near(0.0)),
+        ("trajectory.max_acceleration", _near(2.0)),
         ("trajectory.smoothing", st.booleans()),
     ]
 
@@ -56,9 +64,13 @@ def _value(v: object) -> str:
 @st.composite
 def overrides(draw, scene: str) -> list[str]:
     keys = _keys(scene)
-    # small grids keep each plan quick; the drawn keys may still override them
-    out = [f"grid=[{draw(st.integers(4, 16))},{draw(st.integers(4, 16))}]"]
-    for _ in range(draw(st.integers(1, 4))):
+    # grids of at most 30 x 30 keep each plan quick (coarser ones mostly leave the arm no
+    # room); the drawn keys may still override them
+    grid = draw(st.sampled_from([None, "[20,20]", "[24,30]", "[30,30]", "random"]))
+    if grid == "random":
+        grid = f"[{draw(st.integers(4, 30))},{draw(st.integers(4, 30))}]"
+    out = [] if grid is None else [f"grid={grid}"]
+    for _ in range(draw(st.integers(1, 3))):
         key, values = draw(st.sampled_from(keys))
         out.append(f"{key}={_value(draw(values))}")
     return out
@@ -71,6 +83,7 @@ def _run(scene: str, sets: list[str], capsys, *extra: str) -> None:
     code = cli.main(argv)  # a traceback would propagate out of here and fail the test
     out, err = capsys.readouterr()
     assert code in (0, 2), (sets, code, err)
+    event(f"exit {code}" + (f": {err.split(':')[2].strip()}" if code else ""))
     if code == 2:
         lines = err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("narrowspace: error: "), (sets, err)
@@ -78,10 +91,13 @@ def _run(scene: str, sets: list[str], capsys, *extra: str) -> None:
 
 
 @pytest.mark.parametrize("scene", ["product_box", "cad_box"])
-@settings(max_examples=40, deadline=None, suppress_health_check=list(HealthCheck))
+@settings(max_examples=60, deadline=None, suppress_health_check=list(HealthCheck))
 @given(data=st.data())
-def test_plan_with_random_set_values_exits_0_or_one_typed_line(scene, data, capsys):
-    _run(scene, data.draw(overrides(scene)), capsys)
+def test_plan_with_random_set_values_exits_0_or_one_typed_line(scene, data, tmp_path, capsys):
+    """Every key of the scene (rail, plane, grid, weights, rects, depths, endpoints, cost,
+    search, margins, trajectory); one run in three also exports (the 3-D check)."""
+    export = data.draw(st.sampled_from([(), (), ("--json", str(tmp_path / "p.json"))]))
+    _run(scene, data.draw(overrides(scene)), capsys, *export)
 
 
 @pytest.mark.parametrize(
