@@ -288,7 +288,15 @@ def _cmd_import(args: argparse.Namespace) -> int:
     from app.tools.cad_import import import_mesh
 
     out = args.out or f"{Path(args.mesh).stem}.yaml"
-    path, notes = import_mesh(args.mesh, out, rail=args.rail, scale=args.scale)
+    path, notes = import_mesh(
+        args.mesh,
+        out,
+        rail=args.rail,
+        scale=args.scale,
+        at=None if args.at is None else tuple(args.at),
+        rpy_deg=None if args.rpy is None else tuple(args.rpy),
+        place=args.place,
+    )
     con = Console(highlight=False, soft_wrap=True)
     for n in notes:
         con.print(f"  note: {n}")
@@ -403,7 +411,29 @@ def build_parser() -> argparse.ArgumentParser:
         "--scale",
         type=float,
         metavar="S",
-        help="metres per file unit (default: 0.001 for parts over 20 units, else 1)",
+        help="metres per file unit (default: 0.001 when the parts, read as metres, would be "
+        "wider than twice the arm's reach, else 1)",
+    )
+    pi.add_argument(
+        "--at",
+        type=float,
+        nargs=3,
+        metavar=("X", "Y", "Z"),
+        help="put the file's origin here in the robot's base frame, in the file's units",
+    )
+    pi.add_argument(
+        "--rpy",
+        type=float,
+        nargs=3,
+        metavar=("R", "P", "Y"),
+        help="turn the parts about the file's origin first: roll, pitch, yaw in degrees",
+    )
+    pi.add_argument(
+        "--place",
+        choices=("auto", "file", "front"),
+        default="auto",
+        help="front: put the parts in front of the arm, inside its reach; file: where the "
+        "file has them; auto (default): file when that is where the arm works, else front",
     )
     pi.add_argument(
         "--out", metavar="SCENE", help="scene file to write (default: MESH's name .yaml)"

@@ -456,6 +456,11 @@ def _read_mesh(
 ) -> MeshShape:
     import trimesh
 
+    from app.scene.meshfile import format_problem
+
+    problem = format_problem(path)
+    if problem:
+        raise ValueError(f"{Path(path).name!r} {problem}")
     try:
         mesh = trimesh.load(path, force="mesh", process=False)
     except Exception as e:  # any loader failure means the file is not a mesh we can use

@@ -1,75 +1,52 @@
 """``narrowspace import``: a multi-part CAD file becomes a scene that plans at once.
 
-One obstacle per part (glTF/GLB nodes and OBJ objects by their names, a single mesh by
-its connected components, "part 1", ...), each written as an STL beside the scene in
-the file's own units with the scene's ``scale``. The working plane is fitted around
-the parts with room in front of them for the start; start and goal are picked from
-the plane's free cells (the start in front of the parts, the goal inside them, both as
-far from the parts as the cells allow) so that the scene plans with the carry arm.
+One obstacle per part (:func:`app.tools.cad_parts.read_parts`: nodes and OBJ objects by
+their names, a single mesh by its connected pieces), each written as an STL beside the
+scene in the file's own units and frame, with the scene's ``scale`` and ``pose``
+placing it. The unit is read from the robot's scale (``--scale`` overrides it); the
+placement is the file's own when the parts lie where the arm works, else (or with
+``--place front``) in front of the shoulder, or exactly ``--at X Y Z`` / ``--rpy``. The
+working plane is fitted around the parts with room in front of them for the start, in
+square cells; start and goal are picked from the plane's free cells (the start in front
+of the parts, the goal inside them, both as far from the parts as the cells allow) so
+that the scene plans with the carry arm.
 """
 
 from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from app.errors import NarrowspaceError, SceneError, UsageError
+from app.tools.cad_parts import (
+    Part,
+    Placement,
+    guess_scale,
+    in_working_area,
+    place_front,
+    reach_m,
+    read_parts,
+    units_note,
+)
+
+__all__ = ["Part", "guess_scale", "import_mesh", "read_parts"]
 
 FRONT_ROOM_M = 0.30
 """Free room in front of the parts (towards the robot, -x) for the start."""
 BORDER_M = 0.03
 """Room around the parts on the other sides, so that they lie inside the plane."""
-GRID = (40, 40)
-"""Cells of the scene written: fine enough to see a chamfer, quick to plan."""
-
-
-@dataclass(frozen=True)
-class Part:
-    name: str
-    vertices: np.ndarray
-    """(n, 3) in the file's units, posed as the file places the part."""
-    faces: np.ndarray
-
-
-def read_parts(path: str | Path) -> list[Part]:
-    """The parts of a mesh file (raises NarrowspaceError naming the file)."""
-    import trimesh
-
-    p = Path(path)
-    if not p.is_file():
-        raise NarrowspaceError(f"{p}: no such mesh file")
-    try:
-        loaded = trimesh.load(str(p))  # process: merge the vertices an STL repeats
-    except Exception as e:  # any loader failure means the file is not a mesh we can use
-        first = (str(e).splitlines() or [type(e).__name__])[0]
-        raise NarrowspaceError(f"{p}: cannot be read as a mesh ({first})") from None
-    parts: list[Part] = []
-    if isinstance(loaded, trimesh.Scene):
-        for node in loaded.graph.nodes_geometry:
-            T, geom = loaded.graph[node]
-            mesh = loaded.geometry[geom]
-            if isinstance(mesh, trimesh.Trimesh) and len(mesh.faces):
-                v = trimesh.transform_points(mesh.vertices, T)
-                parts.append(Part(str(node), v, np.asarray(mesh.faces)))
-        parts.sort(key=lambda q: q.name)
-    elif isinstance(loaded, trimesh.Trimesh) and len(loaded.faces):
-        for k, comp in enumerate(loaded.split(only_watertight=False)):
-            parts.append(Part(f"part {k + 1}", np.asarray(comp.vertices), np.asarray(comp.faces)))
-    if not parts:
-        raise NarrowspaceError(f"{p}: has no triangles")
-    return parts
-
-
-def guess_scale(parts: list[Part]) -> float:
-    """1 for parts that span metres, 0.001 for millimetres (a box 20 units across or
-    more is not a product box in metres)."""
-    span = max(float(np.ptp(np.concatenate([q.vertices for q in parts]), axis=0).max()), 1e-12)
-    return 0.001 if span > 20.0 else 1.0
+CELL_M = 0.025
+"""Side of the scene's square cells: fine enough to see a chamfer, quick to plan."""
+MIN_CELL_M = 0.004
+"""Finest cell used for small parts (which get 10 cells across when 2.5 cm is too
+coarse to leave a free cell between them)."""
+PLACES = ("auto", "file", "front")
+"""``--place``: as the file has them when that is where the arm works (auto), always as
+the file has them, or always in front of the arm."""
 
 
 def import_mesh(
@@ -78,10 +55,15 @@ def import_mesh(
     *,
     rail: float | None = None,
     scale: float | None = None,
+    at: tuple[float, float, float] | None = None,
+    rpy_deg: tuple[float, float, float] | None = None,
+    place: str = "auto",
 ) -> tuple[Path, list[str]]:
     """Write ``out`` (a scene YAML) and its parts (``<stem>_parts/*.stl`` beside it)
-    from a mesh file; returns (the scene path, notes for the user). The scene is
-    planned once before it is written: start and goal are cells the arm reaches."""
+    from a mesh file; returns (the scene path, notes for the user). ``at`` (file
+    units) puts the file's origin there, after turning it by ``rpy_deg`` (degrees,
+    URDF roll-pitch-yaw); ``place`` is one of :data:`PLACES`. The scene is planned once
+    before it is written: start and goal are cells the arm reaches."""
     import trimesh
     import yaml
 
@@ -90,13 +72,24 @@ def import_mesh(
 
     if scale is not None and not (math.isfinite(scale) and scale > 0):
         raise UsageError("--scale", f"must be a finite number > 0, got {scale:g}")
+    if place not in PLACES:
+        raise UsageError("--place", f"must be one of {', '.join(PLACES)}, got {place!r}")
+    for flag, v in (("--at", at), ("--rpy", rpy_deg), ("--rail", None if rail is None else [rail])):
+        if v is not None and not all(math.isfinite(c) for c in v):
+            raise UsageError(flag, f"must be finite numbers, got {' '.join(f'{c:g}' for c in v)}")
+    if at is not None and place == "front":
+        raise UsageError("--at", "gives the placement itself; leave out --place front")
+    planner = Planner()
+    arm = planner.robot
     parts = read_parts(mesh_path)
+    reach = reach_m(arm)
     notes = []
     if scale is None:
-        scale = guess_scale(parts)
-        if scale != 1.0:
-            notes.append("the parts span more than 20 units: read as millimetres (--scale 0.001)")
-    allv = np.concatenate([q.vertices for q in parts]) * scale
+        scale = guess_scale(parts, reach)
+    notes.append(units_note(parts, scale, reach, "--scale"))
+    placement, placed_notes = _placement(parts, scale, arm, rail, at, rpy_deg, place)
+    notes += placed_notes
+    allv = placement.apply(np.concatenate([q.vertices for q in parts]) * scale)
     lo, hi = allv.min(axis=0), allv.max(axis=0)
     y = float((lo[1] + hi[1]) / 2) if rail is None else float(rail)
     out = Path(out)
@@ -104,24 +97,27 @@ def import_mesh(
     part_dir.mkdir(parents=True, exist_ok=True)
     obstacles = []
     used: set[str] = set()
+    pose = _pose(placement)
     for q in parts:
         stem = _file_stem(q.name, used)
         trimesh.Trimesh(q.vertices, q.faces, process=False).export(part_dir / f"{stem}.stl")
-        obstacles.append(
-            {"name": q.name, "mesh": f"{part_dir.name}/{stem}.stl", "scale": scale, "weight": 1.0}
-        )
-    origin = [float(lo[0] - FRONT_ROOM_M), float(lo[2] - BORDER_M)]
-    size = [float(hi[0] - lo[0] + FRONT_ROOM_M + BORDER_M), float(hi[2] - lo[2] + 2 * BORDER_M)]
+        entry: dict[str, Any] = {
+            "name": q.name, "mesh": f"{part_dir.name}/{stem}.stl", "scale": scale,
+        }  # fmt: skip
+        if pose:
+            entry["pose"] = pose
+        entry["weight"] = 1.0
+        obstacles.append(entry)
+    origin, size, grid = _plane(lo, hi)
     doc: dict[str, Any] = {
         "name": Path(mesh_path).stem.replace("_", " "),
         "plane": {"origin": origin, "size": size, "rail": y},
-        "grid": list(GRID),
+        "grid": grid,
         "obstacles": obstacles,
         "cost": {"method": "paper", "C": "auto", "combine": "max"},
         "search": {"connectivity": 4, "heuristic_weight": 1.0, "arm_constraints": True},
     }
     # Obstacles that miss the slab would be refused: they cannot matter, leave them out.
-    planner = Planner()
     doc["start"], doc["goal"] = origin, origin  # placeholders for the first parse
     scene = parse_scene(doc, source=str(out))
     geom = planner.geometry(scene)
@@ -136,13 +132,71 @@ def import_mesh(
             f"{mesh_path}: no part meets the carry arm's slab at y = {y:g} m; pass --rail"
         )
     doc["obstacles"] = kept
-    start, goal, arm = _endpoints(doc, out, planner, notes)
+    start, goal, arm_on = _endpoints(doc, out, planner, notes)
     doc["start"], doc["goal"] = start, goal
-    doc["search"]["arm_constraints"] = arm
+    doc["search"]["arm_constraints"] = arm_on
     out.write_text(
         _header(mesh_path) + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None)
     )
     return out, notes
+
+
+def _placement(
+    parts: list[Part],
+    scale: float,
+    arm: Any,
+    rail: float | None,
+    at: tuple[float, float, float] | None,
+    rpy_deg: tuple[float, float, float] | None,
+    place: str,
+) -> tuple[Placement, list[str]]:
+    """Where the parts go (see :func:`import_mesh`), and notes saying so."""
+    v = np.concatenate([q.vertices for q in parts]) * scale
+    rpy = tuple(math.radians(a) for a in (rpy_deg or (0.0, 0.0, 0.0)))
+    centre = (v.min(axis=0) + v.max(axis=0)) / 2
+    if at is not None:
+        xyz = tuple(float(c) * scale for c in at)
+        p = Placement(xyz, rpy, 0.0)  # type: ignore[arg-type]
+        turned = p.apply(v)
+        moved = float(np.linalg.norm((turned.min(axis=0) + turned.max(axis=0)) / 2 - centre))
+        return Placement(p.xyz_m, p.rpy_rad, moved), []
+    own = Placement((0.0, 0.0, 0.0), rpy, 0.0)  # type: ignore[arg-type]
+    if place == "file" or (place == "auto" and in_working_area(own.apply(v), arm)):
+        return own, []
+    y = 0.0 if rail is None else float(rail)
+    placement, notes = place_front(v, arm, y, rpy)
+    if place == "auto":
+        notes[0] += " (the file's own frame puts them where the arm does not work; --place file keeps it)"
+    return placement, notes
+
+
+def _pose(p: Placement) -> dict[str, list[float]]:
+    """The scene's ``pose`` of a placement (empty: the file's own frame)."""
+    out = {}
+    if any(p.xyz_m):
+        out["xyz"] = [round(c, 6) for c in p.xyz_m]
+    if any(p.rpy_rad):
+        out["rpy"] = [round(a, 9) for a in p.rpy_rad]
+    return out
+
+
+def _plane(lo: np.ndarray, hi: np.ndarray) -> tuple[list[float], list[float], list[int]]:
+    """(origin, size, grid) of a plane around parts spanning lo..hi (metres) in square
+    cells: room in front for the start, a border elsewhere; 2.5 cm cells, finer for
+    small parts, coarser when the grid limit needs it."""
+    from app.scene import MAX_CELLS
+
+    w = float(hi[0] - lo[0] + FRONT_ROOM_M + BORDER_M)
+    h = float(hi[2] - lo[2] + 2 * BORDER_M)
+    span = float(max(hi[0] - lo[0], hi[2] - lo[2]))
+    cell = min(CELL_M, max(span / 10, MIN_CELL_M))
+    cell = max(cell, math.sqrt(w * h / MAX_CELLS))
+    nx, nz = max(2, math.ceil(w / cell - 1e-9)), max(2, math.ceil(h / cell - 1e-9))
+    while nx * nz > MAX_CELLS:  # rounding up may pass the limit by a row
+        cell *= 1.01
+        nx, nz = max(2, math.ceil(w / cell)), max(2, math.ceil(h / cell))
+    origin = [round(float(lo[0] - FRONT_ROOM_M), 6), round(float(lo[2] - BORDER_M), 6)]
+    return origin, [round(nx * cell, 9), round(nz * cell, 9)], [nx, nz]
 
 
 def _file_stem(name: str, used: set[str]) -> str:
@@ -177,9 +231,14 @@ def _endpoints(
     )
     front = centres[..., 0] < bx0
     starts = _ranked(free & front, clearance)[:6]
-    goals = _ranked(free & inside & _reachable(free, starts[:1]), clearance)[:6]
+    reachable = _reachable(free, starts[:1])
+    # inside the parts first (a box's floor); then beside or over them (a solid part)
+    goals = (
+        _ranked(free & inside & reachable, clearance)[:6]
+        + _ranked(free & ~inside & ~front & reachable, clearance)[:6]
+    )
     if not starts or not goals:
-        raise NarrowspaceError("the parts leave no free cell in front of them or inside them")
+        raise NarrowspaceError("the parts leave no free cell in front of them or around them")
     last = ""
     for arm in (True, False):
         for s in starts:

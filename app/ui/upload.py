@@ -191,7 +191,7 @@ class Upload:
         arm's slab, and notes on those left out. Raises NarrowspaceError."""
         import trimesh
 
-        from app.tools.cad_import import guess_scale, read_parts
+        from app.tools.cad_parts import guess_scale, reach_m, read_parts
 
         app = self.app
         path = self._new_path(suffix)
@@ -204,7 +204,7 @@ class Upload:
         triangles = sum(len(q.faces) for q in parts)
         if triangles > MAX_UPLOAD_TRIANGLES:
             raise NarrowspaceError(f"has {triangles:,} triangles, at most {MAX_UPLOAD_TRIANGLES:,}")
-        scale = guess_scale(parts)
+        scale = guess_scale(parts, reach_m(app.planner.robot))
         with app._lock:
             scene, doc = app.scene, copy.deepcopy(app.doc)
         slab = app.planner.slab(scene)
