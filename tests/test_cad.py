@@ -220,3 +220,135 @@ def test_import_errors_are_one_line_exit_2(tmp_path, capsys, args, words):
     assert cli.main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and words in err[0], err
+
+
+def _enclosure_stl(path: Path) -> Path:
+    """A 100 x 52 x 25 mm enclosure at its CAD origin, one watertight body."""
+    _box_stl(path, (0, 0, 0), (100, 52, 25))
+    return path
+
+
+def _bracket_stl(path: Path) -> Path:
+    """An 11 x 19 x 14 mm bracket of 4 bodies at its CAD origin."""
+    bodies = []
+    for x, y, z in [(0, 0, 0), (0, 15, 0), (7, 0, 10), (7, 15, 10)]:
+        b = trimesh.creation.box(extents=[4, 4, 4])
+        b.apply_translation([x + 2, y + 2, z + 2])
+        bodies.append(b)
+    trimesh.util.concatenate(bodies).export(path)
+    return path
+
+
+def _imported(tmp_path: Path, mesh: Path, *flags: str, capsys=None) -> tuple[dict, str]:
+    out = tmp_path / f"{mesh.stem}.yaml"
+    code = cli.main(["import", str(mesh), "--out", str(out), *flags])
+    text = capsys.readouterr().out if capsys is not None else ""
+    assert code == 0
+    return yaml.safe_load(out.read_text()), text
+
+
+def test_a_part_at_its_cad_origin_is_placed_where_the_arm_works_and_plans(tmp_path, capsys):
+    """The enclosure at the CAD origin (behind the shoulder) is moved in front of the arm,
+    with a note saying by how much, and the scene plans with the whole arm checked."""
+    doc, out = _imported(tmp_path, _enclosure_stl(tmp_path / "enclosure.stl"), capsys=capsys)
+    assert "placed in front of the arm: moved" in out and "mm" in out
+    assert "read as millimetres: the parts span 100 mm" in out and "--scale 1" in out
+    (o,) = doc["obstacles"]
+    assert o["name"] == "enclosure" and o["scale"] == 0.001 and "xyz" in o["pose"]
+    scene = load_scene(tmp_path / "enclosure.yaml")
+    assert scene.search.arm_constraints
+    p = Planner().plan(scene)
+    assert p.trajectory is not None and p.path_length_m < 1.5
+    shape = scene.obstacles[0].shape
+    assert isinstance(shape, MeshShape)
+    lo = shape.vertices_m.min(axis=0)
+    arm = Planner().robot
+    assert lo[0] > arm.shoulder_xz_m[0] + 0.2  # in front of the shoulder
+
+
+def test_small_millimetre_parts_are_read_as_millimetres_with_a_note(tmp_path, capsys):
+    """An 11 x 19 x 14 mm bracket (4 bodies) is under 20 units across but read as metres
+    it would be 19 m, ten reaches of the arm: millimetres, and the path stays short."""
+    doc, out = _imported(tmp_path, _bracket_stl(tmp_path / "bracket.stl"), capsys=capsys)
+    assert "read as millimetres: the parts span 19 mm" in out
+    assert len(doc["obstacles"]) == 4 and all(o["scale"] == 0.001 for o in doc["obstacles"])
+    p = Planner().plan(load_scene(tmp_path / "bracket.yaml"))
+    assert p.path_length_m < 1.0
+
+
+def test_parts_in_metres_say_so_and_how_to_read_millimetres(tmp_path, capsys):
+    _box_stl(tmp_path / "wall.stl", (0.35, -0.3, 0.19), (0.40, 0.3, 0.62))
+    doc, out = _imported(tmp_path, tmp_path / "wall.stl", capsys=capsys)
+    assert "read as metres: the parts span 600 mm (to read millimetres: --scale 0.001)" in out
+    assert "placed" not in out and "pose" not in doc["obstacles"][0]  # already in reach
+
+
+def test_import_at_puts_the_file_origin_there_after_rpy(tmp_path):
+    """--at is in the file's units (mm here) and --rpy in degrees; the scene's pose holds
+    them in metres and radians, and the part lands exactly there."""
+    mesh = _enclosure_stl(tmp_path / "enclosure.stl")
+    doc, _ = _imported(tmp_path, mesh, "--at", "500", "0", "300", "--rpy", "0", "0", "90")
+    pose = doc["obstacles"][0]["pose"]
+    assert pose["xyz"] == [0.5, 0.0, 0.3]
+    np.testing.assert_allclose(pose["rpy"], [0, 0, np.pi / 2])
+    shape = load_scene(tmp_path / "enclosure.yaml").obstacles[0].shape
+    lo, hi = shape.vertices_m.min(axis=0), shape.vertices_m.max(axis=0)
+    # yaw 90 deg turns x (100 mm) onto y and y (52 mm) onto -x
+    np.testing.assert_allclose(lo, [0.5 - 0.052, 0.0, 0.3], atol=1e-9)
+    np.testing.assert_allclose(hi, [0.5, 0.1, 0.325], atol=1e-9)
+
+
+def test_import_place_file_keeps_the_cad_frame_and_at_with_front_is_refused(tmp_path, capsys):
+    mesh = _enclosure_stl(tmp_path / "enclosure.stl")
+    assert cli.main(["import", str(mesh), "--out", str(tmp_path / "a.yaml"),
+                     "--at", "0", "0", "0", "--place", "front"]) == 2  # fmt: skip
+    assert "--at: gives the placement itself" in capsys.readouterr().err
+    code = cli.main(["import", str(mesh), "--out", str(tmp_path / "b.yaml"), "--place", "file"])
+    out = capsys.readouterr().out
+    assert "placed" not in out
+    if code == 0:  # the arm may still find a start and goal around the origin
+        assert "pose" not in yaml.safe_load((tmp_path / "b.yaml").read_text())["obstacles"][0]
+
+
+def test_import_cells_are_square_and_about_2_5_cm(tmp_path):
+    doc, _ = _imported(tmp_path, SCENES / "cad_box" / "cad_box.glb")
+    (w, h), (nx, nz) = doc["plane"]["size"], doc["grid"]
+    assert w / nx == pytest.approx(h / nz, rel=1e-9)
+    assert w / nx == pytest.approx(0.025, rel=1e-9)
+
+
+def test_obj_objects_become_parts_by_name_even_when_they_touch(tmp_path):
+    """Two boxes sharing a face, as `o bracket_A` / `o bracket_B`: two parts, by name."""
+    a = trimesh.creation.box(extents=[50, 600, 430])
+    a.apply_translation([375, 0, 405])
+    b = trimesh.creation.box(extents=[50, 600, 430])
+    b.apply_translation([425, 0, 405])  # touches a along x = 400
+    lines, base = [], 1
+    for name, m in (("bracket_A", a), ("bracket_B", b)):
+        lines.append(f"o {name}")
+        lines += [f"v {x:g} {y:g} {z:g}" for x, y, z in m.vertices]
+        lines += [f"f {i + base} {j + base} {k + base}" for i, j, k in m.faces]
+        base += len(m.vertices)
+    path = tmp_path / "brackets.obj"
+    path.write_text("\n".join(lines) + "\n")
+    doc, _ = _imported(tmp_path, path)
+    assert [o["name"] for o in doc["obstacles"]] == ["bracket_A", "bracket_B"]
+    from app.tools.cad_parts import read_parts
+
+    assert [q.name for q in read_parts(path)] == ["bracket_A", "bracket_B"]
+
+
+@pytest.mark.parametrize("suffix", [".stl", ".obj", ".glb", ".ply"])
+def test_non_mesh_bytes_are_not_a_mesh_file_of_that_kind(tmp_path, capsys, suffix):
+    """A PNG renamed to a mesh extension is named for what it is, on import and in a
+    scene (not "has no triangles")."""
+    png = tmp_path / f"photo{suffix}"
+    png.write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(range(256)) * 4)
+    assert cli.main(["import", str(png), "--out", str(tmp_path / "o.yaml")]) == 2
+    err = capsys.readouterr().err
+    kind = suffix[1:].upper()
+    assert f"is not a{'n' if kind in ('STL', 'OBJ') else ''} {kind} file (it looks like a PNG image)" in err
+    doc = _box_with_mesh_wall(png.name)
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(doc))
+    with pytest.raises(SceneError, match=f"is not an? {kind} file"):
+        load_scene(tmp_path / "s.yaml")
