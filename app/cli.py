@@ -19,15 +19,17 @@ EXIT_USAGE = 2
 
 
 def _scene_arg(value: str | None) -> str | None:
-    """A scene argument is a file path or the name of a built-in scene (``product_box``,
-    also written ``product-box``). Neither: SceneError listing the built-in names."""
+    """A scene argument is a file path (a scene YAML, or the zip the browser exports for
+    a scene with meshes) or the name of a built-in scene (``product_box``, also written
+    ``product-box``). Neither: SceneError listing the built-in names."""
     if value is None:
         return None
     from app.errors import SceneError
     from app.scene import builtin_scene_path, builtin_scenes
+    from app.scene.archive import is_scene_zip, unpack_scene_zip
 
     if Path(value).exists():
-        return value
+        return str(unpack_scene_zip(value)) if is_scene_zip(value) else value
     named = builtin_scene_path(value)
     if named is not None:
         return named
@@ -321,7 +323,10 @@ def _cmd_scenes(args: argparse.Namespace) -> int:
 
 def _scene_and_urdf(p: argparse.ArgumentParser) -> None:
     p.add_argument(
-        "scene", nargs="?", help="scene YAML file or built-in scene name (default: product_box)"
+        "scene",
+        nargs="?",
+        help="scene YAML file, a scene zip exported by the app, or a built-in scene name "
+        "(default: product_box)",
     )
     p.add_argument("--urdf", metavar="PATH", help="robot URDF (default: the built-in one)")
 

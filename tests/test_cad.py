@@ -347,8 +347,48 @@ def test_non_mesh_bytes_are_not_a_mesh_file_of_that_kind(tmp_path, capsys, suffi
     assert cli.main(["import", str(png), "--out", str(tmp_path / "o.yaml")]) == 2
     err = capsys.readouterr().err
     kind = suffix[1:].upper()
-    assert f"is not a{'n' if kind in ('STL', 'OBJ') else ''} {kind} file (it looks like a PNG image)" in err
+    assert (
+        f"is not a{'n' if kind in ('STL', 'OBJ') else ''} {kind} file (it looks like a PNG image)"
+        in err
+    )
     doc = _box_with_mesh_wall(png.name)
     (tmp_path / "s.yaml").write_text(yaml.safe_dump(doc))
     with pytest.raises(SceneError, match=f"is not an? {kind} file"):
         load_scene(tmp_path / "s.yaml")
+
+
+def test_plan_reads_the_apps_scene_zip_directly(tmp_path, capsys):
+    """The zip the browser's Export scene gives (YAML at the top, meshes/ beside it) is a
+    scene argument of `plan` as it is, and plans like the YAML it holds."""
+    from app.ui.export import scene_zip
+
+    scene = load_scene(_meshed_product_box(tmp_path))
+    archive = tmp_path / "box_scene.zip"
+    archive.write_bytes(scene_zip(scene, "box_scene"))
+    assert cli.main(["plan", str(archive)]) == 0
+    zipped = capsys.readouterr().out
+    assert cli.main(["plan", str(tmp_path / "meshed.yaml")]) == 0
+    plain = capsys.readouterr().out
+    line = next(ln for ln in plain.splitlines() if "path cells" in ln)
+    assert line.split("   search")[0] in zipped
+
+
+@pytest.mark.parametrize(
+    ("members", "words"),
+    [
+        ({"a.yaml": "x: 1", "../evil.stl": "solid"}, "is not a plain path inside the zip"),
+        ({"meshes/a.stl": "solid"}, "holds one scene YAML at its top, this one none"),
+        ({"a.yaml": "x", "b.yaml": "y"}, "this one a.yaml, b.yaml"),
+    ],
+)
+def test_a_bad_scene_zip_is_one_line_exit_2(tmp_path, capsys, members, words):
+    import zipfile
+
+    archive = tmp_path / "bad.zip"
+    with zipfile.ZipFile(archive, "w") as z:
+        for name, text in members.items():
+            z.writestr(name, text)
+    assert cli.main(["plan", str(archive)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and words in err[0], err
+    assert not (tmp_path.parent / "evil.stl").exists()

@@ -72,7 +72,7 @@ def test_an_stl_in_millimetres_becomes_one_mesh_obstacle_per_part(app, tmp_path)
     entries = app.doc["obstacles"][n:]
     assert all(e["weight"] == 1.0 and e["scale"] == 0.001 for e in entries)
     folder = app.upload.mesh_roots()[-1]
-    assert all(Path(e["mesh"]).parent == folder for e in entries)
+    assert all(Path(e["mesh"]).parent.parent == folder for e in entries)
     assert app.editor.selected == n
     # The panel names the part by the file it came from, not by the server's file.
     assert "mesh from the upload 'two boxes.stl', part 1" in app.handles.editor.info.content
@@ -84,6 +84,10 @@ def test_an_stl_in_millimetres_becomes_one_mesh_obstacle_per_part(app, tmp_path)
     assert (lo, hi) == pytest.approx((0.075, 0.125))
     name, data = app.export_bytes("scene")
     with zipfile.ZipFile(io.BytesIO(data)) as z:
+        assert sorted(n for n in z.namelist() if n.startswith("meshes/")) == [
+            "meshes/two_boxes_part_1.stl",
+            "meshes/two_boxes_part_2.stl",
+        ]  # fmt: skip  (the upload's name, not the server's)
         z.extractall(tmp_path)
     saved = tmp_path / (name.removesuffix(".zip") + ".yaml")
     again = parse_scene(read_scene_document(saved), source=str(saved), mesh_roots=[tmp_path])
@@ -160,10 +164,9 @@ def many_triangles() -> bytes:
     ("filename", "content", "says"),
     [
         ("notes.stl", b"solid nothing\nthis is not a mesh\n" * 10, "has no triangles"),
-        ("junk.glb", b"\x00\x01 not a glTF \xff" * 50, "cannot be read as a mesh"),
+        ("junk.glb", b"\x00\x01 not a glTF \xff" * 50, "is not a GLB file"),
+        ("photo.stl", b"\x89PNG\r\n\x1a\n" + bytes(300), "is not an STL file (it looks like a PNG"),
         ("notes.txt", TWO_BOXES, "is not a mesh file (.stl, .obj, .ply, .off, .glb)"),
-        ("far.stl", far_box(), "no part (read in millimetres) meets the working plane"),
-        ("high.stl", off_slab_box(), "no part (read in millimetres) meets the working plane"),
         ("ball.stl", many_triangles(), f"has 20,480 triangles, at most {MAX_UPLOAD_TRIANGLES:,}"),
         ("huge.stl", b"\0" * (MAX_UPLOAD_BYTES + 1), f"at most {MAX_UPLOAD_BYTES:,}"),
     ],
@@ -176,6 +179,28 @@ def test_a_bad_file_is_a_notification_and_nothing_changes(app, filename, content
     assert repr(filename) in body
     assert "narrowspace-upload-" not in body  # the server's folder is not shown
     assert unchanged(app, doc)
+
+
+@pytest.mark.parametrize(
+    ("filename", "content", "moved_mm"),
+    [("far.stl", far_box(), "6,701"), ("high.stl", off_slab_box(), "2,172")],
+)
+def test_a_file_that_misses_the_plane_is_placed_in_the_working_area(
+    app, filename, content, moved_mm
+):
+    """A part far from the plane (or beside the arm's slab) is loaded where the arm works,
+    in front of the shoulder on the plane, with a note saying how far it moved; it has a
+    pose, so its handle moves it from there."""
+    n = len(app.scene.obstacles)
+    assert app.upload.accept(filename, content, None)
+    title, body = app.notifications[-1]
+    assert title == "Mesh loaded" and f"placed in the working area (moved {moved_mm} mm)" in body
+    assert "read as millimetres" in body
+    (entry,) = app.doc["obstacles"][n:]
+    assert "xyz" in entry["pose"]
+    lo, _, hi, _ = app.footprints(app.scene)[n].bounds_m
+    (x0, x1), _ = app.scene.grid.x_range, app.scene.grid.z_range
+    assert x0 <= lo < hi <= x1 and lo > app.planner.robot.shoulder_xz_m[0]
 
 
 def test_a_part_over_the_goal_is_refused_by_the_edit_path(app):

@@ -86,7 +86,7 @@ def import_mesh(
     notes = []
     if scale is None:
         scale = guess_scale(parts, reach)
-    notes.append(units_note(parts, scale, reach, "--scale"))
+    notes.append(units_note(parts, scale, reach, "--scale {}"))
     placement, placed_notes = _placement(parts, scale, arm, rail, at, rpy_deg, place)
     notes += placed_notes
     allv = placement.apply(np.concatenate([q.vertices for q in parts]) * scale)
@@ -166,7 +166,9 @@ def _placement(
     y = 0.0 if rail is None else float(rail)
     placement, notes = place_front(v, arm, y, rpy)
     if place == "auto":
-        notes[0] += " (the file's own frame puts them where the arm does not work; --place file keeps it)"
+        notes[0] += (
+            " (the file's own frame puts them where the arm does not work; --place file keeps it)"
+        )
     return placement, notes
 
 

@@ -108,7 +108,9 @@ def read_parts(path: str | Path) -> list[Part]:
         ]
     parts = [Part(n, v, f) for n, v, f in named if n]
     parts.sort(key=lambda q: q.name)
-    unnamed = [Part(f"part {k + 1}", v, f) for k, (n, v, f) in enumerate(x for x in named if not x[0])]
+    unnamed = [
+        Part(f"part {k + 1}", v, f) for k, (n, v, f) in enumerate(x for x in named if not x[0])
+    ]
     return parts + unnamed
 
 
@@ -136,17 +138,20 @@ def guess_scale(parts: list[Part], reach: float) -> float:
 
 
 def units_note(parts: list[Part], scale: float, reach: float, override: str) -> str:
-    """What size the parts were read as, and how to read them otherwise."""
+    """What size the parts were read as, and how to read them otherwise (``override``
+    is how, with ``{}`` for the scale: ``"--scale {}"``)."""
     span = span_units(parts)
     size = f"{span * scale * 1000:.4g} mm" if span * scale < 1 else f"{span * scale:.4g} m"
     if scale == 0.001:
         return (
             f"read as millimetres: the parts span {size} (as metres, {span:.4g} m, they "
-            f"would dwarf the arm's {reach:.2f} m reach; to read metres: {override} 1)"
+            f"would dwarf the arm's {reach:.2f} m reach; to read metres: {override.format(1)})"
         )
     if scale == 1.0:
-        return f"read as metres: the parts span {size} (to read millimetres: {override} 0.001)"
-    return f"read at {override} {scale:g}: the parts span {size}"
+        return (
+            f"read as metres: the parts span {size} (to read millimetres: {override.format(0.001)})"
+        )
+    return f"read at {override.format(f'{scale:g}')}: the parts span {size}"
 
 
 def in_working_area(vertices_m: np.ndarray, arm: CarryArm) -> bool:

@@ -35,6 +35,8 @@ import threading
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from app.errors import NarrowspaceError, SceneError
 from app.scene import Scene, parse_scene
 from app.scene.shapes import MeshShape, read_mesh
@@ -118,10 +120,22 @@ class Upload:
                 self._folder = Path(tempfile.mkdtemp(prefix="narrowspace-upload-")).resolve()
             return self._folder / f"upload-{next(self._count)}{suffix}"
 
+    def _part_path(self, upload_name: str, part: str, parts: int) -> Path:
+        """Where a part of an upload is written: a folder of its own, named as the user
+        knows it (``bracket.stl``, ``bracket_lid.stl``), so that the scene zip keeps
+        the names."""
+        stem = re.sub(r"[^A-Za-z0-9_.-]+", "_", Path(re.split(r"[\\/]", upload_name)[-1]).stem)
+        stem = stem.strip("._")[:40] or "mesh"
+        if parts > 1:
+            stem = f"{stem}_{re.sub(r'[^A-Za-z0-9_.-]+', '_', part).strip('._')[:40]}"
+        folder = self._new_path("")
+        folder.mkdir()
+        return folder / f"{stem}.stl"
+
     def _folder_bytes(self) -> int:
         if self._folder is None:
             return 0
-        return sum(p.stat().st_size for p in self._folder.iterdir() if p.is_file())
+        return sum(p.stat().st_size for p in self._folder.rglob("*") if p.is_file())
 
     def shown_name(self, source: str) -> str | None:
         """What to call a mesh file in the panel: an uploaded part by the file it came
@@ -188,10 +202,13 @@ class Upload:
         self, filename: str, content: bytes, suffix: str
     ) -> tuple[list[dict[str, Any]], list[str]]:
         """The obstacle entries of an uploaded file's parts that meet the plane and the
-        arm's slab, and notes on those left out. Raises NarrowspaceError."""
+        arm's slab, and notes: the unit read, a placement, the parts left out. A file
+        none of whose parts meets the plane where the file has them (a CAD part at its
+        own origin) is placed in the working area as a whole (the handle moves it from
+        there). Raises NarrowspaceError."""
         import trimesh
 
-        from app.tools.cad_parts import guess_scale, reach_m, read_parts
+        from app.tools.cad_parts import guess_scale, place_front, reach_m, read_parts, units_note
 
         app = self.app
         path = self._new_path(suffix)
@@ -204,20 +221,74 @@ class Upload:
         triangles = sum(len(q.faces) for q in parts)
         if triangles > MAX_UPLOAD_TRIANGLES:
             raise NarrowspaceError(f"has {triangles:,} triangles, at most {MAX_UPLOAD_TRIANGLES:,}")
-        scale = guess_scale(parts, reach_m(app.planner.robot))
+        arm = app.planner.robot
+        scale = guess_scale(parts, reach_m(arm))
         with app._lock:
             scene, doc = app.scene, copy.deepcopy(app.doc)
+        files = []
+        for q in parts:
+            part_path = self._part_path(filename, q.name, len(parts))
+            trimesh.Trimesh(q.vertices, q.faces, process=False).export(part_path)
+            files.append(part_path)
+        notes = [units_note(parts, scale, reach_m(arm), "scale: {} in the exported scene")]
+        new, outside, off_slab = self._entries(filename, parts, files, scale, scene, None)
+        if not new:
+            v = np.concatenate([q.vertices for q in parts]) * scale
+            placement, placed = place_front(v, arm, scene.plane_y_m)
+            placement = _onto_plane(placement, v, scene)
+            new, outside, off_slab = self._entries(filename, parts, files, scale, scene, placement)
+            if new:
+                notes.append(f"placed in the working area (moved {_mm(placement.moved_m)})")
         slab = app.planner.slab(scene)
+        if outside:
+            notes.append(f"{len(outside)} part(s) lie outside the working plane and were left out")
+        if off_slab:
+            notes.append(
+                f"{len(off_slab)} part(s) miss the carry arm's slab y [{slab[0]:.3f}, "
+                f"{slab[1]:.3f}] m and were left out"
+            )
+        if not new:
+            (x0, x1), (z0, z1) = scene.grid.x_range, scene.grid.z_range
+            unit = "millimetres" if scale != 1.0 else "metres"
+            raise NarrowspaceError(
+                f"no part (read in {unit}) meets the working plane x [{x0:g}, {x1:g}], "
+                f"z [{z0:g}, {z1:g}] m within the arm's slab y [{slab[0]:.3f}, {slab[1]:.3f}] m"
+            )
+        # Section the new parts now, outside the app's lock: the edit then finds the
+        # geometry in the planner's cache (its key ignores names and weights).
+        doc["obstacles"] = [*doc.get("obstacles", []), *new]
+        with contextlib.suppress(SceneError):
+            app.planner.geometry(
+                parse_scene(doc, source=scene.source, mesh_roots=self.mesh_roots())
+            )
+        return new, notes
+
+    def _entries(
+        self,
+        filename: str,
+        parts: list[Any],
+        files: list[Path],
+        scale: float,
+        scene: Scene,
+        placement: Any,
+    ) -> tuple[list[dict[str, Any]], list[str], list[str]]:
+        """(entries of the parts that meet the plane within the slab, names of those
+        outside the plane, names of those off the slab), posed by ``placement``."""
+        slab = self.app.planner.slab(scene)
         (x0, x1), (z0, z1) = scene.grid.x_range, scene.grid.z_range
         taken = {o.name for o in scene.obstacles}
+        pose = (
+            {}
+            if placement is None
+            else {"xyz": [round(c, 6) for c in placement.xyz_m], "rpy": [0.0, 0.0, 0.0]}
+        )
         new: list[dict[str, Any]] = []
         outside: list[str] = []
         off_slab: list[str] = []
-        for q in parts:
-            part_path = self._new_path(".stl")
-            trimesh.Trimesh(q.vertices, q.faces, process=False).export(part_path)
+        for q, part_path in zip(parts, files, strict=True):
             try:
-                shape = read_mesh(str(part_path), scale)
+                xyz = (0.0, 0.0, 0.0) if placement is None else tuple(pose["xyz"])
+                shape = read_mesh(str(part_path), scale, xyz)  # type: ignore[arg-type]
             except ValueError as e:
                 raise NarrowspaceError(f"part {q.name!r}: {e}") from None
             lo, hi = shape.vertices_m.min(axis=0), shape.vertices_m.max(axis=0)
@@ -235,32 +306,35 @@ class Upload:
                 self._uploaded_as[str(part_path)] = f"the upload {_shown(filename)}{part}"
                 if scale != 1.0:
                     entry["scale"] = scale
+                if pose:
+                    entry["pose"] = copy.deepcopy(pose)
                 new.append(entry)
-        notes = []
-        unit = "millimetres" if scale != 1.0 else "metres"
-        if outside:
-            notes.append(f"{len(outside)} part(s) lie outside the working plane and were left out")
-        if off_slab:
-            notes.append(
-                f"{len(off_slab)} part(s) miss the carry arm's slab y [{slab[0]:.3f}, "
-                f"{slab[1]:.3f}] m and were left out"
-            )
-        if not new:
-            (gx0, gx1), (gz0, gz1) = (x0, x1), (z0, z1)
-            raise NarrowspaceError(
-                f"no part (read in {unit}) meets the working plane x [{gx0:g}, {gx1:g}], "
-                f"z [{gz0:g}, {gz1:g}] m within the arm's slab y [{slab[0]:.3f}, {slab[1]:.3f}] m"
-            )
-        if scale != 1.0:
-            notes.append("read as millimetres (the parts span more than 20 units)")
-        # Section the new parts now, outside the app's lock: the edit then finds the
-        # geometry in the planner's cache (its key ignores names and weights).
-        doc["obstacles"] = [*doc.get("obstacles", []), *new]
-        with contextlib.suppress(SceneError):
-            app.planner.geometry(
-                parse_scene(doc, source=scene.source, mesh_roots=self.mesh_roots())
-            )
-        return new, notes
+        return new, outside, off_slab
+
+
+def _onto_plane(placement: Any, vertices_m: np.ndarray, scene: Scene) -> Any:
+    """The placement moved further, if needed, so that the parts' x-z box lies inside
+    the scene's plane (a plane that is not where the built-in box stands)."""
+    from app.tools.cad_parts import Placement
+
+    v = placement.apply(vertices_m)
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    shift = np.zeros(3)
+    for k, (a, b) in ((0, scene.grid.x_range), (2, scene.grid.z_range)):
+        if lo[k] < a or hi[k] - lo[k] > b - a:
+            shift[k] = a - lo[k]  # wider than the plane: from its near edge
+        elif hi[k] > b:
+            shift[k] = b - hi[k]
+    xyz = np.asarray(placement.xyz_m) + shift
+    before = (vertices_m.min(axis=0) + vertices_m.max(axis=0)) / 2
+    after = (lo + hi) / 2 + shift
+    return Placement(
+        tuple(float(c) for c in xyz), placement.rpy_rad, float(np.linalg.norm(after - before))
+    )  # type: ignore[arg-type]
+
+
+def _mm(d_m: float) -> str:
+    return f"{d_m * 1000:,.0f} mm"
 
 
 def _shown(filename: str) -> str:
