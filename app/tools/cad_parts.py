@@ -20,7 +20,7 @@ import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -80,7 +80,7 @@ def read_parts(path: str | Path) -> list[Part]:
     suffix = p.suffix.lower()
     # OBJ: one geometry per object and group, not merged by material (trimesh's default
     # merges every object of one material into one mesh)
-    kw = {"split_objects": True, "split_groups": True, "group_material": False}
+    kw: dict[str, Any] = {"split_objects": True, "split_groups": True, "group_material": False}
     try:
         loaded = trimesh.load_scene(str(p), **(kw if suffix == ".obj" else {}))
     except Exception as e:  # any loader failure means the file is not a mesh we can use

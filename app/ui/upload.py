@@ -325,12 +325,10 @@ def _onto_plane(placement: Any, vertices_m: np.ndarray, scene: Scene) -> Any:
             shift[k] = a - lo[k]  # wider than the plane: from its near edge
         elif hi[k] > b:
             shift[k] = b - hi[k]
-    xyz = np.asarray(placement.xyz_m) + shift
+    x, y, z = (float(c) for c in np.asarray(placement.xyz_m) + shift)
     before = (vertices_m.min(axis=0) + vertices_m.max(axis=0)) / 2
     after = (lo + hi) / 2 + shift
-    return Placement(
-        tuple(float(c) for c in xyz), placement.rpy_rad, float(np.linalg.norm(after - before))
-    )  # type: ignore[arg-type]
+    return Placement((x, y, z), placement.rpy_rad, float(np.linalg.norm(after - before)))
 
 
 def _mm(d_m: float) -> str:
