@@ -453,8 +453,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     ap = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv:
-        argv = ["serve"]  # bare `narrowspace` opens the app on the built-in scene
+    if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help")):
+        # bare `narrowspace` (or with serve's options: `narrowspace --port 8321`) is serve
+        argv = ["serve", *argv]
     if argv[0] == "bench":  # its own flags, parsed by app.tools.bench
         argv = ["bench", "--", *argv[1:]]
     args = ap.parse_args(argv)

@@ -200,3 +200,19 @@ def test_experiments_readings_writes_the_study_and_prints_a_verdict_per_reading(
     }  # fmt: skip
     md = (out / "readings.md").read_text()
     assert "--readings exact,h-C --sizes 10,14 --jitter 2 --out" in md
+
+
+def test_bare_narrowspace_with_serve_options_is_serve(monkeypatch):
+    """`narrowspace --port 8321` runs serve with that port (as `narrowspace` alone does)."""
+    from app import cli
+
+    seen: dict = {}
+    monkeypatch.setattr(cli, "_cmd_serve", lambda args: seen.update(vars(args)) or 0)
+    assert cli.main(["--port", "8321", "--host", "127.0.0.1"]) == 0
+    assert seen["port"] == 8321 and seen["command"] == "serve"
+
+
+def test_bare_narrowspace_with_a_bad_port_is_serves_one_line(capsys):
+    assert main(["--port", "70000"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["narrowspace: error: --port: must be an integer from 0 to 65535, got 70000"]

@@ -740,9 +740,11 @@ def test_a_first_plan_that_compiled_kernels_says_so(app):
 
     assert compiled_kernels() >= 0
     p = app.outcome.plan
-    app._publish(Outcome(app.worker._next_id, p.scene, p, None, compiled=23))
+    app._publish(Outcome(app.worker._next_id, p.scene, p, None, compiled=23, wall_s=45.25))
     assert "(first run: 23 kernels compiled)" in app.handles.result.content
-    assert app.notifications[-1][0] == "Compiling kernels (first run)"
+    title, body = app.notifications[-1]
+    assert title == "Compiling kernels (first run)"
+    assert "this plan took 45.2 s with the compiling" in body  # measured, not the plan's own
     app.outcome = None
     app._first_plan_is_slow()
     assert "compiles the planner's numba kernels" in app.handles.result.content

@@ -78,8 +78,8 @@ FIRST_PLAN_WAIT_S = 600.0
 SIGNAL_POLL_S = 0.25
 """How often the main thread of ``serve`` wakes to take a Ctrl-C, seconds."""
 COMPILING_NOTE = (
-    "compiling the planner's kernels (first run only, about 12 s on 2 cores; numba "
-    "caches them for every later start)..."
+    "compiling the planner's kernels (first run only; numba caches them for every later "
+    "start; the time it took is shown when done)..."
 )
 
 Field = tuple[np.ndarray, np.ndarray, "np.ndarray | None"]
@@ -252,8 +252,8 @@ class NarrowspaceApp:
         with self._lock:
             if self.outcome is None and self.handles is not None and self._server is not None:
                 self.results.show_waiting(
-                    "(a first run compiles the planner's numba kernels, about 15 s; they "
-                    "are cached for every later start)"
+                    "(a first run compiles the planner's numba kernels first; they are "
+                    "cached for every later start)"
                 )
 
     def stop(self) -> None:
@@ -575,7 +575,8 @@ class NarrowspaceApp:
                 None,
                 "Compiling kernels (first run)",
                 f"numba compiled {out.compiled} kernels for this plan "
-                f"({out.plan.plan_time_s:.1f} s); they are cached, so later plans and "
+                f"(this plan took {out.wall_s:.1f} s with the compiling); they are "
+                "cached, so later plans and "
                 "later starts take milliseconds",
                 "blue",
             )
@@ -1051,7 +1052,11 @@ def serve(
         app.start()
         print(f"narrowspace: open {app.url}  (Ctrl-C to stop)", flush=True)
         if app.compiling:
-            print("narrowspace: first run: compiling the planner (about 12 s)...", flush=True)
+            print(
+                "narrowspace: first run: compiling the planner (the time is reported when "
+                "the first plan is shown)...",
+                flush=True,
+            )
         # Short waits: Ctrl-C's SIGINT may land on another thread, and then only the
         # main thread's next return to Python raises KeyboardInterrupt (a long sleep or
         # wait would keep it asleep).

@@ -44,6 +44,9 @@ class Outcome:
     compiled: int = 0
     """How many numba kernels were compiled while planning (a first run: they are cached
     afterwards), so that a slow plan can say why."""
+    wall_s: float = 0.0
+    """Wall time of planning this request, compiling included, seconds (what a first
+    run's note reports: the plan's own time leaves the compiling out)."""
 
 
 def compiled_kernels() -> int:
@@ -155,6 +158,7 @@ class PlanWorker:
         error: str | None = None
         internal = False
         compiled = compiled_kernels()
+        t0 = time.perf_counter()
         try:
             plan = self._plan_fn(scene)
         except NarrowspaceError as e:
@@ -163,6 +167,7 @@ class PlanWorker:
             logger.exception("planning worker: request %d crashed", request_id)
             error = f"internal error: {type(e).__name__}: {e}"
             internal = True
+        wall_s = time.perf_counter() - t0
         with self._cond:
             if self._stopped:
                 return
@@ -173,7 +178,7 @@ class PlanWorker:
                 return
         compiled = compiled_kernels() - compiled
         self._timed_publish(
-            Outcome(request_id, scene, plan, error, self.last_publish_s, internal, compiled)
+            Outcome(request_id, scene, plan, error, self.last_publish_s, internal, compiled, wall_s)
         )
         if self._refine is None or plan is None or superseded:
             return
