@@ -815,27 +815,41 @@ def test_serve_prints_url_warns_off_loopback_and_stops_on_ctrl_c(free_port):
     import urllib.request
 
     port = free_port()
-    code = f"from app.ui.app import serve; serve(host='0.0.0.0', port={port})"
+    # A test run started in the background of a non-interactive shell inherits SIGINT
+    # ignored, and Python then installs no KeyboardInterrupt handler: the child asks
+    # for the default one, as an interactive `narrowspace serve` has.
+    code = (
+        "import signal; signal.signal(signal.SIGINT, signal.default_int_handler); "
+        f"from app.ui.app import serve; serve(host='0.0.0.0', port={port})"
+    )
     proc = subprocess.Popen(
         [sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
+    lines: list[str] = []
+    assert proc.stdout is not None
+    reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)  # type: ignore[arg-type]
+    reader.start()
     try:
         deadline = time.monotonic() + 60
         while True:
             try:
                 with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=2) as r:
                     assert r.status == 200
-                break
+                if any("narrowspace: open" in ln for ln in lines):  # start() has returned
+                    break
             except OSError:
-                assert proc.poll() is None, proc.communicate()
-                assert time.monotonic() < deadline, "server did not come up"
-                time.sleep(0.2)
-        time.sleep(0.3)  # the URL line follows the bind
+                pass
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, "server did not come up"
+            time.sleep(0.2)
         proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=20)
+        proc.wait(timeout=20)
+        reader.join(5)
+        err = proc.stderr.read() if proc.stderr else ""
     finally:
         if proc.poll() is None:
             proc.kill()
+    out = "".join(lines)
     assert proc.returncode == 0, err
     assert f"open http://127.0.0.1:{port}" in out
     assert "narrowspace: stopped" in out
