@@ -119,6 +119,21 @@ def test_samples_every_20_ms_at_rest_and_every_one_within_the_limits(arm, traj):
     assert traj.branch in BRANCHES
 
 
+def test_the_ends_are_at_rest_with_the_time_optimal_acceleration_as_documented(arm, traj):
+    """v = 0 at both ends but not a = 0: the time-optimal profile accelerates at up to
+    the limit from the first instant, and the export says so rather than writing a
+    zero that the motion does not have (the step a controller sees is at most the
+    acceleration limit; the export format's documentation says how to soften it)."""
+    a0, a1 = np.abs(traj.accelerations[0]), np.abs(traj.accelerations[-1])
+    limit = TrajectorySpec.max_acceleration
+    assert a0.max() > 0.1 * limit and a1.max() > 0.1 * limit
+    assert a0.max() <= limit and a1.max() <= limit
+    # the first step moves as the first sample's acceleration says (x = a t^2 / 2)
+    dt = traj.times_s[1]
+    moved = traj.positions[1] - traj.positions[0]
+    np.testing.assert_allclose(moved, 0.5 * traj.accelerations[0] * dt**2, atol=2e-5)
+
+
 def test_smoothing_keeps_clearance_and_shortens(model, scene_path):
     raw = build_trajectory(model, scene_path, smoothing=False)
     sm = build_trajectory(model, scene_path, smoothing=True)
