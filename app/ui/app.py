@@ -882,7 +882,8 @@ class NarrowspaceApp:
                 controls.widen(handle, value)
 
                 def review(clamped: tuple[Any, str] | None) -> None:
-                    self._review_number(handle, label, base, clamped, event.client)
+                    burst = self.entries.last_burst.get(key, [])
+                    self._review_number(handle, label, base, clamped, event.client, burst)
 
                 self.entries.accepted(key, value, event.client, review)
 
@@ -918,10 +919,31 @@ class NarrowspaceApp:
         base: tuple[float, float],
         clamped: tuple[Any, str] | None,
         client: viser.ClientHandle | None,
+        burst: Sequence[Any] = (),
     ) -> None:
         """After the typing paused: say what is unusual about the value in force."""
         v = float(handle.value)
         lo, hi = base
+        before = [float(b) for b in burst[:-1]]
+        typing = bool(before) and all(  # 1, 12: keystrokes; 7.3, 8.1, 9: a drag
+            _may_continue(a, b) for a, b in zip(before, before[1:], strict=False)
+        )
+        if v in (lo, hi) and typing and not _may_continue(before[-1], v) and clamped is None:
+            # 2 then 10 (the end): the browser clamped what was typed after the 2 when
+            # the box lost focus, and the typed value never reached the server
+            span = hi - lo
+            wide = (lo, hi + 9 * span) if v == hi else (lo - 9 * span, hi)
+            with self._programmatic():
+                controls.show_number(handle, handle.value, wide)
+            self.notify(
+                client,
+                "At the slider's end",
+                f"{label} = {v:g}, the slider's end, is in force; if you typed more than "
+                f"{v:g} and left the box at once, the box clamped it before it was sent: "
+                f"type it again (the slider now spans {wide[0]:g} to {wide[1]:g})",
+                "yellow",
+            )
+            return
         with self._programmatic():
             controls.show_number(handle, handle.value, base)  # drop transient widening
         if not lo <= v <= hi:

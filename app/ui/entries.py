@@ -13,6 +13,11 @@ paused for ``pause_s``. It looks at what the box holds by then and says so:
 - the browser clamped a refused value to the slider's end when the box lost focus: a
   notification says which value was refused and which one is now in force (unless the
   end could be the user's own typing going on, 0 then 0.1: the browser sends the same);
+- the browser clamped a value the server never saw: typed quickly and left at once
+  (25, Tab), the box's clamp to the slider's end replaces the typed value inside viser's
+  50 ms send window, so the server gets 2, then 10. A burst that ends on the slider's
+  end with a value the end cannot continue (10 does not continue 2) is reported, and
+  the slider widened so that typing the value again is not clamped;
 - anything else the caller finds unusual (a C below the one that keeps G >= 1).
 
 The reviews run on timer threads and take the app's lock; :meth:`Entries.flush` runs the
@@ -48,6 +53,8 @@ class _Box:
     """Bumped by every input: a timer of an older generation does nothing."""
     client: Any | None = None
     """The tab that typed (its notifications go there)."""
+    burst: list[Any] = field(default_factory=list)
+    """Values accepted since the last review (one typing burst), oldest first."""
     timer: threading.Timer | None = field(default=None, repr=False)
 
 
@@ -59,6 +66,9 @@ class Entries:
         self.pause_s = pause_s
         self._boxes: dict[str, _Box] = {}
         self._reviews: dict[str, Callable[[_Box], None]] = {}
+        self.last_burst: dict[str, list[Any]] = {}
+        """Per box, the values of the typing burst a review is running for (a review
+        reads it: 2 then 10 is a 25 the browser clamped, not a 10 that was typed)."""
 
     def _box(self, key: str) -> _Box:
         return self._boxes.setdefault(key, _Box())
@@ -104,9 +114,11 @@ class Entries:
         replaced = box.refused if box.refused is not None else box.clamped_from
         box.refused = None
         box.clamped_from = replaced
+        box.burst.append(value)
 
         def run(b: _Box) -> None:
             clamped, b.clamped_from = b.clamped_from, None
+            self.last_burst[key], b.burst = b.burst, []
             review(clamped)
 
         self._schedule(key, client, run)

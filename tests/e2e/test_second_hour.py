@@ -1,0 +1,43 @@
+"""The second first hour (real CAD files, fast typing, seeing the check), each checked in
+real Chromium."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from browser_helpers import gui_row, wait_for
+
+pytestmark = pytest.mark.e2e
+
+BOX = "input:not([type=hidden]):not([type=checkbox])"
+
+
+def toast_texts(page) -> list[str]:
+    return [t.strip() for t in page.locator(".mantine-Notification-root").all_inner_texts()]
+
+
+def test_a_weight_typed_fast_past_the_slider_is_never_clamped_without_a_word(app, page):
+    """25 typed and Tab at once: either 25 is in force, or the browser's clamp to 10
+    (before 25 was sent) is reported and the slider widened so that 25 can be typed."""
+    name = app.scene.obstacles[0].name
+    box = gui_row(page, name).locator(BOX).first
+    box.click()
+    box.press("Control+a")
+    box.type("25", delay=0)
+    box.press("Tab")
+    wait_for(lambda: app.scene.obstacles[0].weight in (10.0, 25.0) and not app.entries.pending(
+        "obstacles[0].weight"), 15, "the review")
+    time.sleep(0.5)
+    weight = app.scene.obstacles[0].weight
+    texts = " ".join(toast_texts(page))
+    print("typed fast: weight", weight, "|", texts[:200])
+    if weight == 10.0:
+        assert "At the slider's end" in texts and "type it again" in texts, texts
+        box.click()
+        box.press("Control+a")
+        box.type("25", delay=0)
+        box.press("Tab")
+        wait_for(lambda: app.scene.obstacles[0].weight == 25.0, 10, "25 typed again")
+    else:
+        assert "Beyond the slider" in texts, texts
