@@ -77,6 +77,9 @@ FIRST_PLAN_WAIT_S = 600.0
 """serve() reports the first plan's time if it comes within this (it always should)."""
 SIGNAL_POLL_S = 0.25
 """How often the main thread of ``serve`` wakes to take a Ctrl-C, seconds."""
+TOAST_DEDUPE_S = 8.0
+"""A notification that stays until closed counts as shown for this long: the same
+message again within it adds no second toast."""
 COMPILING_NOTE = (
     "compiling the planner's kernels (first run only; numba caches them for every later "
     "start; the time it took is shown when done)..."
@@ -135,6 +138,11 @@ class NarrowspaceApp:
         """The last published outcome (plan or failure)."""
         self._field: Field | None = None
         self.notifications: list[tuple[str, str]] = []
+        self._toasts_lock = threading.Lock()
+        self._open_toasts: dict[tuple[int, str, str], tuple[Any, float]] = {}
+        """(client, title, body) -> (its toast, when it closes): one toast per message."""
+        self._failure_toasts: list[Any] = []
+        """The newest "No path" toasts, withdrawn when a plan arrives."""
         """Every (title, body) notification shown, newest last (tests read this)."""
         self._min_request_id = 0
         self.first_published = threading.Event()
@@ -335,7 +343,16 @@ class NarrowspaceApp:
         self.notifications.append((title, body))
         clients = [client] if client is not None else list(self.server.get_clients().values())
         handles = []
+        now = time.monotonic()
+        with self._toasts_lock:
+            self._open_toasts = {k: v for k, v in self._open_toasts.items() if v[1] > now}
         for c in clients:
+            key = (c.client_id, title, body)
+            with self._toasts_lock:
+                open_ = self._open_toasts.get(key)
+            if open_ is not None:  # one toast per distinct message: it is still shown
+                handles.append(open_[0])
+                continue
             try:
                 handles.append(
                     c.add_notification(
@@ -346,6 +363,8 @@ class NarrowspaceApp:
                         with_close_button=True,
                     )
                 )
+                with self._toasts_lock:
+                    self._open_toasts[key] = (handles[-1], now + (seconds or TOAST_DEDUPE_S))
             except Exception:  # a client that just disconnected
                 logger.debug("notification to a gone client dropped", exc_info=True)
         return handles
@@ -581,8 +600,22 @@ class NarrowspaceApp:
                 "blue",
             )
         if out.plan is None:
-            title = "Planning failed" if out.internal else "No path"
-            self.notify(None, title, out.error or "planning failed")
+            # A request typing has already superseded (1 of 1000 in Grid cells) says
+            # nothing: its successor's result is on the way.
+            if not self.worker.superseded(out.request_id):
+                title = "Planning failed" if out.internal else "No path"
+                self._failure_toasts = self.notify(None, title, out.error or "planning failed")
+        else:
+            # a plan arrived: an earlier request's failure no longer describes the scene
+            gone = {id(t) for t in self._failure_toasts}
+            for t in self._failure_toasts:
+                with contextlib.suppress(Exception):  # a tab that just closed
+                    t.remove()
+            self._failure_toasts = []
+            with self._toasts_lock:
+                self._open_toasts = {
+                    k: v for k, v in self._open_toasts.items() if id(v[0]) not in gone
+                }
         self.first_published.set()
 
     def _publish_new(self, out: Outcome) -> None:

@@ -114,6 +114,11 @@ class PlanWorker:
             self._cond.notify_all()
             return self._next_id
 
+    def superseded(self, request_id: int) -> bool:
+        """A newer request than ``request_id`` has been posted (its result will follow)."""
+        with self._cond:
+            return self._next_id > request_id
+
     def wait_idle(self, timeout: float = 10.0) -> bool:
         """Block until nothing is pending or running (True) or the timeout passes."""
         deadline = time.monotonic() + timeout

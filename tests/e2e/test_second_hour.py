@@ -41,3 +41,26 @@ def test_a_weight_typed_fast_past_the_slider_is_never_clamped_without_a_word(app
         wait_for(lambda: app.scene.obstacles[0].weight == 25.0, 10, "25 typed again")
     else:
         assert "Beyond the slider" in texts, texts
+
+
+def test_a_superseded_requests_failure_is_not_left_beside_the_plan(app, page):
+    """Typing 100 into Grid cells plans 1 (refused or no path) on the way: once 100's plan
+    is shown, no "No path" / "Change refused"-for-1 toast is left on screen."""
+    box = gui_row(page, "Grid cells (x)").locator(BOX).first
+    box.click()
+    box.press("Control+a")
+    box.type("30", delay=80)
+    box.press("Tab")
+    wait_for(lambda: app.scene.shape[0] == 30, 15, "the grid on the server")
+    assert app.wait_idle(30) and app.outcome.plan is not None
+    time.sleep(1.0)
+    texts = toast_texts(page)
+    assert not any(t.startswith("No path") for t in texts), texts
+
+
+def test_the_same_message_twice_is_one_toast(app, page):
+    app.notify(None, "Same title", "the very same body")
+    app.notify(None, "Same title", "the very same body")
+    wait_for(lambda: any("the very same body" in t for t in toast_texts(page)), 10, "the toast")
+    time.sleep(0.5)
+    assert sum("the very same body" in t for t in toast_texts(page)) == 1
