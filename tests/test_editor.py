@@ -358,9 +358,15 @@ def test_an_added_rectangle_leaves_the_current_motion_clear(app):
 
 
 def test_rename_follows_the_selection_and_a_taken_name_is_refused(app):
+    """A name applies once the typing pauses, as a whole (each keystroke does not edit
+    or replan); a taken one is refused naming the obstacle that has it."""
     h = app.handles.editor
     select(app, OUTER)
-    h.name.value = "front wall"
+    doc = app.doc
+    for k in range(1, len("front wall") + 1):
+        h.name.value = "front wall"[:k]  # a keystroke each, as the browser sends them
+    assert app.doc == doc  # nothing half-typed is in force
+    app.entries.flush()
     assert app.scene.obstacles[OUTER].name == "front wall"
     assert app.handles.weights.weights[OUTER].label == "front wall"
     assert h.obstacle.value == controls.obstacle_option(OUTER, "front wall")

@@ -958,8 +958,11 @@ class NarrowspaceApp:
         v = float(handle.value)
         lo, hi = base
         before = [float(b) for b in burst[:-1]]
-        typing = bool(before) and all(  # 1, 12: keystrokes; 7.3, 8.1, 9: a drag
-            _may_continue(a, b) for a, b in zip(before, before[1:], strict=False)
+        typing = (
+            bool(before)
+            and all(  # 1, 12: keystrokes; 7.3, 8.1, 9: a drag
+                _may_continue(a, b) for a, b in zip(before, before[1:], strict=False)
+            )
         )
         if v in (lo, hi) and typing and not _may_continue(before[-1], v) and clamped is None:
             # 2 then 10 (the end): the browser clamped what was typed after the 2 when

@@ -418,16 +418,27 @@ class Editor:
         key, r = self._entry_key(), self.selected
         if key is None or r is None:
             return
-        name, before = str(v), self._selected_name
-        self._selected_name = name  # the selection follows its new name
+        name = str(v)
 
-        def mutate(d: dict[str, Any]) -> None:
-            d["obstacles"][r]["name"] = name
+        def apply() -> None:
+            # once the typing paused: the whole name, or a refusal that names the
+            # obstacle that has it; never a half-typed name in force
+            app = self.app
+            if self.selected != r or r >= len(app.scene.obstacles):
+                return  # the selection moved on meanwhile
+            before = self._selected_name
+            self._selected_name = name  # the selection follows its new name
 
-        self._edit(f"{key}.name", name, client, mutate)
-        self._selected_name = (
-            self.app.scene.obstacles[r].name if r < len(self.app.scene.obstacles) else before
-        )
+            def mutate(d: dict[str, Any]) -> None:
+                d["obstacles"][r]["name"] = name
+
+            why = app.try_edit(mutate)
+            self._selected_name = app.scene.obstacles[r].name if why is None else before
+            if why is not None:
+                app._sync_controls()
+                app.notify(client, "Change refused", why)
+
+        self.app.entries.later(f"{key}.name", client, apply)
 
     def _on_weight(self, v: Any, client: viser.ClientHandle | None) -> None:
         key, r = self._entry_key(), self.selected

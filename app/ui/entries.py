@@ -20,6 +20,8 @@ paused for ``pause_s``. It looks at what the box holds by then and says so:
   the slider widened so that typing the value again is not clamped;
 - anything else the caller finds unusual (a C below the one that keeps G >= 1).
 
+A text box (an obstacle's Name) is applied only then, as a whole (:meth:`Entries.later`).
+
 The reviews run on timer threads and take the app's lock; :meth:`Entries.flush` runs the
 pending ones at once (tests, and a scene switch, which must not review a gone control).
 """
@@ -122,6 +124,11 @@ class Entries:
             review(clamped)
 
         self._schedule(key, client, run)
+
+    def later(self, key: str, client: viser.ClientHandle | None, apply: Callable[[], None]) -> None:
+        """Run ``apply`` once the typing in this box pauses (a text box: viser sends every
+        keystroke, and a half-typed name must never be in force or plan)."""
+        self._schedule(key, client, lambda _b: apply())
 
     def pending(self, key: str) -> bool:
         """A review of this box is waiting for the typing to pause."""

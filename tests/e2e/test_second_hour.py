@@ -26,8 +26,14 @@ def test_a_weight_typed_fast_past_the_slider_is_never_clamped_without_a_word(app
     box.press("Control+a")
     box.type("25", delay=0)
     box.press("Tab")
-    wait_for(lambda: app.scene.obstacles[0].weight in (10.0, 25.0) and not app.entries.pending(
-        "obstacles[0].weight"), 15, "the review")
+    wait_for(
+        lambda: (
+            app.scene.obstacles[0].weight in (10.0, 25.0)
+            and not app.entries.pending("obstacles[0].weight")
+        ),
+        15,
+        "the review",
+    )
     time.sleep(0.5)
     weight = app.scene.obstacles[0].weight
     texts = " ".join(toast_texts(page))
