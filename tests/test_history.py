@@ -158,3 +158,28 @@ def test_undoing_every_step_gives_the_first_document_and_redoing_every_step_the_
         h.redone(d)
         d = target
     assert d == last
+
+
+def test_add_then_delete_are_two_steps_and_undo_brings_the_obstacle_back():
+    """Add rectangle, Delete, Undo: the rectangle is back (the two list changes are not
+    merged as one value typed twice)."""
+    from app.ui.history import History
+
+    base = {"obstacles": [{"name": "a", "rect": [0, 0, 1, 1]}]}
+    added = {"obstacles": [*base["obstacles"], {"name": "b", "rect": [2, 2, 3, 3]}]}
+    h = History()
+    h.record(base, added)
+    h.record(added, base)  # deleted again
+    assert h.undo_target() == added
+    h.undone(base)
+    assert h.undo_target() == base
+
+
+def test_a_typed_number_is_still_one_step():
+    from app.ui.history import History
+
+    docs = [{"grid": [20, 20], "w": v} for v in (1, 2, 25)]
+    h = History()
+    h.record(docs[0], docs[1])
+    h.record(docs[1], docs[2])
+    assert h.undo_target() == docs[0]

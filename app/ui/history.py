@@ -1,8 +1,8 @@
 """Undo and redo over the scene document.
 
 Every accepted change of the document (an obstacle moved, a weight, C, the start ...)
-is one step, with one exception: consecutive changes of the *same single value* are one
-step, so that a slider drag or the keystrokes of a typed number (0, 0.3, 0.35) undo at
+is one step, with one exception: consecutive changes of the *same single value* (a
+number, not a list: adding and deleting obstacles are steps of their own) are one step, so that a slider drag or the keystrokes of a typed number (0, 0.3, 0.35) undo at
 once. A new change after an undo drops the redo steps, as in any editor. The history
 holds whole documents (a scene document is a few kilobytes), so undoing restores
 exactly what was in force, whichever control changed it.
@@ -11,6 +11,7 @@ exactly what was in force, whichever control changed it.
 from __future__ import annotations
 
 import copy
+import re
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -39,6 +40,22 @@ def changed_paths(a: object, b: object, path: str = "") -> set[str]:
             out |= changed_paths(x, y, f"{path}[{i}]")
         return out
     return set() if a == b and type(a) is type(b) else {path}
+
+
+def _at(doc: object, path: str) -> object:
+    """The value at a key path of :func:`changed_paths` (None when absent)."""
+    node = doc
+    for name, index in re.findall(r"([^.\[\]]+)|\[(\d+)\]", path):
+        try:
+            node = node[int(index)] if index else node[name]  # type: ignore[index]
+        except (KeyError, IndexError, TypeError):
+            return None
+    return node
+
+
+def _scalar_change(before: Doc, after: Doc, path: str) -> bool:
+    """A change of one value (a number, a flag), not of a list or a mapping's keys."""
+    return not any(isinstance(_at(d, path), (list, dict)) for d in (before, after))
 
 
 @dataclass
@@ -71,7 +88,9 @@ class History:
             return  # the same value again: the step keeps its first "before"
         self._undo.append(_Step(copy.deepcopy(before), changed))
         del self._undo[: max(0, len(self._undo) - self.depth)]
-        self._open = len(changed) == 1
+        # An obstacle added or deleted changes the list itself: a step of its own, so
+        # that Add then Delete undoes the Delete first
+        self._open = len(changed) == 1 and _scalar_change(before, after, next(iter(changed)))
 
     def undo_target(self) -> Doc | None:
         """The document an undo goes back to (a copy), or None when there is none."""

@@ -70,3 +70,25 @@ def test_the_same_message_twice_is_one_toast(app, page):
     wait_for(lambda: any("the very same body" in t for t in toast_texts(page)), 10, "the toast")
     time.sleep(0.5)
     assert sum("the very same body" in t for t in toast_texts(page)) == 1
+
+
+def test_undo_after_delete_brings_the_rectangle_back(app, page):
+    """Add rectangle, Delete obstacle, Undo: the rectangle is back; Undo again removes it."""
+    n = len(app.scene.obstacles)
+    if not page.get_by_role("button", name="Add rectangle", exact=True).is_visible():
+        page.get_by_text("Editor", exact=True).click()
+
+    def click(name: str) -> None:
+        page.get_by_role("button", name=name, exact=True).click()
+
+    click("Add rectangle")
+    wait_for(lambda: len(app.scene.obstacles) == n + 1, 10, "the new rectangle")
+    added = app.scene.obstacles[-1]
+    wait_for(lambda: app.editor.selected == n, 10, "the new rectangle selected")
+    click("Delete obstacle")
+    wait_for(lambda: len(app.scene.obstacles) == n, 10, "the rectangle deleted")
+    click("Undo")
+    wait_for(lambda: len(app.scene.obstacles) == n + 1, 10, "the rectangle back")
+    assert app.scene.obstacles[-1] == added
+    click("Undo")
+    wait_for(lambda: len(app.scene.obstacles) == n, 10, "the add undone")
