@@ -58,6 +58,7 @@ from app.ui.scene_view import (
     add_robot,
     camera_pose,
     camera_view,
+    robot_bounds,
 )
 from app.ui.state import Outcome, PlanWorker
 from app.ui.upload import MAX_UPLOAD_BYTES, Upload, upload_hint
@@ -313,7 +314,12 @@ class NarrowspaceApp:
     def camera_preset(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """(position, look_at) of a camera preset for the current scene."""
         bounds = None
-        if self._urdf is not None:
+        view = self.view
+        if self.robot_ok and view is not None and getattr(view, "robot_cfg", None) is not None:
+            # the robot as drawn (the weld arm parked beside the carry arm), not the
+            # URDF's zero configuration
+            bounds = robot_bounds(self.planner.robot.model, view.robot_cfg)
+        if bounds is None and self._urdf is not None:
             with contextlib.suppress(Exception):  # a robot without geometry: box only
                 bounds = np.asarray(self._urdf.scene.bounds, dtype=np.float64)
         return camera_view(name, self.scene, bounds)

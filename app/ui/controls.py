@@ -576,7 +576,7 @@ def build(
             max=1,
             step=1,
             initial_value=0,
-            hint="a cell of the path (0 = start): marked red on the 3-D path and in the chart",
+            hint="a cell of the path (0 = start): marked orange on the 3-D path and in the chart",
         )
         check_chart = _add_check_chart(gui)
         pin = gui.add_button("Pin for comparison")

@@ -79,6 +79,10 @@ class Results:
         self.compiled: tuple[int, int] | None = None
         """(request id, kernels) of a plan that compiled numba kernels (a first run)."""
         self.marked = False
+        self._mark_xz: np.ndarray | None = None
+        """Where the marked cell is in the plane (a new path keeps the mark there)."""
+        self._mark_plan: Plan | None = None
+        """The plan ``_mark_xz`` was taken on."""
         """The Path cell slider was used: its cell is marked (not before, so that no
         mark sits on the start marker of a fresh plan)."""
         self.failure: str | None = None
@@ -194,13 +198,25 @@ class Results:
         self.show_mark(p)
 
     def picked_cell(self, p: Plan) -> int:
-        """The path cell picked with the Path cell slider, within this path."""
-        return int(np.clip(self._handles().path_cell.value, 0, len(p.path_cells) - 1))
+        """The path cell picked with the Path cell slider, within this path. A new path
+        (a grid or an edit changed it) keeps the mark where it was in the plane, on the
+        nearest cell of the new path, rather than its index (which clamps onto the goal
+        of a shorter path and hides it)."""
+        n = len(p.path_cells)
+        k = int(np.clip(self._handles().path_cell.value, 0, n - 1))
+        xz = self._mark_xz
+        if self.marked and xz is not None and p is not self._mark_plan:
+            d = np.linalg.norm(p.path_xz_m - xz, axis=1)
+            k = int(np.argmin(d))
+        if self.marked:
+            self._mark_plan, self._mark_xz = p, p.path_xz_m[k].copy()
+        return k
 
     def pick_cell(self, k: int) -> None:
         """The Path cell slider: mark cell ``k`` of the current path."""
         with self.app._lock, self.app.server.atomic():
             self.marked = True
+            self._mark_xz = None  # the slider's own value decides
             self.show_chart()
 
     def show_mark(self, p: Plan | None) -> None:
@@ -243,6 +259,9 @@ class Results:
         self.pinned = None
         self.failure = None
         self.marked = False
+        self._mark_xz = None
+        with self.app._programmatic():  # the box and the (hidden) mark agree: no cell
+            set_value(h.path_cell, 0)
         h.unpin.visible = False
         h.result.content = "planning..."
 

@@ -55,8 +55,8 @@ CUP_PATH_COLOUR = (205, 20, 150)
 """The cup's executed path (the smoothed, timed trajectory), drawn thin over the cell path."""
 PINNED_COLOUR = (110, 40, 170)
 """The pinned plan's grid path, drawn dashed."""
-MARK_COLOUR = (230, 30, 30)
-"""The path cell picked under the Result chart (a ring on the 3-D path)."""
+MARK_COLOUR = (240, 120, 0)
+"""The path cell picked under the Result chart (orange: the closest pair has the red)."""
 EXPANDED_COLOUR = (80, 80, 80)
 CLOSEST_COLOUR = (230, 30, 30)
 """The 3-D check's closest pair during playback (the red of every warning here)."""
@@ -76,6 +76,13 @@ LIFT_GRID_M = 0.002
 LIFT_OUTLINE_M = 0.004
 """The obstacles' footprint outlines: above the grid, under the paths."""
 LIFT_PATH_M = 0.006
+PLANE_ALPHA = 0.72
+"""Opacity of the heat map (the working plane): the carry arm's forearm runs a few cm
+behind it (+y), and an opaque plane cut the arm in two and hid the closest pair."""
+CLOSEST_THICKNESS_M = 0.012
+"""The closest pair's segment (world units: about 3 px at the default zoom)."""
+CLOSEST_BEAD_M = 0.014
+"""Radius of the beads on the closest pair's two points."""
 
 
 def obstacle_colour(r: int) -> tuple[int, int, int]:
@@ -105,6 +112,31 @@ def camera_pose(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
     direction = np.array([0.3, -1.0, 0.3])
     position = look_at + dist * direction / np.linalg.norm(direction)
     return position, look_at
+
+
+def robot_bounds(model: Any, cfg: np.ndarray | None) -> np.ndarray | None:
+    """(2, 3) world box around every collision primitive of the robot posed at ``cfg``
+    (the drawn configuration: both arms, the weld arm parked where it is drawn); None
+    for a robot without collision geometry."""
+    try:
+        world = model.link_poses(cfg)
+    except Exception:  # a configuration of another robot's joints: no box
+        return None
+    pts = []
+    for link, prims in model.collision.items():
+        for prim in prims:
+            T = world[link] @ prim.T_link_shape
+            if prim.kind == "sphere":
+                r = prim.size[0]
+            elif prim.kind == "cylinder":
+                r = math.hypot(prim.size[0], prim.size[1] / 2)
+            else:
+                r = 0.5 * math.sqrt(sum(v * v for v in prim.size))
+            pts += [T[:3, 3] - r, T[:3, 3] + r]
+    if not pts:
+        return None
+    p = np.asarray(pts)
+    return np.stack([p.min(axis=0), p.max(axis=0)])
 
 
 CAMERA_VIEWS = ("Face the plane", "From the front", "Whole robot")
@@ -290,6 +322,13 @@ def heat_image(
     return img
 
 
+def with_alpha(rgb: np.ndarray, alpha: float = PLANE_ALPHA) -> np.ndarray:
+    """(H, W, 3) uint8 -> (H, W, 4) with a constant opacity (viser draws images with a
+    transparent material: what lies behind the plane shows through)."""
+    a = np.full(rgb.shape[:2] + (1,), round(alpha * 255), dtype=np.uint8)
+    return np.ascontiguousarray(np.concatenate([rgb, a], axis=-1))
+
+
 def _plane_wxyz() -> tuple[float, float, float, float]:
     """Rotation taking an image's local (x right, y up) to world (x, z): +90 deg about x."""
     s = math.sqrt(0.5)
@@ -403,7 +442,7 @@ class SceneView:
         )
         self.nodes["heat"] = sc.add_image(
             "/plane/heat",
-            np.full((2, 2, 3), 250, dtype=np.uint8),
+            with_alpha(np.full((2, 2, 3), 250, dtype=np.uint8)),
             render_width=x1 - x0,
             render_height=z1 - z0,
             format="png",
@@ -544,8 +583,8 @@ class SceneView:
         show_infeasible: bool,
     ) -> None:
         """Redraw the heat map: G (nx, nz), masks (q, nx, nz), feasible (nx, nz) | None."""
-        self.nodes["heat"].image = heat_image(
-            G, masks, feasible, show_cost=show_cost, show_infeasible=show_infeasible
+        self.nodes["heat"].image = with_alpha(
+            heat_image(G, masks, feasible, show_cost=show_cost, show_infeasible=show_infeasible)
         )
 
     def show_path(self, name: str, xz: np.ndarray | None, colour: tuple[int, int, int]) -> None:
@@ -650,14 +689,21 @@ class SceneView:
         if any(node is None for node in nodes):
             made = (
                 sc.add_line_segments(
-                    "/check/closest", p[None], colors=CLOSEST_COLOUR, thickness=0.006
+                    "/check/closest", p[None], colors=CLOSEST_COLOUR, thickness=CLOSEST_THICKNESS_M
                 ),
+                # viser 1.1.1 has depth_test only for labels: the distance is drawn over
+                # everything, and the segment and beads are seen through the translucent
+                # plane (PLANE_ALPHA)
                 sc.add_label(
-                    "/check/closest_label", text, font_size_mode="screen", font_screen_scale=0.8
+                    "/check/closest_label",
+                    text,
+                    font_size_mode="screen",
+                    font_screen_scale=0.8,
+                    depth_test=False,
                 ),
                 # Beads on both ends: the segment alone is lost when the pair nearly touch.
-                sc.add_icosphere("/check/closest_a", radius=0.008, color=CLOSEST_COLOUR),
-                sc.add_icosphere("/check/closest_b", radius=0.008, color=CLOSEST_COLOUR),
+                sc.add_icosphere("/check/closest_a", radius=CLOSEST_BEAD_M, color=CLOSEST_COLOUR),
+                sc.add_icosphere("/check/closest_b", radius=CLOSEST_BEAD_M, color=CLOSEST_COLOUR),
             )
             for n, node in zip(names, made, strict=True):
                 self.nodes[n] = node
