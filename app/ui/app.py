@@ -200,7 +200,7 @@ class NarrowspaceApp:
     def start(self) -> NarrowspaceApp:
         from app.planning.search import warm_up
         from app.tools.kernels import cache_is_warm
-        from app.ui.security import harden, limit_uploads
+        from app.ui.security import guard_gui_updates, harden, limit_uploads
 
         # A first run has no compiled kernels: the page opens at once and says so, and
         # the worker compiles them before its first plan (app.tools.kernels.warm).
@@ -216,6 +216,7 @@ class NarrowspaceApp:
         harden(server, allowed_hosts=self.allowed_hosts)
         self._server = server
         limit_uploads(server, MAX_UPLOAD_BYTES, self.upload.refused)
+        guard_gui_updates(server)
         # harden() resets the theme; every configure_theme call must hide the Share button.
         server.gui.configure_theme(
             show_share_button=False, control_width="medium", brand_color=(31, 95, 168)

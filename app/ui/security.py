@@ -64,6 +64,7 @@ import gc
 import http
 import ipaddress
 import logging
+import time
 from collections.abc import Awaitable, Callable, Sequence
 from typing import Any, NoReturn
 
@@ -373,6 +374,9 @@ def harden(server: viser.ViserServer, *, allowed_hosts: Sequence[str] = ()) -> N
 # Upload cap
 # --------------------------------------------------------------------------------------
 
+UPLOAD_STALL_S = 15.0
+"""A transfer with no part for this long is dropped when the next one starts (the
+browser sends its parts back to back; a cut-off upload never finishes)."""
 MAX_UPLOADS_IN_FLIGHT = 2
 """Transfers buffered at once, over every tab: a third waits its turn (refused, with a
 word), so no client can multiply the cap by starting many."""
@@ -402,6 +406,50 @@ def _bound_handler(
     return handlers[0]
 
 
+def guard_gui_updates(server: viser.ViserServer) -> None:
+    """Drop a GUI update that viser 1.1.1 would fail on in its message handler (a
+    traceback in the log for each): a property the control does not have, or a value
+    that does not convert to the control's type ("x" for a slider). A browser never
+    sends these; a scripted or stale client may."""
+    ws = _websock_server(server)
+    gui = server.gui
+    inner = _bound_handler(ws, viser._messages.GuiUpdateMessage, gui, "_handle_gui_updates")
+    handles = getattr(gui, "_gui_input_handle_from_uuid", None)
+    if not isinstance(handles, dict):
+        _internals_changed("GuiApi._gui_input_handle_from_uuid is not a dict")
+
+    def convertible(state: Any, name: str, value: Any) -> bool:
+        if not hasattr(state, name):
+            return False
+        if name != "value":
+            return True
+        current = state.value
+        try:
+            if isinstance(current, tuple):
+                if len(current) > 0:
+                    [type(current[0])(v) for v in value]
+            else:
+                type(current)(value)
+        except (TypeError, ValueError, OverflowError):
+            return False
+        return True
+
+    async def guarded(client_id: int, message: Any) -> None:
+        handle = handles.get(message.uuid)
+        updates = getattr(message, "updates", None)
+        if handle is not None and isinstance(updates, dict):
+            state = handle._impl
+            bad = [k for k, v in updates.items() if not convertible(state, k, v)]
+            if bad:
+                logger.info("dropped a GUI update of client %s with bad %s", client_id, bad)
+                return
+        result = inner(client_id, message)
+        if asyncio.iscoroutine(result):
+            await result
+
+    ws._incoming_handlers[viser._messages.GuiUpdateMessage] = [guarded]
+
+
 def limit_uploads(server: viser.ViserServer, max_bytes: int, on_refused: UploadRefused) -> None:
     """Refuse every upload to ``server`` of more than ``max_bytes`` (see the module
     docstring, item 3). ``on_refused`` runs on viser's event loop: it must not block.
@@ -429,7 +477,26 @@ def limit_uploads(server: viser.ViserServer, max_bytes: int, on_refused: UploadR
     def client_of(client_id: int) -> viser.ClientHandle | None:
         return server.get_clients().get(client_id)
 
+    seen: dict[str, tuple[int, float]] = {}
+    """transfer -> (its client, when its last message came): a transfer whose tab went
+    away, or that stalled, is dropped, or two cut-off uploads would hold the in-flight
+    slots (and refuse every later upload) for the app's lifetime."""
+
+    def drop_stale() -> None:
+        now = time.monotonic()
+        clients = server.get_clients()
+        for tid in list(states):
+            client_id, last = seen.get(tid, (-1, now))
+            if client_id not in clients or now - last > UPLOAD_STALL_S:
+                states.pop(tid, None)
+                seen.pop(tid, None)
+                logger.info("dropped a stalled upload (transfer %s of client %s)", tid, client_id)
+        for tid in list(seen):
+            if tid not in states:
+                seen.pop(tid, None)
+
     def start(client_id: int, message: Any) -> None:
+        drop_stale()
         size, parts = message.size_bytes, message.part_count
         why = None
         if size > max_bytes:
@@ -440,6 +507,7 @@ def limit_uploads(server: viser.ViserServer, max_bytes: int, on_refused: UploadR
             why = "other uploads are still in progress; try again once they are done"
         if why is None:
             start_inner(client_id, message)
+            seen[message.transfer_uuid] = (client_id, time.monotonic())
             return
         logger.warning(
             "Refused upload of %r from client %s: %s", message.filename[:100], client_id, why
@@ -451,6 +519,7 @@ def limit_uploads(server: viser.ViserServer, max_bytes: int, on_refused: UploadR
     def part(client_id: int, message: Any) -> None:
         state = states.get(message.transfer_uuid)
         if state is not None:
+            seen[message.transfer_uuid] = (client_id, time.monotonic())
             declared = min(int(state["total_bytes"]), max_bytes)
             if int(state["transferred_bytes"]) + len(message.content) > declared:
                 states.pop(message.transfer_uuid, None)
