@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import os
 import random
 import statistics
 import time
@@ -29,7 +30,7 @@ from scripted_client import Problems, ScriptedClient, watch_problems
 
 from app.ui.app import NarrowspaceApp
 
-CHAOS_S = 60.0
+CHAOS_S = float(os.environ.get("NARROWSPACE_CHAOS_S", "60"))
 """How long the chaos lasts."""
 TABS = 4
 """Chaotic tabs at once (besides the probe)."""
@@ -157,7 +158,6 @@ def test_tabs_sending_random_valid_and_invalid_messages_leave_the_server_respons
 ) -> None:
     h = app.handles
     assert h is not None
-    probe_uuid = uuid_of(h.weights.weights[0])
     result_uuid = uuid_of(h.result)
     report: dict[str, Any] = {"probes": [], "rss": [], "ping": []}
 
@@ -178,21 +178,21 @@ def test_tabs_sending_random_valid_and_invalid_messages_leave_the_server_respons
             k += 1
             value = round(1.0 + (k % 40) * 0.1 + 0.05, 2)  # never a value a chaos tab sends
             t0 = time.perf_counter()
-            await p.set_value(probe_uuid, value)
-            # answered: the change is in force (its callback ran) and a plan (or a "no
-            # path") of a scene at least that new is published; an undo storm may take
-            # the weight back meanwhile, so "that new" is the request posted by then
+            sent_after = app.worker._next_id
+            # (the Weights folder is rebuilt when the obstacles change: look it up anew)
+            await p.set_value(uuid_of(app.handles.weights.weights[0]), value)
+            # answered: a request posted after the change was sent is planned and
+            # published (an undo storm may take the weight itself back at once)
             deadline = t0 + PROBE_LIMIT_S * 4
-            rid = None
             while time.perf_counter() < deadline:
-                if rid is None and app.scene.obstacles[0].weight == value:
-                    rid = app.worker._next_id
                 out = app.outcome
-                if rid is not None and out is not None and out.request_id >= rid:
+                if out is not None and out.request_id > sent_after:
                     break
                 await asyncio.sleep(0.002)
             else:
-                report.setdefault("unanswered", []).append((value, rid))
+                report.setdefault("unanswered", []).append(
+                    (value, sent_after, p.notifications[-2:])
+                )
             report["probes"].append(time.perf_counter() - t0)
             report["ping"].append(await p.ping_s())
             report["rss"].append((time.perf_counter() - t_start, float(rss_bytes())))
@@ -236,6 +236,7 @@ def test_tabs_sending_random_valid_and_invalid_messages_leave_the_server_respons
 
     probes = report["probes"]
     rss = report["rss"]
+    assert not report.get("unanswered"), report.get("unanswered")
     assert len(probes) >= CHAOS_S / (PROBE_EVERY_S + PROBE_LIMIT_S)
     assert max(probes) < PROBE_LIMIT_S, sorted(probes)[-5:]
     first = statistics.median(r for t, r in rss if t < 5.0)
