@@ -224,22 +224,40 @@ def _drop_collinear(ring: np.ndarray) -> np.ndarray:
 
 
 def _merge_convex(pieces: list[np.ndarray]) -> list[np.ndarray]:
-    """Greedily merge pairs of convex polygons sharing an edge while the union is convex."""
+    """Merge pairs of convex polygons sharing an edge while the union is convex
+    (Hertel-Mehlhorn). Each piece tries the neighbours across its edges, found in an
+    edge table: linear in the pieces, where trying every pair again after each merge
+    took 80 s on the section of a real bracket with holes (a few hundred triangles)."""
     pieces = list(pieces)
-    merged = True
-    while merged:
-        merged = False
-        for a in range(len(pieces)):
-            for b in range(a + 1, len(pieces)):
-                m = _merge_pair(pieces[a], pieces[b])
-                if m is not None:
-                    pieces[a] = m
-                    del pieces[b]
-                    merged = True
-                    break
-            if merged:
+    alive = [True] * len(pieces)
+    owner: dict[tuple[tuple[float, float], tuple[float, float]], int] = {}
+
+    def edges(ring: np.ndarray) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+        pts = [(float(x), float(z)) for x, z in ring]
+        return [(pts[k], pts[(k + 1) % len(pts)]) for k in range(len(pts))]
+
+    for i, ring in enumerate(pieces):
+        for e in edges(ring):
+            owner[e] = i
+    for i in range(len(pieces)):
+        merged = True
+        while merged and alive[i]:
+            merged = False
+            for a, b in edges(pieces[i]):
+                j = owner.get((b, a))  # the neighbour across this edge runs it backwards
+                if j is None or j == i or not alive[j]:
+                    continue
+                m = _merge_pair(pieces[i], pieces[j])
+                if m is None:
+                    continue
+                for e in edges(pieces[i]) + edges(pieces[j]):
+                    owner.pop(e, None)
+                pieces[i], alive[j] = m, False
+                for e in edges(m):
+                    owner[e] = i
+                merged = True
                 break
-    return pieces
+    return [p for p, keep in zip(pieces, alive, strict=True) if keep]
 
 
 def _merge_pair(p: np.ndarray, q: np.ndarray) -> np.ndarray | None:

@@ -39,7 +39,7 @@ import numpy as np
 
 from app.errors import NarrowspaceError, SceneError
 from app.scene import Scene, parse_scene
-from app.scene.shapes import MeshShape, read_mesh
+from app.scene.shapes import MeshShape, footprint, read_mesh
 
 if TYPE_CHECKING:
     import viser
@@ -294,8 +294,8 @@ class Upload:
             lo, hi = shape.vertices_m.min(axis=0), shape.vertices_m.max(axis=0)
             if hi[0] <= x0 or lo[0] >= x1 or hi[2] <= z0 or lo[2] >= z1:
                 outside.append(q.name)
-            elif hi[1] < slab[0] or lo[1] > slab[1]:
-                off_slab.append(q.name)
+            elif hi[1] < slab[0] or lo[1] > slab[1] or footprint(shape, slab).empty:
+                off_slab.append(q.name)  # (its box may reach the slab, its faces not)
             else:
                 entry: dict[str, Any] = {
                     "name": obstacle_name(filename, q.name, len(parts), taken),
