@@ -5,7 +5,8 @@
 Starts the app on a free loopback port, drives Debian's /usr/bin/chromium (1400 x 900,
 through playwright; never ``playwright install``) through the scenes, the cost methods
 and weightings, the number boxes (good, refused, clamped and unusual values), picking,
-pinning, the chart, playback, the camera presets and the downloads, and saves numbered
+pinning, the chart, playback, the camera presets, the downloads and two third-party CAD
+files (scripts/walkthrough_cad.py), and saves numbered
 screenshots into OUT_DIR with a line each in OUT_DIR/walkthrough.txt saying what was
 checked. Exits 1 if a check failed. The app is stopped at the end, whatever happened.
 """
@@ -27,6 +28,7 @@ import numpy as np
 
 # The browser tests' launch flags and selectors are the one source of truth here.
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "e2e"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 from browser_helpers import (
     CHROMIUM,
     CHROMIUM_ARGS,
@@ -499,6 +501,9 @@ def walk(w: Walk, gate: threading.Event) -> None:
     w.step("scenes", scenes)
     w.step("the editor", editor)
     w.step("downloads", downloads)
+    from walkthrough_cad import cad_files  # two third-party CAD files
+
+    w.step("third-party CAD files", lambda: cad_files(w))
 
 
 def main() -> int:
