@@ -14,7 +14,6 @@ GMode = Literal["accumulated", "entered"]
 Ties = Literal["goal-distance", "high-g", "low-g", "fifo", "lifo", "cell"]
 Steps = Literal["expanded", "generated", "pops"]
 
-_SQRT2 = math.sqrt(2.0)
 _TIES: tuple[Ties, ...] = ("goal-distance", "high-g", "low-g", "fifo", "lifo", "cell")
 # Figure 8 of the paper: the formula takes more steps than the empirical G below this
 # size, fewer from it on.
@@ -96,8 +95,8 @@ EXACT = Reading("exact", "app.planning.search.astar in the paper's setting (the 
 # reopening and the natural step counter together, exact to their published code on a
 # grid of entering costs); and the last three, which combine h-C (the one aspect that
 # gives Table 1's order on its own) with the aspects the full sweep (:func:`combinations`)
-# shows move it most: neighbours, the empirical zero, ties. References are in the
-# README's study section.
+# shows move it most: neighbours, the empirical zero, ties. References are in
+# docs/paper.md.
 READINGS: tuple[Reading, ...] = (
     EXACT,
     Reading(
