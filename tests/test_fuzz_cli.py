@@ -8,6 +8,7 @@ import re
 import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
+from hypothesis.control import currently_in_test_context
 
 from app import cli
 from app.scene import builtin_scenes, read_scene_document
@@ -83,7 +84,8 @@ def _run(scene: str, sets: list[str], capsys, *extra: str) -> None:
     code = cli.main(argv)  # a traceback would propagate out of here and fail the test
     out, err = capsys.readouterr()
     assert code in (0, 2), (sets, code, err)
-    event(f"exit {code}" + (f": {err.split(':')[2].strip()}" if code else ""))
+    if currently_in_test_context():  # the statistics of the hypothesis test
+        event(f"exit {code}" + (f": {err.split(':')[2].strip()}" if code else ""))
     if code == 2:
         lines = err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("narrowspace: error: "), (sets, err)
