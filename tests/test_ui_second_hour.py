@@ -72,3 +72,22 @@ def test_whole_robot_frames_both_arms_as_drawn(box_app):
     np.testing.assert_allclose(
         camera_view("Whole robot", app.scene, np.stack([lo, hi]))[0], position
     )
+
+
+def test_the_pinned_path_checkbox_hides_it_in_the_chart_too_and_costs_apart_are_named(box_app):
+    app = box_app
+    app.results.pin()
+    h = app.handles
+    n = len(app.outcome.plan.path_cells)
+    assert f"pinned {n}" in h.chart.title
+    h.show_pinned.value = False
+    assert "pinned" not in h.chart.title  # the chart drops it with the 3-D path
+    h.show_pinned.value = True
+    assert "pinned" in h.chart.title
+    # C changed with a plan pinned: the table says the costs are not comparable
+    assert "different cost fields" not in h.result.content
+    h.weights.weights[0].value = 2.5
+    assert app.wait_idle(30)
+    with app._lock:
+        app.results.show_table()
+    assert "different cost fields (weights" in h.result.content

@@ -808,7 +808,7 @@ class NarrowspaceApp:
             h.show_collision,
             lambda v, c: self._with_view(lambda view: view.set_collision_visible(bool(v))),
         )
-        on(h.show_pinned, lambda v, c: self._with_atomic(self.results.redraw_pinned))
+        on(h.show_pinned, lambda v, c: self._with_atomic(self.results.show_pinned_toggled))
         on(h.show_closest, lambda v, c: self._with_atomic(self.playback.show_closest))
         on(h.show_slab, lambda v, c: self._with_atomic(self._redraw_slab))
         on(h.shadows, lambda v, c: self.server.scene.configure_default_lights(cast_shadow=bool(v)))

@@ -42,6 +42,28 @@ def metrics(plan: Plan) -> dict[str, str]:
     }
 
 
+def costed_apart(pinned: Plan, current: Plan) -> str:
+    """A note when the pinned and the current plan's costs come from different cost
+    fields (another C, method, weighting, combine or weights): their costs side by side
+    are then not a comparison of paths."""
+    a, b = pinned.scene.cost, current.scene.cost
+    what = []
+    if a.method != b.method:
+        what.append(f"method {a.method} → {b.method}")
+    if pinned.C_used != current.C_used and pinned.C_used is not None and current.C_used is not None:
+        what.append(f"C {pinned.C_used:.4g} → {current.C_used:.4g}")
+    if (a.combine, a.weighting) != (b.combine, b.weighting):
+        what.append("combine / weighting")
+    if [o.weight for o in pinned.scene.obstacles] != [o.weight for o in current.scene.obstacles]:
+        what.append("weights")
+    if not what:
+        return ""
+    return (
+        f"\n\n_pinned and current costs come from different cost fields ({', '.join(what)}):"
+        " compare their lengths and clearances, not their costs_"
+    )
+
+
 def snapped_note(plan: Plan) -> str:
     """Where the motion does not end at the requested start or goal point (the point is
     not reachable clear, so its cell's centre was used): by how much."""
@@ -79,12 +101,12 @@ class Results:
         self.compiled: tuple[int, int] | None = None
         """(request id, kernels) of a plan that compiled numba kernels (a first run)."""
         self.marked = False
+        """The Path cell slider was used: its cell is marked (not before, so that no
+        mark sits on the start marker of a fresh plan)."""
         self._mark_xz: np.ndarray | None = None
         """Where the marked cell is in the plane (a new path keeps the mark there)."""
         self._mark_plan: Plan | None = None
         """The plan ``_mark_xz`` was taken on."""
-        """The Path cell slider was used: its cell is marked (not before, so that no
-        mark sits on the start marker of a fresh plan)."""
         self.failure: str | None = None
         """Why the newest change was not planned (an internal error) while the previous
         plan stays on screen; None once a change plans again."""
@@ -116,6 +138,8 @@ class Results:
             note += f"\n\n_{app.robot_note}_"
         if self.failure:
             note += f"\n\n**last change not planned** ({self.failure}): previous plan shown"
+        if self.pinned is not None:
+            note += costed_apart(self.pinned, p)
         self._handles().result.content = head + "\n".join(rows) + note
 
     def show_waiting(self, why: str) -> None:
@@ -166,7 +190,8 @@ class Results:
                 return
             p = out.plan
         g, clr = _along(p)
-        pg, pclr = _along(self.pinned) if self.pinned is not None else (np.zeros(0),) * 2
+        shown = self.pinned is not None and h.show_pinned.value  # View > Pinned path
+        pg, pclr = _along(self.pinned) if shown and self.pinned else (np.zeros(0),) * 2
         n = max(len(g), len(pg), 2)  # uPlot needs two points
         k = self.picked_cell(p)
         mark = np.full(n, np.nan)
@@ -189,7 +214,7 @@ class Results:
             _padded(pclr, n),
             mark,
         )
-        pinned = f", pinned {len(pg)}" if self.pinned is not None else ""
+        pinned = f", pinned {len(pg)}" if shown else ""
         h.chart.title = f"Along the path ({len(g)} cells{pinned})"
         h.chart.visible = True
         with self.app._programmatic():
@@ -264,6 +289,11 @@ class Results:
             set_value(h.path_cell, 0)
         h.unpin.visible = False
         h.result.content = "planning..."
+
+    def show_pinned_toggled(self) -> None:
+        """View > Pinned path: the pinned plan in 3-D and in the chart, or in neither."""
+        self.redraw_pinned()
+        self.show_chart()
 
     def redraw_pinned(self) -> None:
         view, h = self.app.view, self._handles()
