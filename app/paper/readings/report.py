@@ -32,6 +32,19 @@ def study_markdown(study: Study, command: str = "") -> str:
         " < empirical; Figure 8's crossover is formula > empirical at sizes below"
         f" {CROSSOVER_SIZE} and formula < empirical from {CROSSOVER_SIZE} on, at every size.",
         "",
+        "*Within × of the paper*: the largest factor between a method's step count here and"
+        " the paper's Table 1 count, over the three methods (max of ours / paper and"
+        " paper / ours; 1.00 = the paper's own counts, 2.00 = some method off by half or"
+        " double). *What differs from exact* names the aspects of the reading that are not"
+        " those of `exact` (the textbook A* of `app.planning.search.astar`): the heuristic"
+        " (`min-G`: Manhattan distance times the smallest G; `C`: times the formula's C,"
+        " as the reading `h-C` does; `C-all`: times C for all three fields; `unscaled`: the"
+        " distance alone), epsilon (weighted A*, f = g + ε h), g"
+        " (`accumulated` sum of G, or `entered`: the entered cell's G alone), ties (order"
+        " among equal f), reopen (closed cells reopened when g improves), lazy (stale"
+        " entries expanded) and steps (what a step counts: `expanded`, `generated` or"
+        " `pops`); `app/paper/readings/readings.py` defines each.",
+        "",
         "| Reading | What differs from exact | Steps | Within × of the paper | Table 1 order |"
         " Figure 8 sizes agreeing | Jittered: Table 1 order | Jittered: Figure 8 crossover |",
         "|---|---|---:|---:|:-:|---:|---:|---:|",
@@ -193,9 +206,11 @@ def _plot(study: Study, names: Sequence[str], path: Path) -> None:
             fontsize=10 if single else 8,
         )
         ax.grid(alpha=0.3)
+        # every panel labelled and with its x ticks (sharex hides them above the last row)
+        ax.set_xlabel("grid size n (n x n cells)", fontsize=9 if single else 7)
+        ax.set_ylabel("steps", fontsize=9 if single else 7)
+        ax.tick_params(labelbottom=True, labelsize=8 if single else 6)
         if single:
-            ax.set_xlabel("grid size n (n x n cells)")
-            ax.set_ylabel("steps")
             ax.legend(fontsize=8)
     for ax in list(axes.flat)[len(names) :]:
         ax.set_visible(False)
