@@ -116,9 +116,9 @@ def test_a_selected_rectangle_gets_a_move_handle_and_four_corner_handles_on_the_
     assert app.editor.selected is None and not h.name.visible and h.delete.disabled
     select(app, OUTER)
     x0, z0, x1, z1 = app.scene.obstacles[OUTER].shape.rect_m
-    assert [b.value for b in h.rect] == pytest.approx([x0, z0, x1, z1])
-    assert h.name.value == "outer front side" and h.weight.value == 5.0
-    assert h.bounded.value and [b.value for b in h.depth] == [-0.3, 0.3]
+    assert [float(b.value) for b in h.rect] == pytest.approx([x0, z0, x1, z1])
+    assert h.name.value == "outer front side" and h.weight.value == "5"
+    assert h.bounded.value and [b.value for b in h.depth] == ["-0.3", "0.3"]
     gizmos = app.editor._gizmos
     assert set(gizmos) == {"move", "corner0", "corner1", "corner2", "corner3"}
     y = app.scene.plane_y_m - HANDLE_LIFT_M
@@ -235,7 +235,14 @@ def test_a_drag_over_the_goal_is_refused_and_the_handles_snap_back(app, problems
             body = next(b for t, b in c.notifications if t == "Change refused")
             assert body.startswith("goal: cell (15, 3) is inside obstacle 'bottom'"), body
             # The handle is made anew where it stood (see Editor._make_gizmos).
-            await until(lambda: app.editor._gizmos.get("move") is not gizmo, 10, "snap back")
+            await until(
+                lambda: (
+                    app.editor._gizmos.get("move", gizmo) is not gizmo
+                    and len(app.editor._gizmos) == 5
+                ),  # all made (another thread makes them)
+                10,
+                "snap back",
+            )
         finally:
             await c.close()
 
@@ -244,7 +251,7 @@ def test_a_drag_over_the_goal_is_refused_and_the_handles_snap_back(app, problems
     assert app.scene is good_scene and app.outcome.plan is good_plan
     moved = app.editor._gizmos["move"]
     assert moved.position == pytest.approx(anchor)
-    assert [b.value for b in app.handles.editor.rect] == pytest.approx(
+    assert [float(b.value) for b in app.handles.editor.rect] == pytest.approx(
         good_scene.obstacles[BOTTOM].shape.rect_m
     )
     assert problems.all() == []
@@ -383,27 +390,35 @@ def test_typed_corners_weight_and_depth_are_edits_and_bad_values_snap_back(app):
     h = app.handles.editor
     select(app, OUTER)
     xmax = h.rect[2]
-    xmax.value = 0.3  # left of xmin 0.35
+    xmax.value = "0.3"  # left of xmin 0.35 (the boxes are text, as the browser sends them)
     app.entries.flush()
     title, body = app.notifications[-1]
     assert title == "Change refused" and "obstacles[0].rect" in body and "xmin < xmax" in body
-    assert xmax.value == pytest.approx(0.4)
-    xmax.value = 0.42
+    assert xmax.value == "0.4"
+    xmax.value = "0.42"
     assert app.scene.obstacles[OUTER].shape.rect_m[2] == pytest.approx(0.42)
     assert app.editor._gizmos["corner2"].position[0] == pytest.approx(0.42)
-    h.weight.value = 2.5
+    h.weight.value = "2.5"
     assert app.scene.obstacles[OUTER].weight == 2.5
     assert app.handles.weights.weights[OUTER].value == 2.5
-    h.weight.value = -1.0
+    h.weight.value = "-1"
     app.entries.flush()
-    assert "obstacles[0].weight" in app.notifications[-1][1] and h.weight.value == 2.5
+    assert "obstacles[0].weight" in app.notifications[-1][1] and h.weight.value == "2.5"
+    # letters, as the C box takes them: refused by name, the box back at the value
+    for box, key in ((h.weight, "obstacles[0].weight"), (xmax, "obstacles[0].rect[2]")):
+        before = box.value
+        box.value = "abc"
+        app.entries.flush()
+        title, body = app.notifications[-1]
+        assert title == "Change refused" and body == f"{key}: must be a number, got 'abc'"
+        assert box.value == before
     h.bounded.value = False
     assert app.scene.obstacles[OUTER].shape.depth_m is None
     assert "depth" not in app.doc["obstacles"][OUTER]
     assert all(b.disabled for b in h.depth)
     h.bounded.value = True
     assert app.scene.obstacles[OUTER].shape.depth_m == (-0.3, 0.3)
-    h.depth[1].value = 0.25
+    h.depth[1].value = "0.25"
     assert app.scene.obstacles[OUTER].shape.depth_m == (-0.3, 0.25)
     path_of(app)
 

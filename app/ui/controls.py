@@ -88,12 +88,13 @@ class EditorHandles:
     info: viser.GuiMarkdownHandle
     """What the selected obstacle is, and how to move it."""
     name: viser.GuiTextHandle
-    weight: viser.GuiNumberHandle[float]
-    rect: list[viser.GuiNumberHandle[float]]
+    weight: viser.GuiTextHandle
+    """Typed text (a number, or a refusal naming what was typed)."""
+    rect: list[viser.GuiTextHandle]
     """x min, z min, x max, z max of a rectangle, metres (hidden for other shapes)."""
     bounded: viser.GuiCheckboxHandle
     """The obstacle has a depth along the rail (unticked: it spans the whole rail)."""
-    depth: list[viser.GuiNumberHandle[float]]
+    depth: list[viser.GuiTextHandle]
     """y min, y max of a rectangle's or polygon's depth, metres."""
     add_rect: viser.GuiButtonHandle
     delete: viser.GuiButtonHandle
@@ -118,11 +119,12 @@ def build_editor(gui: viser.GuiApi, upload_hint: str) -> EditorHandles:
         )
         info = gui.add_markdown("")
         name = gui.add_text("Name", initial_value="", visible=False)
-        weight = gui.add_number(
-            "Weight ω", 1.0, step=0.05, visible=False, hint="ω_r of equation (2), > 0"
-        )
+        # Text boxes, as C's: viser's number box drops letters in the browser (the box
+        # goes blank and the server hears nothing); typed text reaches the server, which
+        # refuses what is not a number by name and shows the value in force again.
+        weight = gui.add_text("Weight ω", "1", visible=False, hint="ω_r of equation (2), > 0")
         rect = [
-            gui.add_number(label, 0.0, step=0.001, visible=False, hint="rect corner, metres")
+            gui.add_text(label, "0", visible=False, hint="rect corner, metres")
             for label in RECT_LABELS
         ]
         bounded = gui.add_checkbox(
@@ -133,7 +135,7 @@ def build_editor(gui: viser.GuiApi, upload_hint: str) -> EditorHandles:
             "whole rail",
         )
         depth = [
-            gui.add_number(label, 0.0, step=0.001, visible=False, hint="depth, metres")
+            gui.add_text(label, "0", visible=False, hint="depth, metres")
             for label in DEPTH_LABELS
         ]
         add_rect = gui.add_button("Add rectangle", hint="a new rectangle on free cells")

@@ -357,16 +357,16 @@ class Editor:
                 box.visible = has_depth
             if o is not None:
                 controls.set_value(h.name, o.name)
-                controls.set_value(h.weight, float(o.weight))
+                controls.set_value(h.weight, _text(o.weight))
                 if isinstance(o.shape, RectShape):
                     for box, v in zip(h.rect, o.shape.rect_m, strict=True):
-                        controls.set_value(box, float(v))
+                        controls.set_value(box, _text(v))
                 if not isinstance(o.shape, MeshShape):
                     depth = o.shape.depth_m
                     controls.set_value(h.bounded, depth is not None)
                     shown = depth or self._default_depth()
                     for box, v in zip(h.depth, shown, strict=True):
-                        controls.set_value(box, float(v))
+                        controls.set_value(box, _text(v))
                         box.disabled = depth is None
             h.undo.disabled = not self.history.can_undo
             h.redo.disabled = not self.history.can_redo
@@ -445,6 +445,8 @@ class Editor:
         if key is None or r is None:
             return
         value = _finite(v)
+        if self._not_a_number(f"{key}.weight", v, value, client):
+            return
 
         def mutate(d: dict[str, Any]) -> None:
             d["obstacles"][r]["weight"] = value
@@ -480,11 +482,25 @@ class Editor:
         if shape is not None and not isinstance(shape, MeshShape) and shape.depth_m is not None:
             self._set_number("depth", k, v, client)
 
+    def _not_a_number(
+        self, key: str, typed: Any, value: float, client: viser.ClientHandle | None
+    ) -> bool:
+        """Letters (or nothing) typed in a number box: refused by name once the typing
+        pauses, the box showing the value in force again (as the C box does)."""
+        if math.isfinite(value):
+            return False
+        why = f"{key}: must be a number, got {str(typed)!r}"
+        self.app.entries.refused(key, typed, why, client, self.app._sync_controls)
+        return True
+
     def _set_number(self, field: str, k: int, v: Any, client: viser.ClientHandle | None) -> None:
         """Number k of the selected obstacle's list ``field`` (``rect``, ``depth``)."""
         r = self.selected
         assert r is not None
-        value = _m(_finite(v))
+        value = _finite(v)
+        if self._not_a_number(f"obstacles[{r}].{field}[{k}]", v, value, client):
+            return
+        value = _m(value)
 
         def mutate(d: dict[str, Any]) -> None:
             values = list(d["obstacles"][r][field])
@@ -796,6 +812,11 @@ class Editor:
             else:
                 self.set_corner(r, int(name[-1]), float(position[0]), float(position[2]), client)
             self.sync()
+
+
+def _text(v: float) -> str:
+    """A number as its box shows it (shortest form that reads back the same)."""
+    return f"{float(v):.10g}"
 
 
 def _finite(v: Any) -> float:

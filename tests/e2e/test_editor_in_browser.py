@@ -268,4 +268,7 @@ def test_a_mesh_file_chosen_in_the_browser_becomes_obstacles(app, page, tmp_path
     u, v = to_screen(page, client, np.array([0.1, app.scene.plane_y_m + 0.05, 0.95]))
     patch = img[int(v) - 3 : int(v) + 4, int(u) - 3 : int(u) + 4]
     colour = np.array(obstacle_colour(n), dtype=int)
-    assert (np.abs(patch - colour).max(axis=-1) < 60).mean() > 0.5, patch.mean(axis=(0, 1))
+    # seen through the translucent plane (scene_view.PLANE_ALPHA): nearer its colour than
+    # the plane's white
+    mean = patch.reshape(-1, 3).mean(axis=0)
+    assert np.linalg.norm(mean - colour) < 0.6 * np.linalg.norm(mean - 250), mean

@@ -92,3 +92,30 @@ def test_undo_after_delete_brings_the_rectangle_back(app, page):
     assert app.scene.obstacles[-1] == added
     click("Undo")
     wait_for(lambda: len(app.scene.obstacles) == n, 10, "the add undone")
+
+
+def test_letters_in_an_editor_number_box_are_refused_by_name_and_the_value_comes_back(app, page):
+    """As in the C box: "abc" typed into Weight ω (and a corner) is named in a
+    notification and the box shows the value in force again."""
+    from app.ui import controls
+
+    if not page.get_by_role("button", name="Add rectangle", exact=True).is_visible():
+        page.get_by_text("Editor", exact=True).click()
+    gui_row(page, "Obstacle").locator("input").first.click()
+    option = controls.obstacle_option(0, app.scene.obstacles[0].name)
+    page.get_by_role("option", name=option, exact=True).click()
+    wait_for(lambda: app.editor.selected == 0, 10, "obstacle 1 selected")
+    for label, key in (("Weight ω", "obstacles[0].weight"), ("x max (m)", "obstacles[0].rect[2]")):
+        box = gui_row(page, label).locator(BOX).first
+        before = box.input_value()
+        box.click()
+        box.press("Control+a")
+        box.type("abc", delay=60)
+        box.press("Tab")
+        wait_for(
+            lambda k=key: any(f"{k}: must be a number, got 'abc'" in t for t in toast_texts(page)),
+            15,
+            f"the refusal of {label}",
+        )
+        wait_for(lambda b=box, v=before: b.input_value() == v, 10, f"{label} restored")
+    assert app.scene.obstacles[0].weight == 5.0
