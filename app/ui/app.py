@@ -33,6 +33,7 @@ import viser
 from app.errors import NarrowspaceError, SceneError
 from app.planning.planner import Planner
 from app.scene import builtin_scenes, default_scene_path, parse_scene, read_scene_document
+from app.ui.camera import robot_bounds
 from app.ui.display import Display
 from app.ui.document import Document
 from app.ui.editor import Editor
@@ -59,8 +60,8 @@ logger = logging.getLogger(__name__)
 SLOW_FIRST_PLAN_S = 2.0
 """A first plan slower than this gets a word on why (numba compiling, on a first run)."""
 COMPILING_NOTE = (
-    "compiling the planner's kernels (first run only, about 12 s on 2 cores; numba "
-    "caches them for every later start)..."
+    "compiling the planner's kernels (first run only; numba caches them for every later "
+    "start; the time it took is shown when done)..."
 )
 
 
@@ -140,6 +141,13 @@ class NarrowspaceApp(Panel):
 
     @property
     def robot_bounds_m(self) -> np.ndarray | None:
+        view = self.view
+        if self.robot_ok and view is not None and getattr(view, "robot_cfg", None) is not None:
+            # the robot as drawn (the weld arm parked beside the carry arm), not the
+            # URDF's zero configuration
+            bounds = robot_bounds(self.planner.robot.model, view.robot_cfg)
+            if bounds is not None:
+                return bounds
         if self._urdf is not None:
             with contextlib.suppress(Exception):  # a robot without geometry: box only
                 return np.asarray(self._urdf.scene.bounds, dtype=np.float64)
@@ -172,7 +180,8 @@ class NarrowspaceApp(Panel):
     def start(self) -> NarrowspaceApp:
         from app.planning.search import warm_up
         from app.tools.kernels import cache_is_warm
-        from app.ui.security import harden, limit_uploads
+        from app.ui.inbound import guard_gui_updates, limit_uploads
+        from app.ui.security import harden
 
         # A first run has no compiled kernels: the page opens at once and says so, and
         # the worker compiles them before its first plan (app.tools.kernels.warm).
@@ -188,6 +197,7 @@ class NarrowspaceApp(Panel):
         harden(server, allowed_hosts=self.allowed_hosts)
         self._server = server
         limit_uploads(server, MAX_UPLOAD_BYTES, self.upload.refused)
+        guard_gui_updates(server)
         # harden() resets the theme; every configure_theme call must hide the Share button.
         server.gui.configure_theme(
             show_share_button=False, control_width="medium", brand_color=(31, 95, 168)
@@ -234,8 +244,8 @@ class NarrowspaceApp(Panel):
         with self.lock:
             if self.outcome is None and self._server is not None:
                 self.results.show_waiting(
-                    "(a first run compiles the planner's numba kernels, about 15 s; they "
-                    "are cached for every later start)"
+                    "(a first run compiles the planner's numba kernels first; they are "
+                    "cached for every later start)"
                 )
 
     def stop(self) -> None:

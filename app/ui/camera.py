@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -27,6 +28,31 @@ def camera_pose(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
     direction = np.array([0.3, -1.0, 0.3])
     position = look_at + dist * direction / np.linalg.norm(direction)
     return position, look_at
+
+
+def robot_bounds(model: Any, cfg: np.ndarray | None) -> np.ndarray | None:
+    """(2, 3) world box around every collision primitive of the robot posed at ``cfg``
+    (the drawn configuration: both arms, the weld arm parked where it is drawn); None
+    for a robot without collision geometry."""
+    try:
+        world = model.link_poses(cfg)
+    except Exception:  # a configuration of another robot's joints: no box
+        return None
+    pts = []
+    for link, prims in model.collision.items():
+        for prim in prims:
+            T = world[link] @ prim.T_link_shape
+            if prim.kind == "sphere":
+                r = prim.size[0]
+            elif prim.kind == "cylinder":
+                r = math.hypot(prim.size[0], prim.size[1] / 2)
+            else:
+                r = 0.5 * math.sqrt(sum(v * v for v in prim.size))
+            pts += [T[:3, 3] - r, T[:3, 3] + r]
+    if not pts:
+        return None
+    p = np.asarray(pts)
+    return np.stack([p.min(axis=0), p.max(axis=0)])
 
 
 CAMERA_VIEWS = ("Face the plane", "From the front", "Whole robot")

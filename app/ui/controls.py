@@ -14,7 +14,7 @@ from __future__ import annotations
 import contextlib
 import math
 import threading
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from typing import TYPE_CHECKING, Any, TypeVar, cast
 
 if TYPE_CHECKING:
@@ -131,13 +131,11 @@ def wire_number(
             v = event.target.value
             try:
                 value = float(v)
-            except (TypeError, ValueError):
-                value = math.nan
-            why = (
-                apply(value)
-                if math.isfinite(value)
-                else f"{name}: must be a finite number, got {v!r}"
-            )
+                why = apply(value) if math.isfinite(value) else None
+                if why is None and not math.isfinite(value):
+                    why = f"{name}: must be a finite number, got {v!r}"
+            except (TypeError, ValueError):  # letters typed in a text box
+                why = f"{name}: must be a number, got {str(v)!r}"
             if why is not None:
                 ctx.entries.refused(name, v, why, event.client, restore or ctx.sync)
                 return
@@ -147,10 +145,11 @@ def wire_number(
             # Only a slider has a range to widen and review.
             slider = cast("viser.GuiSliderHandle[Any]", handle)
             widen(slider, value)
-            lo_hi, client = base, event.client
+            lo_hi, client, box = base, event.client, name
 
             def review(clamped: tuple[Any, str] | None) -> None:
-                review_number(ctx, slider, lo_hi, clamped, client)
+                burst = ctx.entries.last_burst.get(box, [])
+                review_number(ctx, slider, lo_hi, clamped, client, burst)
 
             ctx.entries.accepted(name, value, client, review)
 
@@ -194,11 +193,36 @@ def review_number(
     base: tuple[float, float],
     clamped: tuple[Any, str] | None,
     client: viser.ClientHandle | None,
+    burst: Sequence[Any] = (),
 ) -> None:
-    """After the typing paused: say what is unusual about the value in force."""
+    """After the typing paused: say what is unusual about the value in force.
+    ``burst``: the values the box sent in this typing burst, oldest first."""
     label = handle.label
     v = float(handle.value)
     lo, hi = base
+    before = [float(b) for b in burst[:-1]]
+    typing = (
+        bool(before)
+        and all(  # 1, 12: keystrokes; 7.3, 8.1, 9: a drag
+            _may_continue(a, b) for a, b in zip(before, before[1:], strict=False)
+        )
+    )
+    if v in (lo, hi) and typing and not _may_continue(before[-1], v) and clamped is None:
+        # 2 then 10 (the end): the browser clamped what was typed after the 2 when
+        # the box lost focus, and the typed value never reached the server
+        span = hi - lo
+        wide = (lo, hi + 9 * span) if v == hi else (lo - 9 * span, hi)
+        with ctx.quiet():
+            show_number(handle, handle.value, wide)
+        ctx.notify(
+            client,
+            "At the slider's end",
+            f"{label} = {v:g}, the slider's end, is in force; if you typed more than "
+            f"{v:g} and left the box at once, the box clamped it before it was sent: "
+            f"type it again (the slider now spans {wide[0]:g} to {wide[1]:g})",
+            "yellow",
+        )
+        return
     with ctx.quiet():
         show_number(handle, handle.value, base)  # drop transient widening
     if not lo <= v <= hi:

@@ -37,7 +37,16 @@ import viser
 from app.scene.shapes import Footprint
 from app.ui.context import Room
 from app.ui.controls import ORDER_EDITOR, on_value, set_value, wire_weight
-from app.ui.edits import default_depth, free_squares, metres, move_entry, new_name, with_corner
+from app.ui.edits import (
+    box_text,
+    default_depth,
+    finite,
+    free_squares,
+    metres,
+    move_entry,
+    new_name,
+    with_corner,
+)
 from app.ui.kinds import describe, kind, mesh_file
 
 if TYPE_CHECKING:
@@ -77,12 +86,13 @@ class EditorHandles:
     info: viser.GuiMarkdownHandle
     """What the selected obstacle is, and how to move it."""
     name: viser.GuiTextHandle
-    weight: viser.GuiNumberHandle[float]
-    rect: list[viser.GuiNumberHandle[float]]
+    weight: viser.GuiTextHandle
+    """Typed text (a number, or a refusal naming what was typed)."""
+    rect: list[viser.GuiTextHandle]
     """x min, z min, x max, z max of a rectangle, metres (hidden for other shapes)."""
     bounded: viser.GuiCheckboxHandle
     """The obstacle has a depth along the rail (unticked: it spans the whole rail)."""
-    depth: list[viser.GuiNumberHandle[float]]
+    depth: list[viser.GuiTextHandle]
     """y min, y max of a rectangle's or polygon's depth, metres."""
     add_rect: viser.GuiButtonHandle
     delete: viser.GuiButtonHandle
@@ -107,11 +117,12 @@ def build_editor(gui: viser.GuiApi, upload_hint: str) -> EditorHandles:
         )
         info = gui.add_markdown("")
         name = gui.add_text("Name", initial_value="", visible=False)
-        weight = gui.add_number(
-            "Weight ω", 1.0, step=0.05, visible=False, hint="ω_r of equation (2), > 0"
-        )
+        # Text boxes, as C's: viser's number box drops letters in the browser (the box
+        # goes blank and the server hears nothing); typed text reaches the server, which
+        # refuses what is not a number by name and shows the value in force again.
+        weight = gui.add_text("Weight ω", "1", visible=False, hint="ω_r of equation (2), > 0")
         rect = [
-            gui.add_number(label, 0.0, step=0.001, visible=False, hint="rect corner, metres")
+            gui.add_text(label, "0", visible=False, hint="rect corner, metres")
             for label in RECT_LABELS
         ]
         bounded = gui.add_checkbox(
@@ -122,7 +133,7 @@ def build_editor(gui: viser.GuiApi, upload_hint: str) -> EditorHandles:
             "whole rail",
         )
         depth = [
-            gui.add_number(label, 0.0, step=0.001, visible=False, hint="depth, metres")
+            gui.add_text(label, "0", visible=False, hint="depth, metres")
             for label in DEPTH_LABELS
         ]
         add_rect = gui.add_button("Add rectangle", hint="a new rectangle on free cells")
@@ -299,16 +310,16 @@ class Editor(Room):
                 box.visible = has_depth
             if o is not None and ui is not None:
                 set_value(h.name, o.name)
-                set_value(h.weight, float(o.weight))
+                set_value(h.weight, box_text(o.weight))
                 if ui.has_rect_boxes:
                     for box, v in zip(h.rect, o.shape.xz_bounds(), strict=True):
-                        set_value(box, float(v))
+                        set_value(box, box_text(v))
                 if ui.has_depth:
                     depth = ui.depth(o.shape)
                     set_value(h.bounded, depth is not None)
                     shown = depth or default_depth(scene.plane_y_m)
                     for box, v in zip(h.depth, shown, strict=True):
-                        set_value(box, float(v))
+                        set_value(box, box_text(v))
                         box.disabled = depth is None
             h.undo.disabled = not ctx.history.can_undo
             h.redo.disabled = not ctx.history.can_redo
@@ -345,15 +356,27 @@ class Editor(Room):
         key, r = self._entry_key(), self.selected
         if key is None or r is None:
             return
-        name, before = str(v), self._selected_name
-        self._selected_name = name  # the selection follows its new name
+        name = str(v)
 
-        def mutate(d: dict[str, Any]) -> None:
-            d["obstacles"][r]["name"] = name
+        def apply() -> None:
+            # once the typing paused: the whole name, or a refusal that names the
+            # obstacle that has it; never a half-typed name in force
+            ctx = self.ctx
+            if self.selected != r or r >= len(ctx.scene.obstacles):
+                return  # the selection moved on meanwhile
+            before = self._selected_name
+            self._selected_name = name  # the selection follows its new name
 
-        self._edit(f"{key}.name", name, client, mutate)
-        obstacles = self.ctx.scene.obstacles
-        self._selected_name = obstacles[r].name if r < len(obstacles) else before
+            def mutate(d: dict[str, Any]) -> None:
+                d["obstacles"][r]["name"] = name
+
+            why = ctx.try_edit(mutate)
+            self._selected_name = ctx.scene.obstacles[r].name if why is None else before
+            if why is not None:
+                ctx.sync()
+                ctx.notify(client, "Change refused", why)
+
+        self.ctx.entries.later(f"{key}.name", client, apply)
 
     def _on_rect(self, k: int, v: Any, client: viser.ClientHandle | None) -> None:
         ui = self._selected_kind()
@@ -364,7 +387,7 @@ class Editor(Room):
         r, ui = self.selected, self._selected_kind()
         if r is None or ui is None or not ui.has_depth:
             return
-        depth = [metres(_finite(b.value)) for b in self._h().depth]
+        depth = [metres(finite(b.value)) for b in self._h().depth]
         if not depth[0] < depth[1]:
             depth = list(default_depth(self.ctx.scene.plane_y_m))
 
@@ -381,11 +404,25 @@ class Editor(Room):
         if r is not None and ui is not None and ui.depth(self.ctx.scene.obstacles[r].shape):
             self._set_number("depth", k, v, client)
 
+    def _not_a_number(
+        self, key: str, typed: Any, value: float, client: viser.ClientHandle | None
+    ) -> bool:
+        """Letters (or nothing) typed in a number box: refused by name once the typing
+        pauses, the box showing the value in force again (as the C box does)."""
+        if math.isfinite(value):
+            return False
+        why = f"{key}: must be a number, got {str(typed)!r}"
+        self.ctx.entries.refused(key, typed, why, client, self.ctx.sync)
+        return True
+
     def _set_number(self, field: str, k: int, v: Any, client: viser.ClientHandle | None) -> None:
         """Number k of the selected obstacle's list ``field`` (``rect``, ``depth``)."""
         r = self.selected
         assert r is not None
-        value = metres(_finite(v))
+        value = finite(v)
+        if self._not_a_number(f"obstacles[{r}].{field}[{k}]", v, value, client):
+            return
+        value = metres(value)
 
         def mutate(d: dict[str, Any]) -> None:
             values = list(d["obstacles"][r][field])
@@ -510,11 +547,3 @@ class Editor(Room):
             done(current)
             ctx.sync()
             return True
-
-
-def _finite(v: Any) -> float:
-    """A box's value as a float (NaN when it is not a number: the schema refuses it)."""
-    try:
-        return float(v)
-    except (TypeError, ValueError):
-        return math.nan

@@ -7,6 +7,7 @@ parses and checks the result like any other edit.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from typing import TYPE_CHECKING, Any
 
@@ -32,6 +33,19 @@ lower left, lower right, upper right, upper left."""
 def metres(v: float) -> float:
     """A length as written into the document (rounded to DIGITS decimals)."""
     return round(float(v), DIGITS)
+
+
+def box_text(v: float) -> str:
+    """A number as its text box shows it (shortest form that reads back the same)."""
+    return f"{float(v):.10g}"
+
+
+def finite(v: Any) -> float:
+    """A box's value as a float (NaN when it is not a number: the schema refuses it)."""
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return math.nan
 
 
 def move_entry(entry: dict[str, Any], dx: float, dz: float) -> None:

@@ -16,6 +16,9 @@ MAX_DISPLAY_CELLS = 200
 """Heat maps above this many cells per side are shown downsampled."""
 TARGET_IMAGE_PX = 480
 """Small grids are upscaled (nearest) to about this size so PNG cells stay sharp."""
+PLANE_ALPHA = 0.72
+"""Opacity of the heat map (the working plane): the carry arm's forearm runs a few cm
+behind it (+y), and an opaque plane cut the arm in two and hid the closest pair."""
 
 
 @functools.lru_cache(maxsize=8)
@@ -148,3 +151,10 @@ def heat_image(
         img[::k] = (img[::k] * 0.8).astype(np.uint8)
         img[:, ::k] = (img[:, ::k] * 0.8).astype(np.uint8)
     return img
+
+
+def with_alpha(rgb: np.ndarray, alpha: float = PLANE_ALPHA) -> np.ndarray:
+    """(H, W, 3) uint8 -> (H, W, 4) with a constant opacity (viser draws images with a
+    transparent material: what lies behind the plane shows through)."""
+    a = np.full(rgb.shape[:2] + (1,), round(alpha * 255), dtype=np.uint8)
+    return np.ascontiguousarray(np.concatenate([rgb, a], axis=-1))

@@ -29,8 +29,8 @@ CUP_PATH_COLOUR = (205, 20, 150)
 """The cup's executed path (the smoothed, timed trajectory), drawn thin over the cell path."""
 PINNED_COLOUR = (110, 40, 170)
 """The pinned plan's grid path, drawn dashed."""
-MARK_COLOUR = (230, 30, 30)
-"""The path cell picked under the Result chart (a ring on the 3-D path)."""
+MARK_COLOUR = (240, 120, 0)
+"""The path cell picked under the Result chart (orange: the closest pair has the red)."""
 EXPANDED_COLOUR = (80, 80, 80)
 CLOSEST_COLOUR = (230, 30, 30)
 """The 3-D check's closest pair during playback (the red of every warning here)."""

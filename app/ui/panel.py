@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import threading
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -36,6 +37,10 @@ if TYPE_CHECKING:
     from app.ui.scene_view import SceneView
 
 logger = logging.getLogger(__name__)
+
+TOAST_DEDUPE_S = 8.0
+"""A notification that stays until closed counts as shown for this long: the same
+message again within it adds no second toast."""
 
 
 def field_of(planner: Planner, robot_ok: bool, out: Outcome) -> Field | None:
@@ -86,6 +91,11 @@ class Panel:
         self._field: Field | None = None
         self.notifications: list[tuple[str, str]] = []
         """Every (title, body) notification shown, newest last (tests read this)."""
+        self._toasts_lock = threading.Lock()
+        self._open_toasts: dict[tuple[int, str, str], tuple[Any, float]] = {}
+        """(client, title, body) -> (its toast, when it closes): one toast per message."""
+        self._failure_toasts: list[Any] = []
+        """The newest "No path" toasts, withdrawn when a plan arrives."""
         self._min_request_id = 0
         """Outcomes of older requests are of a scene switched away from."""
         self.first_published = threading.Event()
@@ -192,7 +202,16 @@ class Panel:
         self.notifications.append((title, body))
         clients = [client] if client is not None else list(self.server.get_clients().values())
         handles = []
+        now = time.monotonic()
+        with self._toasts_lock:
+            self._open_toasts = {k: v for k, v in self._open_toasts.items() if v[1] > now}
         for c in clients:
+            key = (c.client_id, title, body)
+            with self._toasts_lock:
+                open_ = self._open_toasts.get(key)
+            if open_ is not None:  # one toast per distinct message: it is still shown
+                handles.append(open_[0])
+                continue
             try:
                 handles.append(
                     c.add_notification(
@@ -203,6 +222,8 @@ class Panel:
                         with_close_button=True,
                     )
                 )
+                with self._toasts_lock:
+                    self._open_toasts[key] = (handles[-1], now + (seconds or TOAST_DEDUPE_S))
             except Exception:  # a client that just disconnected
                 logger.debug("notification to a gone client dropped", exc_info=True)
         return handles
@@ -292,14 +313,29 @@ class Panel:
                 None,
                 "Compiling kernels (first run)",
                 f"numba compiled {out.compiled} kernels for this plan "
-                f"({out.plan.plan_time_s:.1f} s); they are cached, so later plans and "
-                "later starts take milliseconds",
+                f"(this plan took {out.wall_s:.1f} s with the compiling); they are "
+                "cached, so later plans and later starts take milliseconds",
                 "blue",
             )
         if out.plan is None:
-            title = "Planning failed" if out.internal else "No path"
-            self.notify(None, title, out.error or "planning failed")
+            # A request typing has already superseded (1 of 1000 in Grid cells) says
+            # nothing: its successor's result is on the way.
+            if not self.worker.superseded(out.request_id):
+                title = "Planning failed" if out.internal else "No path"
+                self._failure_toasts = self.notify(None, title, out.error or "planning failed")
+        else:
+            self._withdraw_failure_toasts()
         self.first_published.set()
+
+    def _withdraw_failure_toasts(self) -> None:
+        """A plan arrived: an earlier request's failure no longer describes the scene."""
+        gone = {id(t) for t in self._failure_toasts}
+        for t in self._failure_toasts:
+            with contextlib.suppress(Exception):  # a tab that just closed
+                t.remove()
+        self._failure_toasts = []
+        with self._toasts_lock:
+            self._open_toasts = {k: v for k, v in self._open_toasts.items() if id(v[0]) not in gone}
 
     def _publish_new(self, out: Outcome) -> None:
         """A new plan (or why there is none): every room draws what it shows of it."""

@@ -22,7 +22,7 @@ import viser
 
 from app.scene import Obstacle, Scene
 from app.scene.shapes import Footprint, Shape
-from app.ui.heat import block_any, display_step, heat_image
+from app.ui.heat import block_any, display_step, heat_image, with_alpha
 from app.ui.kinds import look_of
 from app.ui.palette import (
     CLOSEST_COLOUR,
@@ -50,6 +50,10 @@ LIFT_GRID_M = 0.002
 LIFT_OUTLINE_M = 0.004
 """The obstacles' footprint outlines: above the grid, under the paths."""
 LIFT_PATH_M = 0.006
+CLOSEST_THICKNESS_M = 0.012
+"""The closest pair's segment (world units: about 3 px at the default zoom)."""
+CLOSEST_BEAD_M = 0.014
+"""Radius of the beads on the closest pair's two points."""
 
 
 def _plane_wxyz() -> tuple[float, float, float, float]:
@@ -165,7 +169,7 @@ class SceneView:
         )
         self.nodes["heat"] = sc.add_image(
             "/plane/heat",
-            np.full((2, 2, 3), 250, dtype=np.uint8),
+            with_alpha(np.full((2, 2, 3), 250, dtype=np.uint8)),
             render_width=x1 - x0,
             render_height=z1 - z0,
             format="png",
@@ -306,8 +310,8 @@ class SceneView:
         show_infeasible: bool,
     ) -> None:
         """Redraw the heat map: G (nx, nz), masks (q, nx, nz), feasible (nx, nz) | None."""
-        self.nodes["heat"].image = heat_image(
-            G, masks, feasible, show_cost=show_cost, show_infeasible=show_infeasible
+        self.nodes["heat"].image = with_alpha(
+            heat_image(G, masks, feasible, show_cost=show_cost, show_infeasible=show_infeasible)
         )
 
     def show_path(self, name: str, xz: np.ndarray | None, colour: tuple[int, int, int]) -> None:
@@ -412,14 +416,21 @@ class SceneView:
         if any(node is None for node in nodes):
             made = (
                 sc.add_line_segments(
-                    "/check/closest", p[None], colors=CLOSEST_COLOUR, thickness=0.006
+                    "/check/closest", p[None], colors=CLOSEST_COLOUR, thickness=CLOSEST_THICKNESS_M
                 ),
+                # viser 1.1.1 has depth_test only for labels: the distance is drawn over
+                # everything, and the segment and beads are seen through the translucent
+                # plane (PLANE_ALPHA in app.ui.heat)
                 sc.add_label(
-                    "/check/closest_label", text, font_size_mode="screen", font_screen_scale=0.8
+                    "/check/closest_label",
+                    text,
+                    font_size_mode="screen",
+                    font_screen_scale=0.8,
+                    depth_test=False,
                 ),
                 # Beads on both ends: the segment alone is lost when the pair nearly touch.
-                sc.add_icosphere("/check/closest_a", radius=0.008, color=CLOSEST_COLOUR),
-                sc.add_icosphere("/check/closest_b", radius=0.008, color=CLOSEST_COLOUR),
+                sc.add_icosphere("/check/closest_a", radius=CLOSEST_BEAD_M, color=CLOSEST_COLOUR),
+                sc.add_icosphere("/check/closest_b", radius=CLOSEST_BEAD_M, color=CLOSEST_COLOUR),
             )
             for n, node in zip(names, made, strict=True):
                 self.nodes[n] = node

@@ -39,7 +39,11 @@ def serve(
         ui_app.start()
         print(f"narrowspace: open {ui_app.url}  (Ctrl-C to stop)", flush=True)
         if ui_app.compiling:
-            print("narrowspace: first run: compiling the planner (about 12 s)...", flush=True)
+            print(
+                "narrowspace: first run: compiling the planner (the time is reported when "
+                "the first plan is shown)...",
+                flush=True,
+            )
         # Short waits: Ctrl-C's SIGINT may land on another thread, and then only the
         # main thread's next return to Python raises KeyboardInterrupt (a long sleep or
         # wait would keep it asleep).
