@@ -133,8 +133,7 @@ def build_editor(gui: viser.GuiApi, upload_hint: str) -> EditorHandles:
             "whole rail",
         )
         depth = [
-            gui.add_text(label, "0", visible=False, hint="depth, metres")
-            for label in DEPTH_LABELS
+            gui.add_text(label, "0", visible=False, hint="depth, metres") for label in DEPTH_LABELS
         ]
         add_rect = gui.add_button("Add rectangle", hint="a new rectangle on free cells")
         delete = gui.add_button("Delete obstacle", color="red", disabled=True)

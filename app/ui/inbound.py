@@ -113,7 +113,7 @@ def guard_gui_updates(server: viser.ViserServer) -> None:
 
 def limit_uploads(server: viser.ViserServer, max_bytes: int, on_refused: UploadRefused) -> None:
     """Refuse every upload to ``server`` of more than ``max_bytes`` (see the module
-    docstring, item 3). ``on_refused`` runs on viser's event loop: it must not block.
+    docstring, item 1). ``on_refused`` runs on viser's event loop: it must not block.
 
     A refused browser upload gets an acknowledgement of every byte, so that its button
     works again, and its progress notification is removed (``on_refused`` says why).
