@@ -25,15 +25,16 @@ from __future__ import annotations
 import math
 import threading
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import coal
 import numba
 import numpy as np
 
 from app.motion.collision import densify
-from app.motion.kinematics import CarryArm, fk, rail_for_plane
+from app.motion.kinematics import CUP_LINK, CarryArm, fk, rail_for_plane
 from app.motion.robot import CollisionPrimitive
+from app.scene.payload import Payload
 from app.scene.shapes import Y_UNBOUNDED_M, PolygonShape, RectShape, Shape, convex_pieces
 
 CHECKER = f"coal {coal.__version__} (signed distance: GJK to 1e-12 m, EPA)"
@@ -107,6 +108,11 @@ class _Part:
     """(k, 4) covering spheres (x, y, z, r) in the part's own frame (robot parts)."""
     aabb: np.ndarray
     """(2, 3) world bounding box (obstacles and static robot parts)."""
+    attached: bool = False
+    """The held part: fixed to carry_cup, checked against everything but carry_cup."""
+    cup_only: bool | None = None
+    """For the obstacle the cup may touch: True for its lowered copy (checked against
+    carry_cup only), False for the obstacle itself (checked against all but carry_cup)."""
 
 
 class Certifier:
@@ -118,7 +124,12 @@ class Certifier:
         plane_y_m: float,
         shapes: Sequence[Shape] = (),
         obstacle_names: Sequence[str] = (),
+        payload: Payload | None = None,
+        touch: tuple[str, Shape] | None = None,
     ) -> None:
+        """``payload``: the held part, attached to carry_cup (its touch link: the pair
+        is not checked). ``touch``: (obstacle name, a copy of it lowered by the margin):
+        carry_cup is checked against the copy, everything else against the obstacle."""
         self.arm = arm
         self.plane_y_m = float(plane_y_m)
         self._lock = threading.Lock()  # one query at a time (coal's results are reused)
@@ -130,11 +141,19 @@ class Certifier:
         for link, prims in model.collision.items():
             for prim in prims:
                 parts.append(_robot_part(link, prim, world[link]))
+        if payload is not None:
+            parts.append(_payload_part(payload, world[CUP_LINK]))
         self.n_robot = len(parts)
         for r, shape in enumerate(shapes):
             name = obstacle_names[r] if r < len(obstacle_names) else f"obstacle {r + 1}"
-            parts.extend(_obstacle_parts(name, shape))
+            own = [replace(p, cup_only=False) for p in _obstacle_parts(name, shape)]
+            parts.extend(
+                own if touch is not None and name == touch[0] else _obstacle_parts(name, shape)
+            )
+        if touch is not None:
+            parts.extend(replace(p, cup_only=True) for p in _obstacle_parts(*touch))
         self.parts = parts
+        self.attached_far_m = _far_from_wrist(arm, payload)
         moving = set(self.moving_links)
         self.moving = [i for i, p in enumerate(parts[: self.n_robot]) if p.link in moving]
         static = [i for i in range(len(parts)) if i not in set(self.moving)]
@@ -161,7 +180,9 @@ class Certifier:
     def _checked(self, a: int, b: int) -> bool:
         pa, pb = self.parts[a], self.parts[b]
         if pb.link is None:
-            return True
+            return pb.cup_only is None or (pa.link == CUP_LINK and not pa.attached) == pb.cup_only
+        if pa.attached or pb.attached:
+            return pa.link != CUP_LINK or pb.link != CUP_LINK  # its touch link, or itself
         return pa.link != pb.link and self.arm.model.collision_checked(pa.link, pb.link)  # type: ignore[arg-type]
 
     def _static_minimum(self, static: list[int]) -> tuple[float, tuple[str, str], np.ndarray]:
@@ -208,7 +229,7 @@ class Certifier:
         densified (<= 5 mm of cup travel, <= 1 degree of a joint, linear in joints)."""
         q = np.asarray(q, dtype=float).reshape(-1, 4)
         times_s = np.asarray(times_s, dtype=float).reshape(-1)
-        qd, param = densify(self.arm, q)
+        qd, param = densify(self.arm, q, self.attached_far_m)
         td = (
             np.interp(param, np.arange(len(times_s)), times_s)
             if len(times_s) > 1
@@ -255,9 +276,8 @@ class Certifier:
     def all_pairs_count(self, q: np.ndarray) -> int:
         """How many narrow-phase queries checking every pair at every sample would be
         (what the sphere bounds save; for the benchmark)."""
-        return len(densify(self.arm, np.asarray(q, dtype=float).reshape(-1, 4))[0]) * len(
-            self.pairs
-        )
+        q = np.asarray(q, dtype=float).reshape(-1, 4)
+        return len(densify(self.arm, q, self.attached_far_m)[0]) * len(self.pairs)
 
     def _bounds(self, pose: dict[int, np.ndarray], n: int) -> np.ndarray:
         """(n, P) sound lower bounds of every pair's distance at every sample."""
@@ -363,6 +383,36 @@ def _robot_part(link: str, prim: CollisionPrimitive, T_world_link: np.ndarray) -
     world = corners @ Tw[:3, :3].T + Tw[:3, 3]
     aabb = np.stack([world.min(axis=0), world.max(axis=0)])
     return _Part(link, prim.name, link, geom, None, T, spheres, aabb)
+
+
+def _payload_part(payload: Payload, T_world_cup: np.ndarray) -> _Part:
+    """The held part as a part of carry_cup: its box, or its mesh's convex hull (the
+    solid it spans, never smaller than the mesh)."""
+    if payload.box_m is not None:
+        prim = CollisionPrimitive(
+            CUP_LINK, payload.name, "box", tuple(payload.box_m), payload.T_cup_part()
+        )
+        part = _robot_part(CUP_LINK, prim, T_world_cup)
+        return replace(part, owner=payload.name, attached=True)
+    v = payload.vertices_cup_m()
+    centre = (v.min(axis=0) + v.max(axis=0)) / 2
+    T = np.eye(4)
+    T[:3, 3] = centre
+    local = v - centre
+    spheres = np.array([[0.0, 0.0, 0.0, float(np.linalg.norm(local, axis=1).max())]])
+    world = v @ T_world_cup[:3, :3].T + T_world_cup[:3, 3]
+    aabb = np.stack([world.min(axis=0), world.max(axis=0)])
+    geom = _convex(local)
+    return _Part(payload.name, "mesh", CUP_LINK, geom, None, T, spheres, aabb, attached=True)
+
+
+def _far_from_wrist(arm: CarryArm, payload: Payload | None) -> float:
+    """How far the held part's farthest point lies from the wrist axis (0 without one)."""
+    if payload is None:
+        return 0.0
+    T = np.asarray(arm.T_joint_origins[3], dtype=float)
+    v = payload.vertices_cup_m() @ T[:3, :3].T + T[:3, 3]
+    return float(np.hypot(v[:, 0], v[:, 2]).max())
 
 
 def _obstacle_parts(name: str, shape: Shape) -> list[_Part]:

@@ -26,8 +26,10 @@ def _geometry_key(scene: Scene) -> Scene:
         name="",
         source="",
         obstacles=tuple(replace(o, name="", weight=1.0) for o in scene.obstacles),
-        start=_NO_POINT,
-        goal=_NO_POINT,
+        # where the cup touches a part, the cells it stands in are not blocked by it
+        start=_NO_POINT if scene.cup_touches is None else scene.start,
+        goal=_NO_POINT if scene.cup_touches is None else scene.goal,
+        task=(),
         cost=CostSpec(),
         search=SearchSpec(),
         trajectory=TrajectorySpec(),

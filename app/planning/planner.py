@@ -32,6 +32,7 @@ from app.planning.result import Geometry, Plan
 from app.planning.search import CostToGo, SearchResult, astar, cost_to_go, descend, path_cost
 from app.scene import Scene
 from app.scene.grid import Grid
+from app.scene.payload import Payload
 from app.scene.shapes import MeshShape, Shape, footprint, rasterize
 
 # The robot modules are imported lazily: the paper's experiments (arm_constraints off)
@@ -46,10 +47,21 @@ _T = TypeVar("_T")
 _K = TypeVar("_K", bound=Hashable)
 
 
-def build_geometry(grid: Grid, shapes: Sequence[Shape], slab_m: tuple[float, float]) -> Geometry:
-    """Footprints over the slab, their cells (equation 1's obstacle sets) and Dmin_r."""
+def build_geometry(
+    grid: Grid,
+    shapes: Sequence[Shape],
+    slab_m: tuple[float, float],
+    free: tuple[int, Sequence[tuple[int, int]]] | None = None,
+) -> Geometry:
+    """Footprints over the slab, their cells (equation 1's obstacle sets) and Dmin_r.
+
+    ``free``: (obstacle r, cells) that obstacle does not block: the cells the cup
+    stands in where it touches the part it picks or has just placed."""
     footprints = tuple(footprint(shape, slab_m) for shape in shapes)
     masks = rasterize(grid, footprints)
+    if free is not None:
+        for cell in free[1]:
+            masks[free[0], cell[0], cell[1]] = False
     dmin = costmod.distance_fields(masks)
     return Geometry(
         grid, footprints, slab_m, masks, np.asarray(masks.any(axis=0)), dmin,
@@ -142,16 +154,29 @@ class Planner:
         """The y range the carry arm occupies at the scene's plane (see carry_slab)."""
         from app.motion.collision import carry_slab
 
-        return carry_slab(self.robot, scene.plane_y_m)
+        return carry_slab(self.robot, scene.plane_y_m, held_payload(scene))
 
     def geometry(self, scene: Scene) -> Geometry:
+        free = None
+        if scene.cup_touches is not None:
+            r = [o.name for o in scene.obstacles].index(scene.cup_touches)
+            free = (r, [ep.cell_in(scene.grid) for ep in (scene.start, scene.goal)])
         return self._cached(
             self._geoms,
             _geometry_key(scene),
             lambda: build_geometry(
-                scene.grid, [o.shape for o in scene.obstacles], self.slab(scene)
+                scene.grid, [o.shape for o in scene.obstacles], self.slab(scene), free
             ),
         )
+
+    def touch(self, scene: Scene) -> tuple[str, Shape] | None:
+        """(name, lowered copy) of the obstacle the cup may touch, or None."""
+        if scene.cup_touches is None:
+            return None
+        from app.scene.payload import RELEASE_TOL_M, lowered
+
+        shape = next(o.shape for o in scene.obstacles if o.name == scene.cup_touches)
+        return scene.cup_touches, lowered(shape, scene.search.arm_margin_m + RELEASE_TOL_M)
 
     def check(self, scene: Scene) -> Geometry:
         """The scene's geometry, after the checks that need the arm's slab: every mesh
@@ -182,11 +207,17 @@ class Planner:
         from app.motion.collision import collision_model
 
         geom = self.geometry(scene)
+        touch = self.touch(scene)
         return self._cached(
             self._models,
-            _geometry_key(scene),
+            _feasibility_key(scene) if touch is not None else _geometry_key(scene),
             lambda: collision_model(
-                self.robot, scene.plane_y_m, geom.footprints, [o.name for o in scene.obstacles]
+                self.robot,
+                scene.plane_y_m,
+                geom.footprints,
+                [o.name for o in scene.obstacles],
+                held_payload(scene),
+                None if touch is None else (touch[0], footprint(touch[1], geom.slab_m)),
             ),
         )
 
@@ -194,14 +225,17 @@ class Planner:
         """The FCL models of the robot and the scene's obstacle solids (cached)."""
         from app.motion.certify import Certifier
 
+        touch = self.touch(scene)
         return self._cached(
             self._certifiers,
-            _geometry_key(scene),
+            _feasibility_key(scene) if touch is not None else _geometry_key(scene),
             lambda: Certifier(
                 self.robot,
                 scene.plane_y_m,
                 [o.shape for o in scene.obstacles],
                 [o.name for o in scene.obstacles],
+                held_payload(scene),
+                touch,
             ),
         )
 
@@ -327,6 +361,9 @@ class Planner:
             )
         except NoPathError as e:
             why = " with the arm's feasibility map" if scene.search.arm_constraints else ""
+            held = held_payload(scene)
+            if why and held is not None:
+                why += f" holding {held.words()}"
             raise NoPathError(f"{e}{why}") from None
 
     def _reuse(
@@ -496,6 +533,12 @@ class Planner:
             except (IkError, TrajectoryError):
                 pass  # the requested point is out of reach or not clear: its cell centre
         return build(centres), offsets  # type: ignore[return-value]
+
+
+def held_payload(scene: Scene) -> Payload | None:
+    """The part the cup holds in this scene's motion (None: the cup is empty)."""
+    p = scene.payload
+    return p if p is not None and p.held else None
 
 
 MAX_REPAIRS = 25

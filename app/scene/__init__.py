@@ -23,6 +23,7 @@ import yaml
 
 from app.errors import SceneError
 from app.scene.grid import Grid
+from app.scene.payload import Payload, parse_payload, payload_to_dict
 from app.scene.shapes import (
     MeshShape,
     PolygonShape,
@@ -33,6 +34,7 @@ from app.scene.shapes import (
     rasterize,
     read_mesh,
 )
+from app.scene.task import TaskStep, parse_task, task_to_list
 
 METHODS = ("paper", "uniform", "empirical")
 COMBINES = ("max", "sum")
@@ -146,6 +148,13 @@ class Scene:
     trajectory: TrajectorySpec = field(default_factory=TrajectorySpec)
     source: str = "<scene>"
     """Where the scene came from, for messages only."""
+    payload: Payload | None = None
+    """The part the suction cup holds (:mod:`app.scene.payload`); None = the empty cup."""
+    task: tuple[TaskStep, ...] = ()
+    """Steps from ``start`` (:mod:`app.scene.task`); () = the plain start -> goal move."""
+    cup_touches: str | None = None
+    """Set by a task's step, not by a file: the obstacle (the part it picks or has just
+    placed) the cup link alone may touch, as MoveIt's touch links."""
 
     @property
     def grid(self) -> Grid:
@@ -335,6 +344,8 @@ _TOP = (
     "cost",
     "search",
     "trajectory",
+    "payload",
+    "task",
 )
 _PLANE = ("origin", "size", "rail")
 _OBST = ("name", "rect", "polygon", "mesh", "depth", "scale", "pose", "weight")
@@ -439,9 +450,13 @@ def parse_scene(
     grid = _parse_grid(doc, origin, size)
     obstacles = _parse_obstacles(doc, grid, base_dir_of(source), mesh_roots)
     start, goal = (_endpoint(doc, key, grid) for key in ("start", "goal"))
+    payload = parse_payload(doc.get("payload"), grid, base_dir_of(source), mesh_roots)
+    if payload is not None and any(o.name == payload.name for o in obstacles):
+        raise SceneError("payload.name", f"{payload.name!r} is an obstacle's name already")
     return Scene(
         name, origin, size, plane_y, grid.shape, obstacles, start, goal,
         _parse_cost(doc, grid.shape), _parse_search(doc), _parse_trajectory(doc), source,
+        payload, parse_task(doc.get("task"), grid, payload is not None),
     )  # fmt: skip
 
 
@@ -815,6 +830,10 @@ def scene_to_dict(scene: Scene, mesh_dir: Path | None = None) -> dict[str, Any]:
         "smoothing": scene.trajectory.smoothing,
         "max_acceleration": scene.trajectory.max_acceleration,
     }
+    if scene.payload is not None:
+        doc["payload"] = payload_to_dict(scene.payload, base)
+    if scene.task:
+        doc["task"] = task_to_list(scene.task)
     return doc
 
 

@@ -79,6 +79,20 @@ def distance_words(model: CollisionModel, pair: int, d: float, margin_m: float) 
         return "nothing to hit"
     a, b = (int(v) for v in model.pairs[pair])
     other = repr(model.owner[b]) if model.pair_kind[pair] == PAIR_OBSTACLE else model.owner[b]
+    held = model.payload
+    if held is not None and model.owner[a] == held.name:
+        if d < -TOUCH_TOL_M:
+            how = f"would be {-d * 1000:.0f} mm inside {other} there"
+        elif d <= TOUCH_TOL_M:
+            how = f"would touch {other} there"
+        else:
+            how = f"would be {d * 1000:.1f} mm from {other} there"
+        need = (
+            f" (needs >= {margin_m * 1000:g} mm)"
+            if margin_m > 0 and d >= -TOUCH_TOL_M and d < margin_m
+            else ""
+        )
+        return f"{held.words()} {how}{need}"
     if d <= TOUCH_TOL_M:
         how = f"overlaps {other} by {-d * 1000:.1f} mm" if d < -TOUCH_TOL_M else f"touches {other}"
     else:

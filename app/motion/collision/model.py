@@ -29,6 +29,7 @@ minus the link pairs the SRDF disables. Negative values are depths of overlap.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from collections.abc import Sequence
@@ -36,15 +37,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from app.errors import RobotError
+from app.errors import RobotError, SceneError
 from app.motion.collision.kernels import _many_serial, _place, _poly_sd
 from app.motion.kinematics import (
+    CUP_LINK,
     CarryArm,
     fk,
     planar_pose,
     rail_for_plane,
 )
 from app.motion.robot import CollisionPrimitive
+from app.scene.payload import Payload
 from app.scene.shapes import Footprint
 
 _DEG = math.pi / 180.0
@@ -104,6 +107,10 @@ class CollisionModel:
     """(P,) int64 PAIR_OBSTACLE / PAIR_ROBOT / PAIR_SELF."""
     chain: np.ndarray
     """(16,) planar chain parameters of the arm (see ``_frames``)."""
+    payload: Payload | None = None
+    """The held part, one more element of the wrist frame (owner: its name)."""
+    attached_far_m: float = 0.0
+    """Farthest point of the held part from the wrist axis (the swept checks' lever)."""
 
     @property
     def kernel_args(self) -> tuple:
@@ -154,35 +161,94 @@ def collision_model(
     plane_y_m: float,
     footprints: Sequence[Footprint] = (),
     obstacle_names: Sequence[str] = (),
+    payload: Payload | None = None,
+    touch: tuple[str, Footprint] | None = None,
 ) -> CollisionModel:
     """The model of the carry arm at the plane y = ``plane_y_m`` among obstacles.
 
+    ``payload``: the held part, checked like a link of the wrist frame against every
+    obstacle, the static robot and the other carry links, but not against carry_cup,
+    the link it hangs from (its touch link). ``touch``: (obstacle name, footprint of a
+    copy of it lowered by the margin): the obstacle the cup alone may touch (the part it
+    picks or has just placed); carry_cup is checked against the copy instead, every
+    other element against the obstacle itself.
+
     Raises RobotError when two parts of one carry-arm frame that the SRDF does not
-    exempt overlap (they would overlap at every configuration).
+    exempt overlap (they would overlap at every configuration), SceneError when the
+    held part overlaps the wrist it hangs under.
     """
     moving, static = _robot_elements(arm, plane_y_m)
+    far = 0.0
+    if payload is not None:
+        held = _payload_elements(arm, plane_y_m, payload)
+        moving = moving + held
+        far = max(float(np.hypot(*e.core.T).max()) + e.radius for e in held)
+    n_obstacle = 0
     for r, fp in enumerate(footprints):
         name = obstacle_names[r] if r < len(obstacle_names) else f"obstacle {r + 1}"
         for k, piece in enumerate(fp.pieces):
             static.append(_Element(name, f"piece {k + 1}", -1, piece, 0.0, *fp.y_range_m, True))
-    n_obstacle = sum(len(fp.pieces) for fp in footprints)
+        n_obstacle += len(fp.pieces)
+    if touch is not None:
+        for k, piece in enumerate(touch[1].pieces):
+            part = f"piece {k + 1} (lowered by the margin: the cup may touch it)"
+            static.append(_Element(touch[0], part, -1, piece, 0.0, *touch[1].y_range_m, True))
+        n_obstacle += len(touch[1].pieces)
     elements = moving + static
     first_obstacle = len(elements) - n_obstacle
+    first_copy = len(elements) - (len(touch[1].pieces) if touch is not None else 0)
+    attached = payload.name if payload is not None else None
     pairs, kinds = [], []
     model = arm.model
     for a, ea in enumerate(moving):
         for b in range(a + 1, len(elements)):
             eb = elements[b]
             if b >= first_obstacle:
-                pairs.append((a, b))
-                kinds.append(PAIR_OBSTACLE)
-            elif ea.owner != eb.owner and model.collision_checked(ea.owner, eb.owner):
-                if eb.frame == ea.frame:
-                    _check_rigid_pair(arm, ea, eb)
+                # the cup meets the lowered copy of the part it may touch, the rest the part
+                if (
+                    touch is not None
+                    and eb.owner == touch[0]
+                    and (ea.owner == CUP_LINK) != (b >= first_copy)
+                ):
                     continue
                 pairs.append((a, b))
-                kinds.append(PAIR_ROBOT if eb.frame < 0 else PAIR_SELF)
-    return _pack(arm, plane_y_m, elements, pairs, kinds)
+                kinds.append(PAIR_OBSTACLE)
+                continue
+            if attached in (ea.owner, eb.owner):
+                if CUP_LINK in (ea.owner, eb.owner) or ea.owner == eb.owner:
+                    continue  # the part hangs from the cup: its touch link
+            elif ea.owner == eb.owner or not model.collision_checked(ea.owner, eb.owner):
+                continue
+            if eb.frame == ea.frame:
+                _check_rigid_pair(arm, ea, eb, attached)
+                continue
+            pairs.append((a, b))
+            kinds.append(PAIR_ROBOT if eb.frame < 0 else PAIR_SELF)
+    return dataclasses.replace(
+        _pack(arm, plane_y_m, elements, pairs, kinds), payload=payload, attached_far_m=far
+    )
+
+
+def _payload_elements(arm: CarryArm, plane_y_m: float, payload: Payload) -> list[_Element]:
+    """The held part as elements of the wrist frame (the cup's): a box exactly (its
+    edges lie along the cup's axes, one along y), a mesh as its shadow's convex hull."""
+    q0 = np.array([rail_for_plane(arm, plane_y_m), 0.0, 0.0, 0.0])
+    y_frame = float(fk(arm, q0)[arm.link_names[3]][1, 3])
+    T_wrist_cup = np.asarray(arm.T_joint_origins[3], dtype=float)
+    if payload.box_m is not None:
+        prim = CollisionPrimitive(
+            payload.name, payload.name, "box", tuple(payload.box_m), payload.T_cup_part()
+        )
+        return _elements_of(payload.name, 3, [(prim, T_wrist_cup @ prim.T_link_shape)], y_frame)
+    import shapely
+
+    v = payload.vertices_cup_m() @ T_wrist_cup[:3, :3].T + T_wrist_cup[:3, 3]
+    hull = shapely.MultiPoint(v[:, [0, 2]]).convex_hull
+    if hull.geom_type != "Polygon":
+        hull = hull.buffer(1e-6)
+    core = _ccw(np.asarray(hull.exterior.coords)[:-1])
+    y_lo, y_hi = y_frame + float(v[:, 1].min()), y_frame + float(v[:, 1].max())
+    return [_Element(payload.name, "mesh", 3, core, 0.0, y_lo, y_hi, False)]
 
 
 def _pack(
@@ -360,10 +426,17 @@ def _ccw(core: np.ndarray) -> np.ndarray:
     return core if area2 >= 0 else core[::-1].copy()
 
 
-def _check_rigid_pair(arm: CarryArm, a: _Element, b: _Element) -> None:
+def _check_rigid_pair(arm: CarryArm, a: _Element, b: _Element, attached: str | None) -> None:
     """Two links moving as one (the wrist and the cup): their distance never changes,
-    so an overlap the SRDF does not exempt is a broken robot description."""
+    so an overlap the SRDF does not exempt is a broken robot description (or, for the
+    held part, a part that does not fit under the cup)."""
     d = _sd_elements(a.core, a.radius, a.y_lo, a.y_hi, b.core, b.radius, b.y_lo, b.y_hi)
+    if d <= 0.0 and attached in (a.owner, b.owner):
+        other = b.owner if a.owner == attached else a.owner
+        raise SceneError(
+            "payload.offset",
+            f"puts the {attached} into {other} ({d * 1000:.1f} mm); it must hang below the cup face",
+        )
     if d <= 0.0:
         raise RobotError(
             f"{arm.urdf_path}: {a.owner} and {b.owner} overlap ({d * 1000:.1f} mm) in every "
@@ -445,13 +518,18 @@ def elements_world(model: CollisionModel, q: np.ndarray) -> tuple[np.ndarray, np
 # ----------------------------------------------------------------------------- slab
 
 
-def carry_slab(arm: CarryArm, plane_y_m: float) -> tuple[float, float]:
-    """(ymin, ymax) of the world y the carry arm's collision geometry occupies when its
-    working plane is at ``plane_y_m``: the slab an obstacle must meet to matter.
+def carry_slab(
+    arm: CarryArm, plane_y_m: float, payload: Payload | None = None
+) -> tuple[float, float]:
+    """(ymin, ymax) of the world y the carry arm's collision geometry (and the part it
+    holds) occupies when its working plane is at ``plane_y_m``: the slab an obstacle
+    must meet to matter.
 
     The revolute joints turn about y, so no motion in the plane changes this range.
     """
     moving, _ = _robot_elements_cached(arm, plane_y_m)
+    if payload is not None:
+        moving = moving + _payload_elements(arm, plane_y_m, payload)
     return min(e.y_lo for e in moving), max(e.y_hi for e in moving)
 
 

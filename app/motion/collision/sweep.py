@@ -43,11 +43,12 @@ class SweptClearance:
 
 
 @functools.lru_cache(maxsize=16)
-def _lever_arms(arm: CarryArm) -> np.ndarray:
+def _lever_arms(arm: CarryArm, attached_far_m: float = 0.0) -> np.ndarray:
     """(3,) for the shoulder, elbow and wrist axes: an upper bound, over every
     configuration, of the distance from that axis of any point of the carry arm's
-    collision geometry (tool and cup included), so that joint steps dq move no point of
-    it more than sum(lever * |dq|).
+    collision geometry (tool and cup included) and of the part it holds (no point of it
+    farther than ``attached_far_m`` from the wrist axis), so that joint steps dq move no
+    point of either more than sum(lever * |dq|).
 
     A point of frame f >= k is at most the links between frames k and f plus its own
     distance from frame f's origin (its element's farthest core vertex plus its
@@ -60,25 +61,30 @@ def _lever_arms(arm: CarryArm) -> np.ndarray:
         far = float(np.hypot(*e.core.T).max()) + e.radius
         for k in range(1, e.frame + 1):
             lever[k - 1] = max(lever[k - 1], sum(link[k : e.frame]) + far)
+    for k in range(1, 4):  # the held part moves with the wrist frame (3)
+        lever[k - 1] = max(lever[k - 1], sum(link[k:3]) + attached_far_m)
     lever.setflags(write=False)
     return lever
 
 
-def densify(arm: CarryArm, q_path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def densify(
+    arm: CarryArm, q_path: np.ndarray, attached_far_m: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
     """Linear joint-space densification of a path.
 
     q_path: (k, 4). Returns (q_dense (n, 4), param (n,)) where param is waypoint index
     plus fraction. Between checks no revolute joint moves more than 1 degree and no
-    point of the carry arm's collision geometry (the cup included) moves more than 5 mm
-    (joint motion times each joint's lever arm, :func:`_lever_arms`), so a clearance c
-    at both ends of a step holds as c - 2.5 mm all along it.
+    point of the carry arm's collision geometry (the cup included), nor of a held part
+    reaching ``attached_far_m`` from the wrist axis, moves more than 5 mm (joint motion
+    times each joint's lever arm, :func:`_lever_arms`), so a clearance c at both ends of
+    a step holds as c - 2.5 mm all along it.
     """
     qp = np.ascontiguousarray(q_path, dtype=float)
     if qp.ndim != 2 or qp.shape[1] != 4 or len(qp) == 0:
         raise ValueError(f"q_path must have shape (k, 4) with k >= 1, got {qp.shape}")
     if len(qp) == 1:
         return qp.copy(), np.zeros(1)
-    return _densify_kernel(qp, _lever_arms(arm))
+    return _densify_kernel(qp, _lever_arms(arm, float(attached_far_m)))
 
 
 @numba.njit(cache=True)
@@ -204,7 +210,7 @@ def swept_clearance(
     ``stop_below``: the check may stop at the first configuration found below it (the
     result is then that configuration's clearance, an upper bound of the minimum).
     """
-    qd, param = densify(model.arm, q_path)
+    qd, param = densify(model.arm, q_path, model.attached_far_m)
     qd = np.ascontiguousarray(qd)
     if np.isnan(qd[:, 1:]).any():
         raise ValueError("q_path contains NaN configurations")
