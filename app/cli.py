@@ -48,6 +48,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     planner = Planner(urdf_path=args.urdf)
     _ = planner.robot  # a broken --urdf is one line before anything is compiled
     _compile_kernels_once()
+    if scene.task:
+        return _plan_task(args, scene, planner)
     # The 3-D certificate is what an export needs; the summary's in-plane clearance is a
     # lower bound of the 3-D one already (and its check costs an import of coal).
     p = planner.plan(scene, certify=bool(args.json or args.csv))
@@ -104,6 +106,50 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     elif p.trajectory_error:
         con.print(f"  no arm trajectory: {p.trajectory_error}")
     con.print(f"  search {p.duration_s * 1e3:.3f} ms   plan {p.plan_time_s * 1e3:.1f} ms")
+    for o in outputs:
+        con.print(f"  wrote {o}")
+    return 0
+
+
+def _plan_task(args: argparse.Namespace, scene: Any, planner: Any) -> int:
+    """``plan`` of a scene with a ``task:``: every step planned and certified, a line per
+    step, then one document with a segment per step (nothing written when a step fails)."""
+    from rich.console import Console
+
+    from app.planning import export
+    from app.planning.task import plan_task
+
+    task = plan_task(planner, scene, certify=True)
+    outputs: list[str] = []
+    if args.json or args.csv or getattr(args, "bag", None):
+        doc = export.task_document(task, planner.robot)
+        jobs: list[tuple[str, export.Writer]] = []
+        if args.json:
+            jobs.append((args.json, export.json_writer(doc)))
+        if args.csv:
+            jobs.append((args.csv, export.doc_csv_writer(doc)))
+        export.write_files(jobs)
+        outputs = [path for path, _ in jobs]
+        if getattr(args, "bag", None):
+            from app.planning.bag import write_bag
+
+            write_bag(args.bag, doc, planner.robot)
+            outputs.append(args.bag)
+    con = Console(highlight=False, soft_wrap=True)
+    con.print(f"[bold]{scene.name}[/bold]  ({scene.source})  task of {len(task.steps)} steps")
+    for st in task.steps:
+        p = st.plan
+        t, cert = p.trajectory, p.certificate
+        assert t is not None and cert is not None
+        goal = scene.task[st.index].goal_xz_m
+        load = f"holding the {scene.payload.name}" if st.held and scene.payload else "empty"
+        then = f", then {st.then}" if st.then else ""
+        con.print(
+            f"  step {st.index + 1}: -> ({goal[0]:g}, {goal[1]:g}) {load}{then}: "
+            f"{len(p.path_cells)} cells, {t.duration_s:.2f} s, 3-D clearance "
+            f"{cert.min_clearance_m * 1000:.2f} mm ({cert.pair[0]} vs {cert.pair[1]})"
+        )
+    con.print(f"  plan {task.plan_time_s * 1e3:.1f} ms")
     for o in outputs:
         con.print(f"  wrote {o}")
     return 0

@@ -23,6 +23,8 @@ if TYPE_CHECKING:
     from app.motion.kinematics import CarryArm
     from app.motion.trajectory import Trajectory
     from app.planning.planner import Plan
+    from app.planning.task import TaskPlan
+    from app.scene.payload import Payload
 
 FORMAT = "narrowspace.trajectory/2"
 """Version 2 added other_joints, certificate and srdf, and names the built-in robot
@@ -35,6 +37,83 @@ def _time_msg(t: float) -> dict[str, int]:
     if nsec >= 1_000_000_000:
         sec, nsec = sec + 1, nsec - 1_000_000_000
     return {"sec": int(sec), "nanosec": int(nsec)}
+
+
+def _points(traj: Trajectory, t0_s: float = 0.0, first: int = 0) -> list[dict[str, Any]]:
+    """JointTrajectoryPoint dicts of samples ``first``.. of a trajectory, times + t0_s."""
+    return [
+        {
+            "positions": [float(v) for v in traj.positions[i]],
+            "velocities": [float(v) for v in traj.velocities[i]],
+            "accelerations": [float(v) for v in traj.accelerations[i]],
+            "time_from_start": _time_msg(t0_s + float(traj.times_s[i])),
+        }
+        for i in range(first, len(traj.times_s))
+    ]
+
+
+def payload_to_export(payload: Payload) -> dict[str, Any]:
+    """The ``payload`` block: what an outside checker attaches to carry_cup to replay
+    the motion with the part (the box's top-face centre, or the mesh's origin, at
+    ``offset`` in the cup frame; a box extends along the cup frame's +z)."""
+    from app.motion.kinematics import CUP_LINK
+
+    out: dict[str, Any] = {"name": payload.name, "link": CUP_LINK}
+    if payload.box_m is not None:
+        out["box"] = [float(v) for v in payload.box_m]
+    else:
+        assert payload.mesh is not None
+        m = payload.mesh
+        out["mesh"] = m.source
+        out["scale"] = m.scale
+        out["pose"] = {"xyz": list(m.xyz_m), "rpy": list(m.rpy_rad)}
+    out["offset"] = [float(v) for v in payload.offset_m]
+    return out
+
+
+def task_document(task: TaskPlan, arm: CarryArm) -> dict[str, Any]:
+    """The trajectory document of a planned task: ``points`` is the whole motion (each
+    step's first sample, the previous step's last, dropped: times strictly increase),
+    ``segments`` every step on its own with what the cup holds and does at its end."""
+    segments = []
+    points: list[dict[str, Any]] = []
+    t0 = 0.0
+    worst = None
+    for k, st in enumerate(task.steps):
+        doc = plan_document(st.plan, arm)
+        segments.append(
+            {
+                "points": doc["points"],
+                "payload_held": st.held,
+                "then": st.then,
+                "plan": doc["plan"],
+                "certificate": doc["certificate"],
+            }
+        )
+        t = st.plan.trajectory
+        assert t is not None and st.plan.certificate is not None
+        points += _points(t, t0, 1 if k else 0)
+        t0 += float(t.times_s[-1])
+        if worst is None or st.plan.certificate.min_clearance_m < worst.min_clearance_m:
+            worst = st.plan.certificate
+    first = task.steps[0].plan
+    assert first.trajectory is not None and worst is not None
+    out = plan_document(first, arm)
+    eep = [
+        [float(v) for v in row]
+        for k, st in enumerate(task.steps)
+        for row in st.plan.trajectory.cup_xyz_m[1 if k else 0 :]  # type: ignore[union-attr]
+    ]
+    out.update(
+        points=points,
+        end_effector_path=eep,
+        plan={"steps": len(task.steps), "duration_s": t0, "scene": task.scene.name},
+        certificate=certificate_to_dict(worst),
+        segments=segments,
+    )
+    if task.scene.payload is not None:
+        out["payload"] = payload_to_export(task.scene.payload)
+    return out
 
 
 def trajectory_to_dict(
@@ -89,13 +168,27 @@ def plan_document(plan: Plan, arm: CarryArm) -> dict[str, Any]:
         raise ExportError(
             "the motion has not been checked in 3-D yet; nothing uncertified is exported"
         )
-    return trajectory_to_dict(
+    doc = trajectory_to_dict(
         plan.trajectory,
         plan_info=plan.info(),
         scene_name=plan.scene.name,
         arm=arm,
         certificate=plan.certificate,
     )
+    payload = plan.scene.payload
+    if payload is not None:
+        doc["payload"] = payload_to_export(payload)
+    # a plain move is the single-segment task
+    doc["segments"] = [
+        {
+            "points": doc["points"],
+            "payload_held": payload is not None and payload.held,
+            "then": None,
+            "plan": doc["plan"],
+            "certificate": doc["certificate"],
+        }
+    ]
+    return doc
 
 
 def certificate_to_dict(cert: Certificate) -> dict[str, Any]:
@@ -212,6 +305,32 @@ def json_writer(doc: dict[str, Any]) -> Writer:
     except (TypeError, ValueError) as exc:
         raise ExportError(f"document is not JSON-serialisable ({exc})") from exc
     return lambda fh: fh.write(text)  # type: ignore[return-value]
+
+
+def doc_csv_writer(doc: dict[str, Any]) -> Writer:
+    """The CSV :data:`Writer` of a document's whole motion (a task's every step)."""
+    names = list(doc["joint_names"])
+    header = (
+        ["time_s"] + [f"{n}_{k}" for k in ("pos", "vel", "acc") for n in names]
+        + ["cup_x_m", "cup_y_m", "cup_z_m"]
+    )  # fmt: skip
+
+    def write(fh: TextIO) -> None:
+        w = csv.writer(fh)
+        w.writerow(header)
+        for pt, cup in zip(doc["points"], doc["end_effector_path"], strict=True):
+            t = pt["time_from_start"]
+            w.writerow(
+                [repr(t["sec"] + t["nanosec"] * 1e-9)]
+                + [
+                    repr(float(v))
+                    for k in ("positions", "velocities", "accelerations")
+                    for v in pt[k]
+                ]
+                + [repr(float(v)) for v in cup]
+            )
+
+    return write
 
 
 def csv_writer(traj: Trajectory) -> Writer:
