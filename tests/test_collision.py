@@ -393,15 +393,25 @@ def test_densify_bounds_steps(arm):
 
 
 @settings(max_examples=30, deadline=None)
-@given(q=st.lists(st.tuples(*[st.floats(-3.0, 3.0)] * 3), min_size=2, max_size=4))
-def test_densify_moves_no_point_of_the_arm_more_than_5_mm(arm, q):
+@given(
+    q=st.lists(st.tuples(*[st.floats(-3.0, 3.0)] * 3), min_size=2, max_size=4),
+    part=st.none() | st.tuples(*[st.floats(0.01, 0.6)] * 3),
+)
+def test_densify_moves_no_point_of_the_arm_more_than_5_mm(arm, q, part):
     """Between two densified samples no point of any carry-arm collision element (core
-    and radius, in the plane) moves more than 5 mm: its core moves most at a vertex,
-    and a point of its disc at most radius * the frame's rotation more. This is what
-    makes a clearance c at the samples hold as c - 2.5 mm between them."""
+    and radius, in the plane), nor of a held part of any size, moves more than 5 mm:
+    its core moves most at a vertex, and a point of its disc at most radius * the
+    frame's rotation more. This is what makes a clearance c at the samples hold as
+    c - 2.5 mm between them."""
+    from app.motion.collision import collision_model
+    from app.scene.payload import Payload
+
     model = rect_model(arm, [[5.0, 5.0, 5.1, 5.1]])
+    if part is not None:
+        fp = footprint(RectShape((5.0, 5.0, 5.1, 5.1)), (-1.0, 1.0))
+        model = collision_model(arm, 0.0, [fp], ["far"], Payload(box_m=part))
     path = np.array([[0.0, *row] for row in q])
-    qd, _ = densify(arm, path)
+    qd, _ = densify(arm, path, model.attached_far_m)
     moving = model.frame >= 0
     prev = None
     for qs in qd:

@@ -71,6 +71,22 @@ def payload_to_export(payload: Payload) -> dict[str, Any]:
     return out
 
 
+def _part_lies(plan: Plan, n_scene: int) -> dict[str, Any] | None:
+    """Where the part lies during a step (an obstacle then), or None: a box as its world
+    corners [[xmin, ymin, zmin], [xmax, ymax, zmax]], and whether the cup may touch it."""
+    from app.scene.shapes import RectShape
+
+    extra = plan.scene.obstacles[n_scene:]
+    if not extra:
+        return None
+    o = extra[0]
+    out: dict[str, Any] = {"name": o.name, "cup_may_touch": plan.scene.cup_touches == o.name}
+    if isinstance(o.shape, RectShape) and o.shape.depth_m is not None:
+        (x0, z0, x1, z1), (y0, y1) = o.shape.rect_m, o.shape.depth_m
+        out["box_world"] = [[x0, y0, z0], [x1, y1, z1]]
+    return out
+
+
 def task_document(task: TaskPlan, arm: CarryArm) -> dict[str, Any]:
     """The trajectory document of a planned task: ``points`` is the whole motion (each
     step's first sample, the previous step's last, dropped: times strictly increase),
@@ -88,6 +104,7 @@ def task_document(task: TaskPlan, arm: CarryArm) -> dict[str, Any]:
                 "then": st.then,
                 "plan": doc["plan"],
                 "certificate": doc["certificate"],
+                "part_lies": _part_lies(st.plan, len(task.scene.obstacles)),
             }
         )
         t = st.plan.trajectory
