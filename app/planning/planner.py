@@ -32,7 +32,7 @@ from app.planning.result import Geometry, Plan
 from app.planning.search import CostToGo, SearchResult, astar, cost_to_go, descend, path_cost
 from app.scene import Scene
 from app.scene.grid import Grid
-from app.scene.payload import Payload
+from app.scene.payload import held_part, touch_copy
 from app.scene.shapes import MeshShape, Shape, footprint, rasterize
 
 # The robot modules are imported lazily: the paper's experiments (arm_constraints off)
@@ -154,7 +154,7 @@ class Planner:
         """The y range the carry arm occupies at the scene's plane (see carry_slab)."""
         from app.motion.collision import carry_slab
 
-        return carry_slab(self.robot, scene.plane_y_m, held_payload(scene))
+        return carry_slab(self.robot, scene.plane_y_m, held_part(scene.payload))
 
     def geometry(self, scene: Scene) -> Geometry:
         free = None
@@ -171,12 +171,8 @@ class Planner:
 
     def touch(self, scene: Scene) -> tuple[str, Shape] | None:
         """(name, lowered copy) of the obstacle the cup may touch, or None."""
-        if scene.cup_touches is None:
-            return None
-        from app.scene.payload import RELEASE_TOL_M, lowered
-
-        shape = next(o.shape for o in scene.obstacles if o.name == scene.cup_touches)
-        return scene.cup_touches, lowered(shape, scene.search.arm_margin_m + RELEASE_TOL_M)
+        shapes = {o.name: o.shape for o in scene.obstacles}
+        return touch_copy(shapes, scene.cup_touches, scene.search.arm_margin_m)
 
     def check(self, scene: Scene) -> Geometry:
         """The scene's geometry, after the checks that need the arm's slab: every mesh
@@ -216,7 +212,7 @@ class Planner:
                 scene.plane_y_m,
                 geom.footprints,
                 [o.name for o in scene.obstacles],
-                held_payload(scene),
+                held_part(scene.payload),
                 None if touch is None else (touch[0], footprint(touch[1], geom.slab_m)),
             ),
         )
@@ -234,7 +230,7 @@ class Planner:
                 scene.plane_y_m,
                 [o.shape for o in scene.obstacles],
                 [o.name for o in scene.obstacles],
-                held_payload(scene),
+                held_part(scene.payload),
                 touch,
             ),
         )
@@ -361,7 +357,7 @@ class Planner:
             )
         except NoPathError as e:
             why = " with the arm's feasibility map" if scene.search.arm_constraints else ""
-            held = held_payload(scene)
+            held = held_part(scene.payload)
             if why and held is not None:
                 why += f" holding {held.words()}"
             raise NoPathError(f"{e}{why}") from None
@@ -533,12 +529,6 @@ class Planner:
             except (IkError, TrajectoryError):
                 pass  # the requested point is out of reach or not clear: its cell centre
         return build(centres), offsets  # type: ignore[return-value]
-
-
-def held_payload(scene: Scene) -> Payload | None:
-    """The part the cup holds in this scene's motion (None: the cup is empty)."""
-    p = scene.payload
-    return p if p is not None and p.held else None
 
 
 MAX_REPAIRS = 25

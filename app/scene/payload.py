@@ -122,12 +122,13 @@ def parse_payload(
         for key in ("scale", "pose"):
             if key in doc:
                 raise SceneError(f"payload.{key}", "only a mesh part has " + key)
-        box = _numbers(doc["box"], "payload.box", 3, positive=True)  # type: ignore[assignment]
-        size = box
+        bx, by, bz = _numbers(doc["box"], "payload.box", 3, positive=True)
+        box = (bx, by, bz)
+        size = list(box)
     else:
         mesh = _parse_mesh(doc, base_dir, mesh_roots)
         v = mesh.vertices_m
-        size = tuple(float(s) for s in v.max(axis=0) - v.min(axis=0))  # type: ignore[assignment]
+        size = [float(s) for s in v.max(axis=0) - v.min(axis=0)]
     (w, h) = grid.size_m
     if size[0] > w or size[2] > h:
         raise SceneError(
@@ -210,3 +211,17 @@ def lowered(shape: Shape, drop_m: float) -> Shape:
         v = np.asarray(shape.vertices_m, dtype=float) - np.array([0.0, 0.0, drop_m])
         return pose_mesh(v, shape.faces, shape.source)
     raise TypeError(f"a part is a box or a mesh, not {type(shape).__name__}")
+
+
+def held_part(payload: Payload | None) -> Payload | None:
+    """The part in the cup during a motion (None: the cup is empty)."""
+    return payload if payload is not None and payload.held else None
+
+
+def touch_copy(
+    shapes_by_name: Mapping[str, Shape], name: str | None, margin_m: float
+) -> tuple[str, Shape] | None:
+    """(name, lowered copy) of the obstacle the cup may touch (see :func:`lowered`)."""
+    if name is None:
+        return None
+    return name, lowered(shapes_by_name[name], margin_m + RELEASE_TOL_M)
