@@ -45,6 +45,10 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     from app.scene import load_scene
 
     scene = load_scene(_scene_arg(args.scene), args.set or ())
+    if args.bag:
+        from app.planning.bag import check_bag_target
+
+        check_bag_target(args.bag)
     planner = Planner(urdf_path=args.urdf)
     _ = planner.robot  # a broken --urdf is one line before anything is compiled
     _compile_kernels_once()
@@ -52,9 +56,9 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         return _plan_task(args, scene, planner)
     # The 3-D certificate is what an export needs; the summary's in-plane clearance is a
     # lower bound of the 3-D one already (and its check costs an import of coal).
-    p = planner.plan(scene, certify=bool(args.json or args.csv))
+    p = planner.plan(scene, certify=bool(args.json or args.csv or args.bag))
     outputs: list[str] = []
-    if args.json or args.csv:
+    if args.json or args.csv or args.bag:
         from app.planning import export
 
         doc = export.plan_document(p, planner.robot)  # refuses what is not certified
@@ -64,8 +68,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             jobs.append((args.json, export.json_writer(doc)))
         if args.csv:
             jobs.append((args.csv, export.csv_writer(p.trajectory)))
-        export.write_files(jobs)
-        outputs = [path for path, _ in jobs]
+        outputs = _write_all(jobs, doc, args.bag, planner)
     con = Console(highlight=False, soft_wrap=True)
     c = "-" if p.C_used is None else f"{p.C_used:.6g}"
     how = (
@@ -111,6 +114,31 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
+def _write_all(jobs: list, doc: dict[str, Any], bag: str | None, planner: Any) -> list[str]:
+    """Write the files and the bag, all or nothing: the bag is staged under a temporary
+    name first and named last."""
+    from app.planning import export
+
+    staged = None
+    if bag:
+        from app.planning.bag import stage_bag
+
+        staged = stage_bag(bag, doc, Path(planner.robot.urdf_path).read_text(encoding="utf-8"))
+    try:
+        export.write_files(jobs)
+    except BaseException:
+        if staged is not None:
+            from app.planning.bag import discard_bag
+
+            discard_bag(staged)
+        raise
+    if staged is not None:
+        from app.planning.bag import commit_bag
+
+        commit_bag(staged, bag)  # type: ignore[arg-type]
+    return [path for path, _ in jobs] + ([bag] if bag else [])
+
+
 def _plan_task(args: argparse.Namespace, scene: Any, planner: Any) -> int:
     """``plan`` of a scene with a ``task:``: every step planned and certified, a line per
     step, then one document with a segment per step (nothing written when a step fails)."""
@@ -121,20 +149,14 @@ def _plan_task(args: argparse.Namespace, scene: Any, planner: Any) -> int:
 
     task = plan_task(planner, scene, certify=True)
     outputs: list[str] = []
-    if args.json or args.csv or getattr(args, "bag", None):
+    if args.json or args.csv or args.bag:
         doc = export.task_document(task, planner.robot)
         jobs: list[tuple[str, export.Writer]] = []
         if args.json:
             jobs.append((args.json, export.json_writer(doc)))
         if args.csv:
             jobs.append((args.csv, export.doc_csv_writer(doc)))
-        export.write_files(jobs)
-        outputs = [path for path, _ in jobs]
-        if getattr(args, "bag", None):
-            from app.planning.bag import write_bag
-
-            write_bag(args.bag, doc, planner.robot)
-            outputs.append(args.bag)
+        outputs = _write_all(jobs, doc, args.bag, planner)
     con = Console(highlight=False, soft_wrap=True)
     con.print(f"[bold]{scene.name}[/bold]  ({scene.source})  task of {len(task.steps)} steps")
     for st in task.steps:
@@ -370,6 +392,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     pp.add_argument("--json", metavar="OUT", help="write the trajectory as JSON")
     pp.add_argument("--csv", metavar="OUT", help="write the trajectory as CSV")
+    pp.add_argument(
+        "--bag",
+        metavar="DIR",
+        help="write the trajectory as a rosbag2 (a JointTrajectory per step, the URDF)",
+    )
     pp.set_defaults(func=_cmd_plan)
 
     pe = sub.add_parser("experiments", help="reproduce the paper's Table 1 and Figure 8")
