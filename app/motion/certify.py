@@ -393,7 +393,7 @@ def _payload_part(payload: Payload, T_world_cup: np.ndarray) -> _Part:
             CUP_LINK, payload.name, "box", tuple(payload.box_m), payload.T_cup_part()
         )
         part = _robot_part(CUP_LINK, prim, T_world_cup)
-        return replace(part, owner=payload.name, attached=True)
+        return replace(part, owner=payload.name, attached=True, spheres=_box_cover(payload.box_m))
     v = payload.vertices_cup_m()
     centre = (v.min(axis=0) + v.max(axis=0)) / 2
     T = np.eye(4)
@@ -404,6 +404,19 @@ def _payload_part(payload: Payload, T_world_cup: np.ndarray) -> _Part:
     aabb = np.stack([world.min(axis=0), world.max(axis=0)])
     geom = _convex(local)
     return _Part(payload.name, "mesh", CUP_LINK, geom, None, T, spheres, aabb, attached=True)
+
+
+def _box_cover(size: tuple[float, float, float], most: int = 4) -> np.ndarray:
+    """(k, 4) spheres covering a box centred at its origin: its sub-boxes' circumspheres,
+    split along each axis into up to ``most`` near-cubes (a plate is covered far more
+    tightly than by spheres along its longest axis alone)."""
+    s = np.asarray(size, dtype=float)
+    n = np.minimum(np.ceil(s / s.min()), most).astype(int)
+    sub = s / n
+    r = float(np.linalg.norm(sub) / 2)
+    axes = [(np.arange(k) + 0.5) * d - w / 2 for k, d, w in zip(n, sub, s, strict=True)]
+    c = np.array(np.meshgrid(*axes, indexing="ij")).reshape(3, -1).T
+    return np.column_stack([c, np.full(len(c), r)])
 
 
 def _far_from_wrist(arm: CarryArm, payload: Payload | None) -> float:

@@ -38,7 +38,7 @@ from app.scene.shapes import MeshShape, Shape, footprint, rasterize
 # The robot modules are imported lazily: the paper's experiments (arm_constraints off)
 # must not pay for loading a URDF.
 if TYPE_CHECKING:
-    from app.motion.certify import Certifier
+    from app.motion.certify import Certificate, Certifier
     from app.motion.collision import CollisionModel, FeasibilityMap, SweptClearance
     from app.motion.kinematics import CarryArm
     from app.motion.trajectory import Trajectory
@@ -119,6 +119,7 @@ class Planner:
         self._motions: OrderedDict[tuple[Scene, bytes], tuple[Trajectory, tuple[float, float]]] = (
             OrderedDict()
         )
+        self._certs: OrderedDict[tuple[Scene, bytes], Certificate] = OrderedDict()
         self._last_ctg_key: Scene | None = None
         self._size = cache_size
 
@@ -324,7 +325,15 @@ class Planner:
         if p.trajectory is None or p.certificate is not None:
             return p
         t = p.trajectory
-        cert = self.certifier(p.scene).certify(t.positions, t.times_s, p.scene.search.arm_margin_m)
+        # A replan that keeps the motion (a task's unchanged steps) keeps its certificate.
+        key = (_motion_key(p.scene), t.positions.tobytes() + t.times_s.tobytes())
+        cert = self._cached(
+            self._certs,
+            key,
+            lambda: self.certifier(p.scene).certify(
+                t.positions, t.times_s, p.scene.search.arm_margin_m
+            ),
+        )
         if cert.ok:
             return dataclasses.replace(p, certificate=cert)
         if p.scene.search.arm_constraints and refuse:
