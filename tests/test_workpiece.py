@@ -226,3 +226,31 @@ def test_every_exported_carry_replays_clear_with_the_part(doc, tmp_path):
     assert f["segments"][0]["payload_held"]
     d, pair = _replay_with_part(f, _obstacle_solids(scene))
     assert d >= scene.search.arm_margin_m - 1e-9, (pair, d)
+
+
+def test_a_scene_with_a_payload_and_a_task_dumps_and_parses_back_the_same():
+    from app.scene import dump_scene, parse_scene_text
+
+    scene = load_scene(builtin_scenes()["carry_workpiece"])
+    again = parse_scene(parse_scene_text(dump_scene(scene)), source=scene.source)
+    assert again == scene
+
+
+def test_a_mesh_part_plans_like_the_box_it_is(tmp_path):
+    """A part given as a mesh of a box is checked as that box would be: the same shadow
+    in the plan, its hull in the certificate; the carry plans and certifies."""
+    import trimesh
+
+    trimesh.creation.box(extents=(0.10, 0.10, 0.04)).export(tmp_path / "part.stl")
+    doc = read_scene_document(builtin_scenes()["product_box"])
+    doc["grid"] = [40, 40]
+    doc["payload"] = {"mesh": "part.stl", "pose": {"xyz": [0.0, 0.0, 0.02]}}
+    mesh_scene = parse_scene(doc, source=str(tmp_path / "s.yaml"))
+    doc["payload"] = {"box": [0.10, 0.10, 0.04]}
+    box_scene = parse_scene(doc, source=str(tmp_path / "s.yaml"))
+    assert mesh_scene.payload is not None and mesh_scene.payload.mesh is not None
+    np.testing.assert_allclose(mesh_scene.payload.size_m(), (0.10, 0.10, 0.04))
+    a, b = (_PLANNER.feasibility(s).feasible for s in (mesh_scene, box_scene))
+    assert (a == b).all()
+    p = _PLANNER.plan(mesh_scene)
+    assert p.certificate is not None and p.certificate.ok
