@@ -17,6 +17,7 @@ from app.scene.shapes import Footprint
 if TYPE_CHECKING:
     from app.motion.certify import Certificate
     from app.motion.trajectory import Trajectory
+    from app.planning.task import TaskPlan
 
 
 @dataclass(frozen=True)
@@ -77,6 +78,9 @@ class Plan:
     """True when the path came from a cached cost-to-go (a start-only change): the path
     and its cost are exact, but ``search.expansions`` / ``search.expanded`` are not the
     A* metrics yet. :meth:`Planner.complete` runs A* to fill them in."""
+    task: TaskPlan | None = None
+    """The task this plan shows whole (see :func:`app.planning.task.whole_plan`); None
+    for a plain move."""
 
     @property
     def grid(self) -> Grid:

@@ -177,3 +177,100 @@ def _at_step(e: NarrowspaceError, k: int, step: TaskStep, is_task: bool) -> Narr
         key = f"task[{k}].goal" if e.key == "goal" else (f"{what} {e.key}" if e.key else what)
         return SceneError(key, e.reason)
     return type(e)(f"{what}: {e}")
+
+
+# ----------------------------------------------------------------- the task as one plan
+
+
+def step_bounds_s(task: TaskPlan) -> np.ndarray:
+    """(k + 1,) the time each step starts along the whole task, then its end."""
+    d = [float(st.plan.trajectory.times_s[-1]) for st in task.steps]  # type: ignore[union-attr]
+    return np.concatenate([[0.0], np.cumsum(d)])
+
+
+def step_at(task: TaskPlan, t_s: float) -> int:
+    """The index (into ``task.steps``) of the step playing at time t_s of the task."""
+    b = step_bounds_s(task)
+    return int(np.clip(np.searchsorted(b, t_s, side="right") - 1, 0, len(task.steps) - 1))
+
+
+def whole_plan(task: TaskPlan) -> Plan:
+    """The task as one Plan to show and play: the first held step's cost field and
+    maps (the carry; the first step without a part), every step's cells, its motion
+    and its certificate one after the other, times running on."""
+    from app.motion.certify import Certificate
+    from app.motion.trajectory import Trajectory
+    from app.planning.search import SearchResult
+
+    plans = [st.plan for st in task.steps]
+    base = next((st.plan for st in task.steps if st.held), plans[0])
+    trajs = [p.trajectory for p in plans]
+    certs = [p.certificate for p in plans]
+    assert all(t is not None for t in trajs)
+    b = step_bounds_s(task)
+    tt = [t for t in trajs if t is not None]
+    worst_sweep = min((t.sweep for t in tt), key=lambda s: s.min_clearance_m)
+    traj = Trajectory(
+        tt[0].joint_names,
+        np.concatenate([t.times_s[1 if k else 0 :] + b[k] for k, t in enumerate(tt)]),
+        np.concatenate([t.positions[1 if k else 0 :] for k, t in enumerate(tt)]),
+        np.concatenate([t.velocities[1 if k else 0 :] for k, t in enumerate(tt)]),
+        np.concatenate([t.accelerations[1 if k else 0 :] for k, t in enumerate(tt)]),
+        np.concatenate([t.cup_xyz_m[1 if k else 0 :] for k, t in enumerate(tt)]),
+        tt[0].branch,
+        worst_sweep,
+        float(b[-1]),
+        any(t.smoothed for t in tt),
+        np.concatenate([t.waypoints_xz_m for t in tt]),
+    )
+    cert = None
+    if all(c is not None for c in certs):
+        cs = [c for c in certs if c is not None]
+        names: list[tuple[str, str]] = []
+        index: dict[tuple[str, str], int] = {}
+        remap = []
+        for c in cs:
+            m = []
+            for n in c.pair_names:
+                if n not in index:
+                    index[n] = len(names)
+                    names.append(n)
+                m.append(index[n])
+            remap.append(np.array(m + [-1], dtype=np.int64))
+        k_min = int(np.argmin([c.min_clearance_m for c in cs]))
+        w = cs[k_min]
+        cert = Certificate(
+            ok=all(c.ok for c in cs),
+            min_clearance_m=w.min_clearance_m,
+            pair=w.pair,
+            at_time_s=w.at_time_s + float(b[k_min]),
+            margin_m=w.margin_m,
+            samples=sum(c.samples for c in cs),
+            time_s=np.concatenate([c.time_s + b[k] for k, c in enumerate(cs)]),
+            clearance_m=np.concatenate([c.clearance_m for c in cs]),
+            points_m=np.concatenate([c.points_m for c in cs]),
+            sample_pair=np.concatenate([r[c.sample_pair] for r, c in zip(remap, cs, strict=True)]),
+            pair_names=tuple(names),
+            queries=sum(c.queries for c in cs),
+        )
+    search = SearchResult(
+        np.concatenate([p.search.path[1 if k else 0 :] for k, p in enumerate(plans)]),
+        float(sum(p.search.cost for p in plans)),
+        sum(p.search.expansions for p in plans),
+        float(sum(p.search.duration_s for p in plans)),
+        np.logical_or.reduce([p.search.expanded for p in plans]),
+    )
+    return dataclasses.replace(
+        base,
+        start_cell=plans[0].start_cell,
+        goal_cell=plans[-1].goal_cell,
+        search=search,
+        path_length_m=float(sum(p.path_length_m for p in plans)),
+        min_clearance_cells=min(p.min_clearance_cells for p in plans),
+        trajectory=traj,
+        certificate=cert,
+        plan_time_s=task.plan_time_s,
+        endpoint_offsets_m=(plans[0].endpoint_offsets_m[0], plans[-1].endpoint_offsets_m[1]),
+        repaired_cells=tuple(c for p in plans for c in p.repaired_cells),
+        task=task,
+    )

@@ -42,6 +42,7 @@ from app.scene import (
     read_scene_document,
 )
 from app.ui import controls
+from app.ui.carry import Carry
 from app.ui.editor import Editor
 from app.ui.entries import Entries
 from app.ui.export import Export
@@ -154,6 +155,7 @@ class NarrowspaceApp:
         """Reviews of typed values once the typing pauses (refused, clamped, unusual)."""
         self.editor = Editor(self)
         self.upload = Upload(self)
+        self.carry = Carry(self)
         self.upload.note_scene(self.scene)
 
     def _name_for(self, path: str) -> str:
@@ -232,6 +234,8 @@ class NarrowspaceApp:
                 server, self.scene, list(self.scene_paths), self.scene_name, upload_hint()
             )
             self._wire()
+            self.carry.build(server.gui)
+            self.carry.wire()
             self.editor.sync()
             self.playback.set_trajectory(None, ("planning...", "the first plan is being computed"))
             self.picking.show_endpoints()
@@ -444,6 +448,7 @@ class NarrowspaceApp:
         with self._programmatic():
             controls.sync_from_scene(self.handles, self.scene)
         self.editor.sync()
+        self.carry.sync()
 
     def rebuild_weights(self) -> None:
         """A slider per obstacle again (a scene switch, an obstacle added or deleted)."""
@@ -464,6 +469,11 @@ class NarrowspaceApp:
         if not self.robot_ok:
             scene = replace(scene, search=replace(scene.search, arm_constraints=False))
             return self.planner.plan(scene, with_trajectory=False, reuse=True)
+        if scene.task:
+            from app.planning.task import plan_task, whole_plan
+
+            # every step certified as it is planned: a step's failure names the step
+            return whole_plan(plan_task(self.planner, scene))
         # reuse: a start-only change follows the cached cost-to-go; the worker then
         # publishes at once and fills in the A* metrics (Planner.complete) afterwards.
         return self.planner.plan(scene, reuse=True, certify=False)
@@ -599,6 +609,7 @@ class NarrowspaceApp:
                 view.show_path("cup", None, CUP_PATH_COLOUR)
                 view.show_expanded(None, False)
                 self.results.show_no_path(out.error)
+                self.carry.show_plan(None)
                 self.playback.set_trajectory(None, ("no path", f"no path ({out.error})"))
             else:
                 p = out.plan
@@ -608,6 +619,7 @@ class NarrowspaceApp:
                 view.show_expanded(p, h.show_expanded.value)
                 self.results.show_table()
                 self.results.show_chart(p)
+                self.carry.show_plan(p)
                 # A plan served from the caches can bring the trajectory being played:
                 # playback then goes on.
                 if p.trajectory is not self.playback.traj or p.trajectory is None:
@@ -639,6 +651,10 @@ class NarrowspaceApp:
             self.playback.certificate = p.certificate
             self.playback.show_closest()
             self.results.show_check_chart(p)
+
+    def pose_shown(self, t_s: float) -> None:
+        """Playback posed the arm at time t_s: the part follows (held, lying, placed)."""
+        self.carry.show_at(t_s)
 
     def _why_still(self, p: Plan) -> tuple[str, str] | None:
         """(a few words, a sentence): why a plan has no arm motion to play (None when

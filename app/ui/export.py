@@ -97,12 +97,16 @@ class Export:
                 raise NarrowspaceError(
                     "no plan to export" + (f": {out.error}" if out and out.error else "")
                 )
-            from app.planning.export import plan_document
+            from app.planning.export import plan_document, task_document
 
             # What has not been checked in 3-D yet is checked now (tens of ms), never
-            # exported unchecked; a motion the check refuses raises NoPathError.
+            # exported unchecked; a motion the check refuses raises NoPathError. A task
+            # was certified step by step as it was planned.
             p = app.planner.certify(out.plan)
-            doc = plan_document(p, app.planner.robot)
+            if p.task is not None:
+                doc = task_document(p.task, app.planner.robot)
+            else:
+                doc = plan_document(p, app.planner.robot)
             name = download_name(app.scene_name, "trajectory", "json")
             return name, json.dumps(doc, indent=2).encode()
 

@@ -294,6 +294,7 @@ class Playback:
         )
         view.urdf_vis.show_visual = True
         self._pose(q)
+        self.app.pose_shown(t_s)
         if self._note is not None and self._note.visible:
             self._note.visible = False
         self.show_closest(t_s)
