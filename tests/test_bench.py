@@ -70,3 +70,16 @@ def test_replan_benchmark_runs(tmp_path):
     assert row["n"] == 20 and row["start_only_reuse_ms"] >= 0
     (new,) = doc["new_size"]
     assert new["n"] == 30 and new["map_ms"] > 0 and new["brute_over_map"] > 0
+
+
+def test_workpiece_benchmark_runs(tmp_path):
+    """The held part's benchmark runs end to end at the paper's grid (no timing asserts)."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        import bench_workpiece
+    finally:
+        sys.path.pop(0)
+    out = tmp_path / "w.json"
+    assert bench_workpiece.main(["--sizes", "20", "--repeats", "1", "--json", str(out)]) == 0
+    (row,) = json.loads(out.read_text())["rows"]
+    assert row["n"] == 20 and row["task_warm_ms"] > 0 and row["map_with_ms"] > 0

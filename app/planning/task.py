@@ -133,7 +133,7 @@ def plan_task(planner: Planner, scene: Scene, certify: bool = True) -> TaskPlan:
         sc = step_scene(scene, k, start, held, lying, touches)
         try:
             p = planner.plan(sc, certify=certify)
-            _check_joins(p, step, out[-1].plan if out else None, bool(scene.task))
+            _check_joins(p, step, out[-1].plan if out else None)
         except NarrowspaceError as e:
             raise _at_step(e, k, step, bool(scene.task)) from None
         out.append(StepPlan(k, step.then, held, p))
@@ -149,7 +149,7 @@ def plan_task(planner: Planner, scene: Scene, certify: bool = True) -> TaskPlan:
     return TaskPlan(scene, tuple(out), time.perf_counter() - t0)
 
 
-def _check_joins(p: Plan, step: TaskStep, prev: Plan | None, is_task: bool) -> None:
+def _check_joins(p: Plan, step: TaskStep, prev: Plan | None) -> None:
     """A pick or place happens exactly at its goal, and a step starts where the last
     one ended, in the same configuration."""
     if p.trajectory is None:
@@ -174,8 +174,11 @@ def _at_step(e: NarrowspaceError, k: int, step: TaskStep, is_task: bool) -> Narr
         return e
     what = f"task[{k}]" + (f" (then {step.then})" if step.then else "")
     if isinstance(e, SceneError):
-        key = f"task[{k}].goal" if e.key == "goal" else (f"{what} {e.key}" if e.key else what)
-        return SceneError(key, e.reason)
+        if e.key == "goal":
+            return SceneError(f"task[{k}].goal", e.reason)
+        if e.key == "start" and k > 0:  # the step starts where the one before ended
+            return SceneError(f"task[{k - 1}].goal", f"{what} starts here, but {e.reason}")
+        return SceneError(f"{what} {e.key}" if e.key else what, e.reason)
     return type(e)(f"{what}: {e}")
 
 
