@@ -254,3 +254,55 @@ def test_a_mesh_part_plans_like_the_box_it_is(tmp_path):
     assert (a == b).all()
     p = _PLANNER.plan(mesh_scene)
     assert p.certificate is not None and p.certificate.ok
+
+
+@st.composite
+def carry_tasks(draw):
+    """The built-in pick -> place -> retreat task with the box's walls moved out, a part of
+    random side and thickness (its bracket under it), and a random place point (a cell
+    centre inside the box, within 0.1 m of the bottom, where the arm holding the part
+    fits)."""
+    doc = read_scene_document(builtin_scenes()["carry_workpiece"])
+    dx = draw(st.floats(0.0, 0.03))  # further left, the wrist meets the wall at the pick
+    for o in doc["obstacles"][:3]:
+        o["rect"][0] += dx
+        o["rect"][2] += dx
+    side, t = draw(st.floats(0.04, 0.16)), draw(st.floats(0.02, 0.05))
+    doc["payload"]["box"] = [side, side, t]
+    pick = doc["task"][0]["goal"]
+    top = pick[1] - t - 0.006
+    doc["obstacles"][5]["rect"] = [0.1575, top - 0.015, 0.2175, top]
+    scene = parse_scene({**doc, "task": None})  # the part held: where may it go down?
+    ok = _PLANNER.feasibility(scene).feasible & ~_PLANNER.geometry(scene).occupied
+    xz = scene.grid.centres()
+    inner = doc["obstacles"][1]["rect"][2]
+    ok &= (xz[..., 0] > inner + 0.1) & (xz[..., 1] < 0.19 + t + 0.006 + 0.1)
+    cells = np.argwhere(ok)
+    if len(cells):
+        c = cells[draw(st.integers(0, len(cells) - 1))]
+        doc["task"][1]["goal"] = [float(v) for v in xz[c[0], c[1]]]
+    return doc
+
+
+@settings(
+    max_examples=6,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
+@given(doc=carry_tasks())
+def test_every_exported_task_segment_replays_clear_with_the_part(doc, tmp_path):
+    """On random boxes, part sizes and place points, a task is refused (naming its step)
+    or every segment of its file, replayed from the file alone, keeps the margin with
+    the part held, lying or placed as the file says."""
+    scene = parse_scene(doc)
+    try:
+        task = plan_task(_PLANNER, scene)
+    except (SceneError, NoPathError) as e:
+        assert str(e).startswith("task["), str(e)
+        return
+    out = tmp_path / "t.json"
+    write_json(out, task_document(task, _PLANNER.robot))
+    f = load_trajectory(out)
+    assert [s["then"] for s in f["segments"]] == ["pick", "place", None]
+    d, pair = _replay_with_part(f, _obstacle_solids(scene))
+    assert d >= scene.search.arm_margin_m - 1e-9, (pair, d)
