@@ -93,6 +93,9 @@ class Carry:
             self.steps = gui.add_markdown(steps_markdown(scene, None))
             self.step_now = gui.add_markdown("")
             self.goal = gui.add_text("goal of a new step (x, z)", "0.80, 0.25")
+            self.pick_goal = gui.add_button(
+                "Pick the new step's goal", hint="click a cell of the plane: its centre"
+            )
             self.then = gui.add_dropdown("then", THEN, initial_value="-")
             self.add = gui.add_button("Add step")
             self.remove = gui.add_button("Remove last step")
@@ -119,6 +122,42 @@ class Carry:
         @self.remove.on_click
         def _(event: viser.GuiEvent[Any]) -> None:
             self.remove_step(event.client)
+
+        @self.pick_goal.on_click
+        def _(event: viser.GuiEvent[Any]) -> None:
+            self.app.server.scene.remove_click_callback(self.on_scene_click)
+            self.app.server.scene.on_click()(self.on_scene_click)
+
+    def on_scene_click(self, event: viser.SceneClickEvent) -> None:
+        """A click after *Pick the new step's goal*: the new step's goal becomes the
+        centre of the cell the view ray hits on the plane (a pick or place point is best
+        a cell centre: the planner vouches for it)."""
+        app = self.app
+        o = np.asarray(event.ray_origin, dtype=float)
+        d = np.asarray(event.ray_direction, dtype=float)
+        with app._lock:
+            app.server.scene.remove_click_callback(self.on_scene_click)
+            xz = self.cell_centre_hit(o, d)
+            if xz is None:
+                app.notify(event.client, "Goal not set", "the click missed the working plane")
+                return
+            set_value(self.goal, f"{xz[0]:.6g}, {xz[1]:.6g}")
+
+    def cell_centre_hit(
+        self, origin: np.ndarray, direction: np.ndarray
+    ) -> tuple[float, float] | None:
+        """The centre (x, z) of the cell a view ray hits on the plane, or None."""
+        scene = self.app.scene
+        if abs(direction[1]) < 1e-9:
+            return None
+        s = (scene.plane_y_m - origin[1]) / direction[1]
+        p = origin + s * direction
+        g = scene.grid
+        (x0, x1), (z0, z1) = g.x_range, g.z_range
+        if s < 0 or not (x0 <= p[0] <= x1 and z0 <= p[2] <= z1):
+            return None
+        c = g.centres_of(np.array([g.cell_of((float(p[0]), float(p[2])))]))[0]
+        return float(c[0]), float(c[1])
 
     # -------------------------------------------------------------------- editing
 

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from browser_helpers import VIEWPORT, gui_row, shot, wait_for
+from browser_helpers import VIEWPORT, aim_camera, gui_row, project, shot, wait_for
 
 from app.scene import builtin_scenes
 from app.ui.carry import PART_COLOUR
@@ -48,18 +48,23 @@ def _type(page: Any, label: str, text: str) -> None:
     box.press("Enter")
 
 
+def _scrub(app: Any, t_s: float) -> None:
+    """Move the Time slider as a drag does (its callbacks run); the page shows the rest."""
+    from app.ui.controls import set_value
+
+    set_value(app.handles.time_s, round(float(t_s), 2))
+
+
 def _cells(page: Any) -> list[str]:
     return page.get_by_role("cell").all_inner_texts()
 
 
 def _part_pixels(img: np.ndarray) -> int:
-    """Pixels within lighting of the part's colour (no obstacle, heat or robot colour
-    is this green)."""
-    rgb = np.asarray(PART_COLOUR, dtype=float)
-    a = img.astype(float)
-    ratio = a / np.maximum(a[..., 1:2], 1.0)
-    want = rgb / rgb[1]
-    return int((np.abs(ratio - want).max(axis=-1) < 0.12).sum())
+    """Pixels of the part's green as lit (PART_COLOUR: green well above red and blue;
+    no obstacle, heat-map or robot colour here is)."""
+    r, g, b = (img[..., k].astype(int) for k in range(3))
+    assert PART_COLOUR[1] > PART_COLOUR[0] + 60 and PART_COLOUR[1] > PART_COLOUR[2] + 60
+    return int(((g > 80) & (g > r + 60) & (g > b + 40)).sum())
 
 
 def test_the_task_folder_lists_the_steps_and_playback_shows_the_step(carry_app, carry_page):
@@ -71,16 +76,25 @@ def test_the_task_folder_lists_the_steps_and_playback_shows_the_step(carry_app, 
     wait_for(lambda: {"pick", "place"} <= set(_cells(page)), 10, "the steps in the browser")
     bounds = carry_app.carry._bounds
     for k in range(3):
-        t = (bounds[k] + bounds[k + 1]) / 2
-        _type(page, "Time (s)", f"{t:.2f}")
+        _scrub(carry_app, (bounds[k] + bounds[k + 1]) / 2)
         wait_for(lambda k=k: page.get_by_text(f"Step {k + 1} of 3").count(), 10, f"step {k + 1}")
     # Step 3: the part stays where it was placed; step 2: it rides in the cup.
     assert carry_app.carry._shown == ("placed",)
-    _type(page, "Time (s)", f"{(bounds[1] + bounds[2]) / 2:.2f}")
+    t = (bounds[1] + bounds[2]) / 2
+    _scrub(carry_app, t)
     wait_for(lambda: carry_app.carry._shown == ("held",), 10, "the part in the cup")
+    # Look at the cup from in front, 0.8 m away: the part fills a patch of the view.
+    traj = carry_app.playback.traj
+    cup = np.array([np.interp(t, traj.times_s, traj.cup_xyz_m[:, k]) for k in range(3)])
+    client = list(carry_app.server.get_clients().values())[-1]
+    aim_camera(carry_app, client, cup - [0.0, 0.0, 0.02], np.array([0.0, -0.8, 0.0]))
     time.sleep(1.5)
     held = _part_pixels(shot(page, "carry_held"))
-    assert held > 30, held  # drawn, in its own colour
+    carry_app.carry._nodes["held"].visible = False
+    time.sleep(1.5)
+    hidden = _part_pixels(shot(page, "carry_hidden"))
+    carry_app.carry._nodes["held"].visible = True
+    assert held > 200 + hidden, (held, hidden)  # drawn under the cup, in its own colour
 
 
 def test_a_refused_size_is_named_and_undo_puts_a_size_back(carry_app, carry_page):
@@ -114,3 +128,32 @@ def test_a_step_added_and_removed_in_the_task_folder_replans_the_task(carry_app,
     wait_for(lambda: len(carry_app.scene.task) == 3, 10, "the removed step")
     assert carry_app.wait_idle(120)
     assert len(carry_app.outcome.plan.task.steps) == 3
+
+
+def test_pick_the_new_step_s_goal_takes_the_clicked_cell_s_centre(carry_app, carry_page):
+    """The Task folder's pick button, then a click on the plane: the new step's goal box
+    shows the centre of the cell under the mouse."""
+    page, app = carry_page, carry_app
+    client = list(app.server.get_clients().values())[-1]
+    y = app.scene.plane_y_m
+    aim_camera(app, client, np.array([0.55, y, 0.55]), np.array([0.0, -2.4, 0.0]))
+    page.get_by_role("button", name="Pick the new step's goal", exact=True).click()
+    target = np.array([0.1625, y, 0.60])
+    box = page.locator("canvas").first.bounding_box()
+    u, v = project(
+        target,
+        np.asarray(client.camera.position, dtype=float),
+        np.asarray(client.camera.look_at, dtype=float),
+        np.array([0.0, 0.0, 1.0]),
+        float(client.camera.fov),
+        (box["width"], box["height"]),
+    )
+    time.sleep(0.5)  # the click callback is registered with the browser
+    page.mouse.click(box["x"] + u, box["y"] + v)
+    goal = gui_row(page, "goal of a new step (x, z)").locator("input:not([type=hidden])").first
+    wait_for(lambda: goal.input_value() != "0.15, 0.45", 10, "the picked goal")
+    x, z = (float(t) for t in goal.input_value().split(","))
+    g = app.scene.grid
+    centre = g.centres_of(np.array([g.cell_of((x, z))]))[0]
+    assert np.allclose((x, z), centre, atol=1e-5)  # a cell centre ...
+    assert abs(x - 0.1625) <= g.dx and abs(z - 0.60) <= g.dz  # ... the one clicked
