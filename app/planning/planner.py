@@ -33,7 +33,7 @@ from app.planning.search import CostToGo, SearchResult, astar, cost_to_go, desce
 from app.scene import Scene
 from app.scene.grid import Grid
 from app.scene.payload import held_part, touch_copy
-from app.scene.shapes import MeshShape, Shape, footprint, rasterize
+from app.scene.shapes import Shape, rasterize
 
 # The robot modules are imported lazily: the paper's experiments (arm_constraints off)
 # must not pay for loading a URDF.
@@ -57,7 +57,7 @@ def build_geometry(
 
     ``free``: (obstacle r, cells) that obstacle does not block: the cells the cup
     stands in where it touches the part it picks or has just placed."""
-    footprints = tuple(footprint(shape, slab_m) for shape in shapes)
+    footprints = tuple(shape.footprint(slab_m) for shape in shapes)
     masks = rasterize(grid, footprints)
     if free is not None:
         for cell in free[1]:
@@ -72,16 +72,9 @@ def build_geometry(
 def build_cost_field(
     scene: Scene, geom: Geometry, start: tuple[int, int], goal: tuple[int, int]
 ) -> costmod.CostField:
-    spec = scene.cost
-    if spec.method == "uniform":
-        return costmod.uniform_cost(geom.occupied)
-    if spec.method == "empirical":
-        return costmod.empirical_cost(
-            geom.dmin_nearest, geom.occupied, start, goal, spec.rings, spec.empirical_grid
-        )
-    return costmod.paper_cost(
-        geom.dmin, scene.weights, geom.occupied, spec.C, spec.combine, spec.weighting
-    )
+    """The scene's cost method's G on the geometry (see :data:`costmod.COST_METHODS`)."""
+    method = costmod.COST_METHODS[scene.cost.method]
+    return method.build(scene.cost, scene.weights, geom, (start, goal))
 
 
 def _search_inputs(
@@ -182,9 +175,9 @@ class Planner:
         geom = self.geometry(scene)
         lo, hi = geom.slab_m
         for r, (o, fp) in enumerate(zip(scene.obstacles, geom.footprints, strict=True)):
-            if isinstance(o.shape, MeshShape) and fp.empty:
+            if o.shape.must_meet_slab and fp.empty:
                 raise SceneError(
-                    f"obstacles[{r}].mesh",
+                    f"obstacles[{r}].{o.shape.kind}",
                     f"misses the carry arm's slab y [{lo:.3f}, {hi:.3f}] m at plane.rail = "
                     f"{scene.plane_y_m:g}: nothing of it is where the arm works",
                 )
@@ -214,7 +207,7 @@ class Planner:
                 geom.footprints,
                 [o.name for o in scene.obstacles],
                 held_part(scene.payload),
-                None if touch is None else (touch[0], footprint(touch[1], geom.slab_m)),
+                None if touch is None else (touch[0], touch[1].footprint(geom.slab_m)),
             ),
         )
 
@@ -381,7 +374,8 @@ class Planner:
         empirical field depends on the start (G = 0 there), and epsilon > 1 asks for
         weighted A*'s own path: both always search.
         """
-        if scene.cost.method == "empirical" or scene.search.heuristic_weight != 1.0:
+        uses_ends = costmod.COST_METHODS[scene.cost.method].uses_endpoints
+        if uses_ends or scene.search.heuristic_weight != 1.0:
             return None
         conn = scene.search.connectivity
         key = _cost_to_go_key(scene)
