@@ -44,7 +44,7 @@ def test_every_field_but_the_source_declares_its_yaml_name(cls):
 def test_the_allowed_keys_are_the_declared_names():
     assert TOP_KEYS == (
         "name", "plane", "grid", "obstacles", "start", "start_cell", "goal", "goal_cell",
-        "cost", "search", "trajectory",
+        "cost", "search", "trajectory", "payload", "task",
     )  # fmt: skip
     assert yaml_keys(Scene, "plane") == ("origin", "size", "rail")
     assert section_keys(CostSpec) == ("method", "C", "combine", "weighting", "empirical")
