@@ -52,13 +52,11 @@ def _points(traj: Trajectory, t0_s: float = 0.0, first: int = 0) -> list[dict[st
     ]
 
 
-def payload_to_export(payload: Payload) -> dict[str, Any]:
+def payload_to_export(payload: Payload, tool_link: str) -> dict[str, Any]:
     """The ``payload`` block: what an outside checker attaches to carry_cup to replay
     the motion with the part (the box's top-face centre, or the mesh's origin, at
     ``offset`` in the cup frame; a box extends along the cup frame's +z)."""
-    from app.motion.kinematics import CUP_LINK
-
-    out: dict[str, Any] = {"name": payload.name, "link": CUP_LINK}
+    out: dict[str, Any] = {"name": payload.name, "link": tool_link}
     if payload.box_m is not None:
         out["box"] = [float(v) for v in payload.box_m]
     else:
@@ -129,7 +127,7 @@ def task_document(task: TaskPlan, arm: CarryArm) -> dict[str, Any]:
         segments=segments,
     )
     if task.scene.payload is not None:
-        out["payload"] = payload_to_export(task.scene.payload)
+        out["payload"] = payload_to_export(task.scene.payload, arm.link_names[4])
     return out
 
 
@@ -194,7 +192,7 @@ def plan_document(plan: Plan, arm: CarryArm) -> dict[str, Any]:
     )
     payload = plan.scene.payload
     if payload is not None:
-        doc["payload"] = payload_to_export(payload)
+        doc["payload"] = payload_to_export(payload, arm.link_names[4])
     # a plain move is the single-segment task
     doc["segments"] = [
         {

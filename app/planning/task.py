@@ -96,7 +96,7 @@ def part_lying_at(
 ) -> Obstacle:
     """The part as the obstacle it is when the level cup at ``xz`` has just left it (or
     is about to pick it): its top face on the cup face."""
-    from app.motion.kinematics import CUP_LINK, fk, ik_one
+    from app.motion.kinematics import fk, ik_one
 
     arm = planner.robot
     q = None
@@ -110,7 +110,7 @@ def part_lying_at(
         raise SceneError(
             "task", f"the cup cannot reach ({xz[0]:g}, {xz[1]:g}) to hold the {payload.name}"
         )
-    T = fk(arm, q[None])[CUP_LINK][0]
+    T = fk(arm, q[None])[arm.link_names[4]][0]  # the tool (cup) frame
     return Obstacle(payload.name, placed_shape(payload, T))
 
 

@@ -295,10 +295,8 @@ class Carry:
         urdf = getattr(self.app, "_urdf", None)
         if urdf is None:
             return None
-        from app.motion.kinematics import CUP_LINK
-
         parent = {j.child: j.parent for j in urdf.joint_map.values()}
-        chain = [CUP_LINK]
+        chain = [self.app.planner.robot.link_names[4]]  # the tool (cup) link
         while chain[-1] in parent and parent[chain[-1]] != urdf.base_link:
             chain.append(parent[chain[-1]])
         return "/robot/visual/" + "/".join(reversed(chain))

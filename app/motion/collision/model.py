@@ -41,7 +41,6 @@ from app.errors import RobotError, SceneError
 from app.motion.collision.kernels import _many_serial, _place, _poly_sd
 from app.motion.kinematics import (
     AXIS_TOL,
-    CUP_LINK,
     CarryArm,
     fk,
     planar_pose,
@@ -197,6 +196,7 @@ def collision_model(
     first_obstacle = len(elements) - n_obstacle
     first_copy = len(elements) - (len(touch[1].pieces) if touch is not None else 0)
     attached = payload.name if payload is not None else None
+    cup = arm.link_names[4]  # the tool link the part hangs from
     pairs, kinds = [], []
     model = arm.model
     for a, ea in enumerate(moving):
@@ -207,14 +207,14 @@ def collision_model(
                 if (
                     touch is not None
                     and eb.owner == touch[0]
-                    and (ea.owner == CUP_LINK) != (b >= first_copy)
+                    and (ea.owner == cup) != (b >= first_copy)
                 ):
                     continue
                 pairs.append((a, b))
                 kinds.append(PAIR_OBSTACLE)
                 continue
             if attached in (ea.owner, eb.owner):
-                if CUP_LINK in (ea.owner, eb.owner) or ea.owner == eb.owner:
+                if cup in (ea.owner, eb.owner) or ea.owner == eb.owner:
                     continue  # the part hangs from the cup: its touch link
             elif ea.owner == eb.owner or not model.collision_checked(ea.owner, eb.owner):
                 continue
