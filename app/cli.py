@@ -7,6 +7,7 @@ stderr and exit code 2, with no traceback and no output file written.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -18,15 +19,17 @@ EXIT_USAGE = 2
 
 
 def _scene_arg(value: str | None) -> str | None:
-    """A scene argument is a file path or the name of a built-in scene (``product_box``,
-    also written ``product-box``). Neither: SceneError listing the built-in names."""
+    """A scene argument is a file path (a scene YAML, or the zip the browser exports for
+    a scene with meshes) or the name of a built-in scene (``product_box``, also written
+    ``product-box``). Neither: SceneError listing the built-in names."""
     if value is None:
         return None
     from app.errors import SceneError
     from app.scene import builtin_scene_path, builtin_scenes
+    from app.scene.archive import is_scene_zip, unpack_scene_zip
 
     if Path(value).exists():
-        return value
+        return str(unpack_scene_zip(value)) if is_scene_zip(value) else value
     named = builtin_scene_path(value)
     if named is not None:
         return named
@@ -86,8 +89,13 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     con.print(f"  start cell {p.start_cell} -> goal cell {p.goal_cell}")
     con.print(
         f"  expansions {p.expansions}   path cells {len(p.path_cells)}   path length {p.path_length_m:.3f} m"
-        f"   path cost {p.path_cost:.4g}   min clearance {p.min_clearance_cells:g} cells"
+        f"   path cost {p.path_cost:.4g}   min clearance {_cells(p.min_clearance_cells)}"
     )
+    if not p.geometry.occupied.any():
+        con.print(
+            f"  note: no obstacle meets the working plane at y = {scene.plane_y_m:g} m "
+            "(within the carry arm's slab): every cell costs 1"
+        )
     if p.trajectory is not None:
         t = p.trajectory
         con.print(
@@ -176,6 +184,13 @@ def _plan_task(args: argparse.Namespace, scene: Any, planner: Any) -> int:
     for o in outputs:
         con.print(f"  wrote {o}")
     return 0
+
+
+def _cells(n: float) -> str:
+    """A distance in cells, in words: "1 cell", "3 cells", "- (no obstacle)"."""
+    if not math.isfinite(n):
+        return "- (no obstacle on the plane)"
+    return f"{n:g} cell" if n == 1 else f"{n:g} cells"
 
 
 def _compile_kernels_once() -> None:
@@ -344,7 +359,15 @@ def _cmd_import(args: argparse.Namespace) -> int:
     from app.tools.cad_import import import_mesh
 
     out = args.out or f"{Path(args.mesh).stem}.yaml"
-    path, notes = import_mesh(args.mesh, out, rail=args.rail, scale=args.scale)
+    path, notes = import_mesh(
+        args.mesh,
+        out,
+        rail=args.rail,
+        scale=args.scale,
+        at=None if args.at is None else tuple(args.at),
+        rpy_deg=None if args.rpy is None else tuple(args.rpy),
+        place=args.place,
+    )
     con = Console(highlight=False, soft_wrap=True)
     for n in notes:
         con.print(f"  note: {n}")
@@ -369,7 +392,10 @@ def _cmd_scenes(args: argparse.Namespace) -> int:
 
 def _scene_and_urdf(p: argparse.ArgumentParser) -> None:
     p.add_argument(
-        "scene", nargs="?", help="scene YAML file or built-in scene name (default: product_box)"
+        "scene",
+        nargs="?",
+        help="scene YAML file, a scene zip exported by the app, or a built-in scene name "
+        "(default: product_box)",
     )
     p.add_argument("--urdf", metavar="PATH", help="robot URDF (default: the built-in one)")
 
@@ -464,7 +490,29 @@ def build_parser() -> argparse.ArgumentParser:
         "--scale",
         type=float,
         metavar="S",
-        help="metres per file unit (default: 0.001 for parts over 20 units, else 1)",
+        help="metres per file unit (default: 0.001 when the parts, read as metres, would be "
+        "wider than twice the arm's reach, else 1)",
+    )
+    pi.add_argument(
+        "--at",
+        type=float,
+        nargs=3,
+        metavar=("X", "Y", "Z"),
+        help="put the file's origin here in the robot's base frame, in the file's units",
+    )
+    pi.add_argument(
+        "--rpy",
+        type=float,
+        nargs=3,
+        metavar=("R", "P", "Y"),
+        help="turn the parts about the file's origin first: roll, pitch, yaw in degrees",
+    )
+    pi.add_argument(
+        "--place",
+        choices=("auto", "file", "front"),
+        default="auto",
+        help="front: put the parts in front of the arm, inside its reach; file: where the "
+        "file has them; auto (default): file when that is where the arm works, else front",
     )
     pi.add_argument(
         "--out", metavar="SCENE", help="scene file to write (default: MESH's name .yaml)"
@@ -479,8 +527,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     ap = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv:
-        argv = ["serve"]  # bare `narrowspace` opens the app on the built-in scene
+    if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help")):
+        # bare `narrowspace` (or with serve's options: `narrowspace --port 8321`) is serve
+        argv = ["serve", *argv]
     if argv[0] == "bench":  # its own flags, parsed by app.tools.bench
         argv = ["bench", "--", *argv[1:]]
     args = ap.parse_args(argv)
