@@ -36,14 +36,15 @@ MODEL = (Scene, Obstacle, CostSpec, SearchSpec, TrajectorySpec)
 
 @pytest.mark.parametrize("cls", MODEL)
 def test_every_field_but_the_source_declares_its_yaml_name(cls):
+    """... and but cup_touches, which a task's step sets (it is in no file)."""
     missing = {f.name for f in dataclasses.fields(cls)} - {f.name for f in yaml_fields(cls)}
-    assert missing == ({"source"} if cls is Scene else set())
+    assert missing == ({"source", "cup_touches"} if cls is Scene else set())
 
 
 def test_the_allowed_keys_are_the_declared_names():
     assert TOP_KEYS == (
         "name", "plane", "grid", "obstacles", "start", "start_cell", "goal", "goal_cell",
-        "cost", "search", "trajectory",
+        "cost", "search", "trajectory", "payload", "task",
     )  # fmt: skip
     assert yaml_keys(Scene, "plane") == ("origin", "size", "rail")
     assert section_keys(CostSpec) == ("method", "C", "combine", "weighting", "empirical")

@@ -9,7 +9,9 @@ from typing import Any
 import yaml
 
 from app.scene.model import CostSpec, Endpoint, Obstacle, Scene, yaml_fields
+from app.scene.payload import Payload, payload_to_dict
 from app.scene.shapes import Shape
+from app.scene.task import task_to_list
 
 
 def scene_to_dict(scene: Scene, mesh_dir: Path | None = None) -> dict[str, Any]:
@@ -22,7 +24,13 @@ def scene_to_dict(scene: Scene, mesh_dir: Path | None = None) -> dict[str, Any]:
     doc: dict[str, Any] = {}
     for f in yaml_fields(Scene):
         name, value = f.metadata["yaml"], getattr(scene, f.name)
-        if isinstance(value, Endpoint):
+        if value is None or value == ():  # no payload, no task: the key is left out
+            continue
+        if isinstance(value, Payload):
+            doc[name] = payload_to_dict(value, base)
+        elif f.name == "task":
+            doc[name] = task_to_list(value)
+        elif isinstance(value, Endpoint):
             doc[value.yaml_key(name)] = value.to_yaml()
         elif isinstance(value, tuple) and all(isinstance(o, Obstacle) for o in value):
             doc[name] = [obstacle_to_dict(o, base) for o in value]

@@ -19,7 +19,9 @@ import numpy as np
 
 from app.scene import checks
 from app.scene.grid import Grid
+from app.scene.payload import Payload
 from app.scene.shapes import Shape
+from app.scene.task import TaskStep
 
 METHODS = ("paper", "uniform", "empirical")
 """The cost methods a scene may name (app.planning.cost.COST_METHODS implements them)."""
@@ -218,6 +220,13 @@ class Scene:
     trajectory: TrajectorySpec = field(default_factory=TrajectorySpec, metadata=key("trajectory"))
     source: str = "<scene>"
     """Where the scene came from, for messages only (not in the file)."""
+    payload: Payload | None = field(default=None, metadata=key("payload"))
+    """The part the suction cup holds (:mod:`app.scene.payload`); None = the empty cup."""
+    task: tuple[TaskStep, ...] = field(default=(), metadata=key("task"))
+    """Steps from ``start`` (:mod:`app.scene.task`); () = the plain start -> goal move."""
+    cup_touches: str | None = None
+    """Set by a task's step, not by a file: the obstacle (the part it picks or has just
+    placed) the cup link alone may touch, as MoveIt's touch links."""
 
     @property
     def grid(self) -> Grid:

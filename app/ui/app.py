@@ -34,6 +34,7 @@ from app.errors import NarrowspaceError, SceneError
 from app.planning.planner import Planner
 from app.scene import builtin_scenes, default_scene_path, parse_scene, read_scene_document
 from app.ui.camera import robot_bounds
+from app.ui.carry import Carry
 from app.ui.display import Display
 from app.ui.document import Document
 from app.ui.editor import Editor
@@ -101,13 +102,15 @@ class NarrowspaceApp(Panel):
         self.settings = Settings(self)
         self.picking = Picking(self)
         self.results = Results(self)
-        self.playback = Playback(self, autoplay)
+        self.carry = Carry(self)
+        self.playback = Playback(self, autoplay, self.carry.show_at)
         self.export = Export(self)
         self.display = Display(self)
         self.labels = Labels(self)
         self.rooms = (
             *(self.scenes, self.editor, self.gizmos, self.weights, self.settings),
-            *(self.picking, self.results, self.playback, self.export, self.display),
+            *(self.picking, self.results, self.carry, self.playback, self.export),
+            self.display,
             *(self.labels, self.upload),
         )
         self.upload.note_scene(self.scene)

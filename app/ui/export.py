@@ -117,12 +117,16 @@ class Export(Room):
                 raise NarrowspaceError(
                     "no plan to export" + (f": {out.error}" if out and out.error else "")
                 )
-            from app.planning.export import plan_document
+            from app.planning.export import plan_document, task_document
 
             # What has not been checked in 3-D yet is checked now (tens of ms), never
-            # exported unchecked; a motion the check refuses raises NoPathError.
+            # exported unchecked; a motion the check refuses raises NoPathError. A task
+            # was certified step by step as it was planned.
             p = ctx.planner.certify(out.plan)
-            doc = plan_document(p, ctx.planner.robot)
+            if p.task is not None:
+                doc = task_document(p.task, ctx.planner.robot)
+            else:
+                doc = plan_document(p, ctx.planner.robot)
             name = download_name(ctx.scene_name, "trajectory", "json")
             return name, json.dumps(doc, indent=2).encode()
 

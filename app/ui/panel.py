@@ -135,6 +135,11 @@ class Panel:
         if not self.robot_ok:
             scene = replace(scene, search=replace(scene.search, arm_constraints=False))
             return self.planner.plan(scene, with_trajectory=False, reuse=True)
+        if scene.task:
+            from app.planning.task import plan_task, whole_plan
+
+            # every step certified as it is planned: a step's failure names the step
+            return whole_plan(plan_task(self.planner, scene))
         # reuse: a start-only change follows the cached cost-to-go; the worker then
         # publishes at once and fills in the A* metrics (Planner.complete) afterwards.
         return self.planner.plan(scene, reuse=True, certify=False)

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -116,8 +117,16 @@ def build_playback(gui: viser.GuiApi) -> PlaybackHandles:
 class Playback(Room):
     """Play, pause, scrub and loop the current trajectory. ``start()``, then ``stop()``."""
 
-    def __init__(self, ctx: Context, autoplay: bool = True) -> None:
+    def __init__(
+        self,
+        ctx: Context,
+        autoplay: bool = True,
+        on_pose: Callable[[float], None] = lambda t_s: None,
+    ) -> None:
+        """``on_pose``: told each playback time the arm is posed at (the held part
+        follows it)."""
         self.ctx = ctx
+        self._on_pose = on_pose
         self.handles: PlaybackHandles | None = None
         self.traj: Trajectory | None = None
         """The trajectory being played, or None (no plan, or no arm trajectory)."""
@@ -393,6 +402,7 @@ class Playback(Room):
         )
         view.urdf_vis.show_visual = True
         self._pose(q)
+        self._on_pose(t_s)
         if self._note is not None and self._note.visible:
             self._note.visible = False
         self.show_closest(t_s)
