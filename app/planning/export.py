@@ -23,7 +23,7 @@ if TYPE_CHECKING:
     from app.motion.kinematics import CarryArm
     from app.motion.trajectory import Trajectory
     from app.planning.planner import Plan
-    from app.planning.task import TaskPlan
+    from app.planning.result import TaskPlan
     from app.scene.payload import Payload
 
 FORMAT = "narrowspace.trajectory/2"

@@ -18,7 +18,6 @@ from app.scene.shapes import Footprint
 if TYPE_CHECKING:
     from app.motion.certify import Certificate
     from app.motion.trajectory import Trajectory
-    from app.planning.task import TaskPlan
 
 
 @dataclass(frozen=True)
@@ -134,3 +133,26 @@ class Plan:
             "goal_offset_m": self.endpoint_offsets_m[1],
             "repaired_cells": [list(c) for c in self.repaired_cells],
         }
+
+
+@dataclass(frozen=True)
+class StepPlan:
+    """One planned step of a task."""
+
+    index: int
+    """Its place in ``scene.task`` (0 for a plain move)."""
+    then: str | None
+    """"pick", "place" or None: what happens at its goal."""
+    held: bool
+    """The part is in the cup during this step's motion."""
+    plan: Plan
+    """The step's plan (its scene: the step's start, goal, payload and obstacles)."""
+
+
+@dataclass(frozen=True)
+class TaskPlan:
+    """Every step of a task, planned and certified, joined end to start."""
+
+    scene: Scene
+    steps: tuple[StepPlan, ...]
+    plan_time_s: float

@@ -15,13 +15,12 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
 from app.errors import IkError, NarrowspaceError, NoPathError, SceneError
 from app.planning.planner import Planner
-from app.planning.result import Plan
+from app.planning.result import Plan, StepPlan, TaskPlan
 from app.scene import Endpoint, Obstacle, Scene
 from app.scene.payload import Payload, placed_shape
 from app.scene.task import TaskStep, initially_held
@@ -29,29 +28,6 @@ from app.scene.task import TaskStep, initially_held
 JOINT_TOL = 1e-6
 """Two steps join when the first one's last configuration is the next one's first to
 this (rad, m): otherwise the arm would jump between them."""
-
-
-@dataclass(frozen=True)
-class StepPlan:
-    """One planned step of a task."""
-
-    index: int
-    """Its place in ``scene.task`` (0 for a plain move)."""
-    then: str | None
-    """"pick", "place" or None: what happens at its goal."""
-    held: bool
-    """The part is in the cup during this step's motion."""
-    plan: Plan
-    """The step's plan (its scene: the step's start, goal, payload and obstacles)."""
-
-
-@dataclass(frozen=True)
-class TaskPlan:
-    """Every step of a task, planned and certified, joined end to start."""
-
-    scene: Scene
-    steps: tuple[StepPlan, ...]
-    plan_time_s: float
 
 
 def plain_steps(scene: Scene) -> tuple[TaskStep, ...]:

@@ -20,8 +20,7 @@ from app.ui.context import Room
 from app.ui.controls import ORDER_ENDS, set_value
 
 if TYPE_CHECKING:
-    from app.planning.result import Plan
-    from app.planning.task import TaskPlan
+    from app.planning.result import Plan, TaskPlan
     from app.ui.context import Context
     from app.ui.state import Outcome
 
