@@ -70,7 +70,12 @@ class Walk:
         (locator or self.page).screenshot(path=str(path))
         self.note(f"{path.name}: {what}")
 
+    only = ""
+    """Run only the steps whose title holds this (``--only``), case-insensitive."""
+
     def step(self, title: str, fn: Callable[[], None]) -> None:
+        if self.only.lower() not in title.lower():
+            return
         self.note(f"== {title}")
         try:
             fn()
@@ -513,6 +518,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("out", help="folder for the numbered screenshots and walkthrough.txt")
     ap.add_argument("--port", type=int, default=0, help="port (default: a free one)")
+    ap.add_argument("--only", default="", help="run only the steps whose title holds this")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -543,6 +549,9 @@ def main() -> int:
                 wait_for(lambda: app.server.get_clients(), 20, "the tab's websocket")
                 time.sleep(1.5)
                 w = Walk(out, app, page)
+                w.only = args.only
+                if args.only:
+                    gate.set()  # the held first plan is the first step's subject only
                 walk(w, gate)
                 failed = w.failed
                 w.note(f"{w.n} screenshots in {out}; {len(failed)} failed checks")

@@ -1,9 +1,7 @@
 """The walkthrough's CAD step: two STL files from a public repository, as a new user
 brings them (tests/data/third_party/README.md says where they come from).
 
-    python scripts/walkthrough_cad.py OUT_DIR [--port N]
-
-runs this step alone; ``scripts/walkthrough.py`` runs it among the others. Each file is
+``scripts/walkthrough.py`` runs it among its steps (``--only CAD`` runs it alone). Each file is
 loaded with Load mesh in headless Chromium (it lies at its own CAD origin, in
 millimetres: the app places it in the working area and says so, with the unit read),
 planned, exported as a scene zip, and that zip planned again with ``narrowspace plan``;
@@ -12,10 +10,8 @@ planned, exported as a scene zip, and that zip planned again with ``narrowspace 
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import io
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -89,45 +85,3 @@ def cad_files(w: Any) -> None:
             code == 0 and arm,
             f"narrowspace plan {scene.name}: exit {code}, whole arm checked {arm}",
         )
-
-
-def main() -> int:
-    sys.path.insert(0, str(ROOT / "scripts"))
-    sys.path.insert(0, str(ROOT / "tests" / "e2e"))
-    from browser_helpers import CHROMIUM, CHROMIUM_ARGS, wait_for
-    from playwright.sync_api import sync_playwright
-    from walkthrough import VIEWPORT, Walk, free_port
-
-    from app.ui.app import NarrowspaceApp
-
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("out", help="folder for the screenshots and walkthrough.txt")
-    ap.add_argument("--port", type=int, default=0)
-    args = ap.parse_args()
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    app = NarrowspaceApp(None, "127.0.0.1", args.port or free_port(), autoplay=False)
-    failed: list[str] = []
-    try:
-        app.start()
-        assert app.wait_idle(120)
-        with sync_playwright() as pw:
-            browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-            try:
-                page = browser.new_context(viewport=VIEWPORT, accept_downloads=True).new_page()
-                page.goto(app.url)
-                page.get_by_text("Export trajectory").wait_for(timeout=30_000)
-                wait_for(lambda: app.server.get_clients(), 20, "the tab's websocket")
-                w = Walk(out, app, page)
-                w.step("third-party CAD files", lambda: cad_files(w))
-                failed = w.failed
-                w.note(f"{w.n} screenshots in {out}; {len(failed)} failed checks")
-            finally:
-                browser.close()
-    finally:
-        app.stop()
-    return 1 if failed else 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
