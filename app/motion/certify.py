@@ -28,9 +28,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import coal
-import numba
 import numpy as np
 
+from app.jit import kernel
 from app.motion.collision import densify
 from app.motion.kinematics import CarryArm, fk, rail_for_plane
 from app.motion.robot import CollisionPrimitive
@@ -278,7 +278,7 @@ class Certifier:
         self._bound_args = (np.concatenate(sph), starts, counts, boxes, pa, pb, box_b)
 
 
-@numba.njit(cache=True)
+@kernel
 def _bounds_kernel(T, sph, starts, counts, boxes, pa, pb, box_b):  # pragma: no cover - compiled
     """lb[s, p]: min over the covering spheres of pair p's parts at sample s of the
     sphere-sphere (both moving) or sphere-box gap, minus the radii."""

@@ -15,10 +15,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from app.errors import IkError, RobotError
+from app.jit import kernel
 from app.motion.robot import RobotModel, load_robot_model
 
 CARRY_JOINTS: tuple[str, str, str, str] = (
@@ -347,7 +347,7 @@ def cup_xyz(arm: CarryArm, q: np.ndarray) -> np.ndarray:
     return out.reshape((*q.shape[:-1], 3))
 
 
-@numba.njit(cache=True)
+@kernel
 def _cup_kernel(q, shoulder, oxz, oth, sign, y0, rail_sign):
     """``fk_planar``'s cup row, compiled (the same operations in the same order)."""
     out = np.empty((q.shape[0], 3))
@@ -414,7 +414,7 @@ def ik(arm: CarryArm, xz_m: np.ndarray, plane_y_m: float) -> IkSolution:
     )
 
 
-@numba.njit(cache=True)
+@kernel
 def _ik_cell(
     x: float,
     z: float,
@@ -444,7 +444,7 @@ def _ik_cell(
     )
 
 
-@numba.njit(cache=True)
+@kernel
 def _ik_branch_point(
     x: float,
     z: float,
@@ -465,7 +465,7 @@ def _ik_branch_point(
     return _ik_joints(base - bend, g, p, lower, upper, out)
 
 
-@numba.njit(cache=True, inline="always")
+@kernel(inline=True)
 def _ik_bend(x: float, z: float, p: np.ndarray) -> tuple[float, float, float]:
     """(elbow bend |g|, direction of the wrist from the shoulder, angle between that
     and the upper arm) of the two-link closed form; |g| is NaN out of reach."""
@@ -479,7 +479,7 @@ def _ik_bend(x: float, z: float, p: np.ndarray) -> tuple[float, float, float]:
     return g, math.atan2(wz, wx), math.atan2(L2 * math.sin(g), L1 + L2 * math.cos(g))
 
 
-@numba.njit(cache=True, inline="always")
+@kernel(inline=True)
 def _ik_joints(
     psi1: float, g: float, p: np.ndarray, lower: np.ndarray, upper: np.ndarray, out: np.ndarray
 ) -> int:
@@ -501,7 +501,7 @@ def _ik_joints(
     return code
 
 
-@numba.njit(cache=True)
+@kernel
 def _ik_serial(xz, p, lower, upper, q, reason):
     for i in range(xz.shape[0]):
         reason[0, i], reason[1, i] = _ik_cell(xz[i, 0], xz[i, 1], p, lower, upper, q[0, i], q[1, i])

@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
 from app.errors import TrajectoryError
+from app.jit import kernel
 
 
-@numba.njit(cache=True)
+@kernel
 def _u_range(x, i, two_d, qs, qss, alim, kmax_next):
     """Interval (lo, hi) of path accelerations u allowed at squared path speed x on the
     grid step i -> i + 1 (hi < lo: none), and the slopes d lo / dx, d hi / dx of the
@@ -48,7 +48,7 @@ def _u_range(x, i, two_d, qs, qss, alim, kmax_next):
     return lo, hi, s_lo, s_hi
 
 
-@numba.njit(cache=True)
+@kernel
 def _x_max(i, xcap, two_d, qs, qss, alim, kmax_next):
     """Largest x in [0, xcap] with an admissible u on step i (-1 if not even x = 0).
 
@@ -92,7 +92,7 @@ def _x_max(i, xcap, two_d, qs, qss, alim, kmax_next):
     return a
 
 
-@numba.njit(cache=True)
+@kernel
 def _topp(qs, qss, vlim, alim, delta):
     """Time-optimal path parameterisation by reachability analysis (TOPP-RA: Pham and
     Pham, IEEE T-RO 2018, the algorithm toppra implements), rest to rest, on a uniform
@@ -136,7 +136,7 @@ def _topp(qs, qss, vlim, alim, delta):
     return x, u
 
 
-@numba.njit(cache=True)
+@kernel
 def _spline_not_a_knot(x, y):
     """Coefficients (4, n - 1, d) in scipy's PPoly layout of the not-a-knot cubic
     spline through (x (n,), y (n, d)), n >= 4: scipy's CubicSpline system (slopes from
@@ -193,7 +193,7 @@ def _spline_not_a_knot(x, y):
     return c
 
 
-@numba.njit(cache=True)
+@kernel
 def _right_of(a, v):
     """np.searchsorted(a, v, side="right") for a sorted a (a string argument would
     compile numba's whole unicode support into the caller: seconds on a cold start)."""
@@ -207,7 +207,7 @@ def _right_of(a, v):
     return lo
 
 
-@numba.njit(cache=True)
+@kernel
 def _pp_eval(brk, coef, s):
     """Value, first and second derivative (each (len(s), d)) of a PPoly at s."""
     m, dim = s.shape[0], coef.shape[2]
@@ -262,7 +262,7 @@ class Profile:
         return q, d1 * sd[:, None], d2 * (sd * sd)[:, None] + d1 * u[:, None]
 
 
-@numba.njit(cache=True)
+@kernel
 def _limit_ratios(ts, sd, u, ss, n_check, brk, coef, vlim, alim):
     """max_t |qd_k(t)| / vlim_k and max_t |qdd_k(t)| / alim_k over n_check times evenly
     spaced in [0, ts[-1]], for the spline with breaks brk and coefficients coef (4, m, d)

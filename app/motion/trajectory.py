@@ -23,10 +23,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from app.errors import IkError
+from app.jit import kernel
 from app.motion.collision import (
     MAX_CUP_STEP_M,
     CollisionModel,
@@ -97,7 +97,7 @@ def densify_polyline(path_xz_m: np.ndarray, max_step_m: float = MAX_CUP_STEP_M) 
     return _densify_polyline_kernel(p, float(max_step_m))
 
 
-@numba.njit(cache=True)
+@kernel
 def _densify_polyline_kernel(p, max_step_m):
     """Point k (1..n_i) of segment i is p[i] + (k / n_i) (p[i+1] - p[i])."""
     counts = np.empty(p.shape[0] - 1, dtype=np.int64)
@@ -169,7 +169,7 @@ def smooth_path(
     return p[_shortcut_indices(model, p, branch, min_clearance_m)]
 
 
-@numba.njit(cache=True)
+@kernel
 def _shortcut_kernel(
     p,
     thr,

@@ -19,11 +19,11 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
-import numba as nb
 import numpy as np
 from numba.cpython.unsafe.numbers import leading_zeros, trailing_zeros
 
 from app.errors import NoPathError
+from app.jit import kernel
 
 _SQRT2 = math.sqrt(2.0)
 # numba's count-leading/trailing-zeros intrinsics (LLVM ctlz / cttz); Any because mypy
@@ -86,13 +86,13 @@ class SearchResult:
 #   int64 and uint64 in numba gives float64, hence the explicit constants.
 
 
-@nb.njit(cache=True, inline="always")
+@kernel(inline=True)
 def _before(fa, ka, fb, kb):
     """(fa, ka) < (fb, kb), lexicographically."""
     return fa < fb or (fa == fb and ka < kb)
 
 
-@nb.njit(cache=True)
+@kernel
 def _heap_pop(heap, size):
     """Remove the root of a heap of (f, key) pairs that now holds ``size`` entries (the
     last one moves)."""
@@ -121,7 +121,7 @@ def _heap_pop(heap, size):
     heap[pos + one] = key
 
 
-@nb.njit(cache=True)
+@kernel
 def _heap_push(heap, pos, f, key):
     """Insert (f, key) at entry ``pos`` (the new last entry) and restore heap order."""
     one = np.uint64(1)
@@ -141,7 +141,7 @@ def _heap_push(heap, pos, f, key):
     heap[two * pos + one] = key
 
 
-@nb.njit(cache=True)
+@kernel
 def _key_heap_pop(heap, size):
     """Remove the root of a heap of keys (f all equal) that now holds ``size`` entries."""
     one = np.uint64(1)
@@ -164,7 +164,7 @@ def _key_heap_pop(heap, size):
     heap[pos] = key
 
 
-@nb.njit(cache=True)
+@kernel
 def _key_heap_push(heap, pos, key):
     """Insert ``key`` at entry ``pos`` (the new last entry) of a heap of keys."""
     one = np.uint64(1)
@@ -180,7 +180,7 @@ def _key_heap_push(heap, pos, key):
     heap[pos] = key
 
 
-@nb.njit(cache=True, inline="always")
+@kernel(inline=True)
 def _follow(link, shift, a, b, nmax, out):
     """Write the cells of the chain a, link[a], ..., b (padded node indices) into
     ``out`` as (i, j) pairs; returns the number of cells, or 0 if there are more than
@@ -199,7 +199,7 @@ def _follow(link, shift, a, b, nmax, out):
         p = np.int64(link[p])
 
 
-@nb.njit(cache=True)
+@kernel
 def _solve(
     costs,
     shift,
@@ -608,7 +608,7 @@ def astar(
     return SearchResult(path, float(cost), int(expansions), duration, expanded)
 
 
-@nb.njit(cache=True)
+@kernel
 def _descend(succ, shift, start, goal, out):
     """The cells from start to goal along ``succ`` into ``out`` (see :func:`_follow`)."""
     return _follow(succ, shift, start, goal, out.shape[0] // 2, out)

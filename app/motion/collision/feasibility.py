@@ -9,9 +9,9 @@ from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
+from app.jit import kernel
 from app.motion.collision.kernels import _pair_d, _pair_lb, _place
 from app.motion.collision.model import (
     PAIR_OBSTACLE,
@@ -186,7 +186,7 @@ the margin plus this, so that the next cells along the column, whose joints move
 than this allows to matter, need no evaluation at all."""
 
 
-@numba.njit(cache=True, nogil=True)
+@kernel(nogil=True)
 def _map_columns(
     i0, i1, cc, skip, cap, slack, ikp, lower, upper, lever, chain, frame, start, count,
     verts, radius, y_lo, y_hi, centre, reach, pairs, q_out, reason_out, cl_out,

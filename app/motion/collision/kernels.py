@@ -5,11 +5,12 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
+from app.jit import kernel
 
-@numba.njit(cache=True, inline="always")
+
+@kernel(inline=True)
 def _frames(q, chain):
     """Planar frames (x, z, cos, sin) of carriage, upper arm, forearm and wrist for q,
     as 16 scalars (no scratch array: a heap allocation per call would dominate)."""
@@ -30,7 +31,7 @@ def _frames(q, chain):
     )  # fmt: skip
 
 
-@numba.njit(cache=True)
+@kernel
 def _place(q, chain, frame, start, count, verts, centre, out_v, out_c):
     """World vertices (out_v) and circle centres (out_c) of every element for q: the
     moving ones through their frame, the static ones copied."""
@@ -50,7 +51,7 @@ def _place(q, chain, frame, start, count, verts, centre, out_v, out_c):
         out_c[e, 1] = fz + s * x + c * z
 
 
-@numba.njit(cache=True, inline="always")
+@kernel(inline=True)
 def _point_seg(px, pz, ax, az, bx, bz):
     dx, dz = bx - ax, bz - az
     dd = dx * dx + dz * dz
@@ -59,7 +60,7 @@ def _point_seg(px, pz, ax, az, bx, bz):
     return math.sqrt(ex * ex + ez * ez)
 
 
-@numba.njit(cache=True)
+@kernel
 def _overlap(w, sa, na, sb, nb, nx, nz):
     """How far cores a and b must move apart along the axis (nx, nz) to separate their
     projections on it (< 0: they are apart by that much)."""
@@ -76,7 +77,7 @@ def _overlap(w, sa, na, sb, nb, nx, nz):
     return min(hi_a - lo_b, hi_b - lo_a)
 
 
-@numba.njit(cache=True)
+@kernel
 def _min_overlap(w, s, n, so, no, best):
     """min(best, overlap on every axis that core (s, n) contributes): its edge normals,
     and a segment's direction too (so two collinear segments can come apart)."""
@@ -98,7 +99,7 @@ def _min_overlap(w, s, n, so, no, best):
     return best
 
 
-@numba.njit(cache=True)
+@kernel
 def _poly_sd(w, sa, na, sb, nb):
     """Signed distance of two convex cores given by their world vertices w[sa:sa+na]
     and w[sb:sb+nb] (CCW; 1 vertex = point, 2 = segment): the Euclidean distance when
@@ -126,7 +127,7 @@ def _poly_sd(w, sa, na, sb, nb):
     return best
 
 
-@numba.njit(cache=True, inline="always")
+@kernel(inline=True)
 def _pair_lb(a, b, wc, reach, y_lo, y_hi):
     dx, dz = wc[a, 0] - wc[b, 0], wc[a, 1] - wc[b, 1]
     s = math.sqrt(dx * dx + dz * dz) - reach[a] - reach[b]
@@ -134,14 +135,14 @@ def _pair_lb(a, b, wc, reach, y_lo, y_hi):
     return s if gap == 0.0 else math.sqrt(max(s, 0.0) ** 2 + gap * gap)
 
 
-@numba.njit(cache=True, inline="always")
+@kernel(inline=True)
 def _pair_d(a, b, wv, start, count, radius, y_lo, y_hi):
     s = _poly_sd(wv, start[a], count[a], start[b], count[b]) - radius[a] - radius[b]
     gap = max(0.0, y_lo[a] - y_hi[b], y_lo[b] - y_hi[a])
     return s if gap == 0.0 else math.sqrt(max(s, 0.0) ** 2 + gap * gap)
 
 
-@numba.njit(cache=True)
+@kernel
 def _closest(wv, wc, start, count, radius, y_lo, y_hi, reach, pairs, stop_below, dist):
     """(min distance, its pair) over the pairs for placed elements; pairs whose circle
     bound cannot beat the best are skipped. Fills ``dist`` (P,) with each pair's exact
@@ -164,7 +165,7 @@ def _closest(wv, wc, start, count, radius, y_lo, y_hi, reach, pairs, stop_below,
     return best, at
 
 
-@numba.njit(cache=True)
+@kernel
 def _one(
     q, chain, frame, start, count, verts, radius, y_lo, y_hi, centre, reach, pairs, stop_below
 ):
@@ -192,7 +193,7 @@ def _one(
     )
 
 
-@numba.njit(cache=True, inline="always")
+@kernel(inline=True)
 def _one_in(
     q,
     chain,
@@ -217,7 +218,7 @@ def _one_in(
     return _closest(wv, wc, start, count, radius, y_lo, y_hi, reach, pairs, stop_below, dist)
 
 
-@numba.njit(cache=True)
+@kernel
 def _many_chunk(
     q,
     lo,
@@ -263,7 +264,7 @@ def _many_chunk(
         )
 
 
-@numba.njit(cache=True)
+@kernel
 def _many_serial(
     q, stop_below, chain, frame, start, count, verts, radius, y_lo, y_hi, centre, reach, pairs
 ):

@@ -7,9 +7,9 @@ import functools
 import math
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
+from app.jit import kernel
 from app.motion.collision.kernels import _closest, _one, _place
 from app.motion.collision.model import (
     MAX_CUP_STEP_M,
@@ -81,7 +81,7 @@ def densify(arm: CarryArm, q_path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return _densify_kernel(qp, _lever_arms(arm))
 
 
-@numba.njit(cache=True)
+@kernel
 def _densify_kernel(qp, lever):
     """(q_dense (n, 4), param (n,)) for q_path (k, 4), k >= 2 (see :func:`densify`):
     sample s of segment i is qp[i] + (s / n_i) (qp[i+1] - qp[i])."""
@@ -114,7 +114,7 @@ def _densify_kernel(qp, lever):
     return dense, param
 
 
-@numba.njit(cache=True)
+@kernel
 def _sweep(
     q,
     floor,
@@ -218,7 +218,7 @@ def swept_clearance(
 # ------------------------------------------------------------------ straight cup segments
 
 
-@numba.njit(cache=True)
+@kernel
 def segment_sweep(
     ax,
     az,
