@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -47,7 +48,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     scene = load_scene(_scene_arg(args.scene), args.set or ())
     planner = Planner(urdf_path=args.urdf)
     _ = planner.robot  # a broken --urdf is one line before anything is compiled
-    _compile_kernels_once()
+    _kernels_for(scene.shape[0] * scene.shape[1])
     # The 3-D certificate is what an export needs; the summary's in-plane clearance is a
     # lower bound of the 3-D one already (and its check costs an import of coal).
     p = planner.plan(scene, certify=bool(args.json or args.csv))
@@ -109,19 +110,30 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
-def _compile_kernels_once() -> None:
-    """On the first run on a machine, compile the kernels (in two processes) and say
-    so: otherwise the first plan is ten silent seconds."""
+def _kernels_for(cells: int) -> None:
+    """On the first run on a machine the kernels compile in the background while a
+    small grid plans with their Python source; a large grid waits. Either way, say so:
+    otherwise the first plan is seconds of silence."""
     from app.tools import kernels
 
     if kernels.cache_is_warm():
+        return
+    if cells <= kernels.PYTHON_MAX_CELLS:
+        print(
+            "narrowspace: first run on this machine: the planner's kernels compile in the "
+            "background (cached for later runs); this plan runs them uncompiled ...",
+            flush=True,
+        )
+        kernels.before_plan(cells)
         return
     print(
         "narrowspace: compiling the planner's kernels (first run on this machine; "
         "they are cached for later runs) ...",
         flush=True,
     )
-    print(f"narrowspace: compiled in {kernels.warm():.1f} s", flush=True)
+    t0 = time.perf_counter()
+    kernels.before_plan(cells)
+    print(f"narrowspace: compiled in {time.perf_counter() - t0:.1f} s", flush=True)
 
 
 def _parse_sizes(text: str) -> list[int]:
