@@ -297,12 +297,12 @@ def _cmd_import(args: argparse.Namespace) -> int:
 
 def _cmd_scenes(args: argparse.Namespace) -> int:
     """One line per built-in scene: name, what it shows, how it is planned."""
-    from app.scene import builtin_scenes, load_scene, scene_summary
+    from app.scene import builtin_scenes, scene_search, scene_summary
 
     named = builtin_scenes()
     width = max(len(n) for n in named)
     for name, path in named.items():
-        arm = load_scene(path).search.arm_constraints
+        arm = scene_search(path).arm_constraints
         how = "whole arm checked" if arm else "planned end-effector only"
         print(f"{name:<{width}}  {scene_summary(path)} ({how})")
     folder = Path(next(iter(named.values()))).parent

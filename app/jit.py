@@ -20,9 +20,13 @@ import types
 from collections.abc import Callable
 from typing import Any, TypeVar, overload
 
-import numba.core.registry
-import numpy as np
-from numba.cpython.unsafe.numbers import leading_zeros, trailing_zeros
+from app._numba_cache import ensure_cache_dir
+
+ensure_cache_dir()  # before the first kernel is declared with cache=True
+
+import numba.core.registry  # noqa: E402
+import numpy as np  # noqa: E402
+from numba.cpython.unsafe.numbers import leading_zeros, trailing_zeros  # noqa: E402
 
 _F = TypeVar("_F", bound=Callable[..., Any])
 

@@ -191,6 +191,12 @@ def scene_summary(path: str | Path) -> str:
     return first[1:].strip() if first.startswith("#") else ""
 
 
+def scene_search(path: str | Path) -> SearchSpec:
+    """A scene file's ``search`` keys, validated, without reading its mesh files (the
+    scene list needs no trimesh)."""
+    return _parse_search(read_scene_document(path))
+
+
 def builtin_scene_path(name: str) -> str | None:
     """The path of a built-in scene given by name (``product_box``, ``product-box`` or
     ``product_box.yaml``), or None when there is no such built-in scene."""

@@ -78,8 +78,8 @@ FIRST_PLAN_WAIT_S = 600.0
 SIGNAL_POLL_S = 0.25
 """How often the main thread of ``serve`` wakes to take a Ctrl-C, seconds."""
 COMPILING_NOTE = (
-    "compiling the planner's kernels (first run only, about 12 s on 2 cores; numba "
-    "caches them for every later start)..."
+    "compiling the planner's kernels (first run only, in the background; numba caches "
+    "them for every later start): the first plans run them uncompiled..."
 )
 
 Field = tuple[np.ndarray, np.ndarray, "np.ndarray | None"]
@@ -252,8 +252,8 @@ class NarrowspaceApp:
         with self._lock:
             if self.outcome is None and self.handles is not None and self._server is not None:
                 self.results.show_waiting(
-                    "(a first run compiles the planner's numba kernels, about 15 s; they "
-                    "are cached for every later start)"
+                    "(a first run compiles the planner's numba kernels in the background; "
+                    "they are cached for every later start)"
                 )
 
     def stop(self) -> None:
@@ -456,9 +456,11 @@ class NarrowspaceApp:
 
     def _plan(self, scene: Scene) -> Plan:
         if self.compiling:
-            from app.tools.kernels import warm
+            from app.tools.kernels import before_plan
 
-            warm()
+            # a small grid plans with the kernels' Python source while they compile in
+            # the background; a large one waits for them
+            before_plan(scene.shape[0] * scene.shape[1])
             with self._lock:
                 self.compiling = False
         if not self.robot_ok:

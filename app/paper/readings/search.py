@@ -5,10 +5,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
 
 from app.errors import NoPathError
+from app.jit import kernel
 from app.paper.readings.readings import _SQRT2, _TIES, EXACT, Reading, Steps
 
 
@@ -32,7 +32,7 @@ class SearchOutcome:
         return {"expanded": self.expanded, "generated": self.generated, "pops": self.pops}[kind]
 
 
-@nb.njit(cache=True)
+@kernel
 def _less(hf, a, b):
     """Row a of the (cap, 3) key array sorts before row b: (f, k1, k2) lexicographic."""
     if hf[a, 0] != hf[b, 0]:
@@ -42,7 +42,7 @@ def _less(hf, a, b):
     return hf[a, 2] < hf[b, 2]
 
 
-@nb.njit(cache=True)
+@kernel
 def _swap(hf, hn, hg, a, b):
     for k in range(3):
         t = hf[a, k]
@@ -56,7 +56,7 @@ def _swap(hf, hn, hg, a, b):
     hg[b] = tg
 
 
-@nb.njit(cache=True)
+@kernel
 def _push(hf, hn, hg, size, counter, v, ng, W, gi, gj, conn8, eps, hk, slack, tie):
     """Write entry ``size`` (node v, g = ng) and sift it up; the caller checks the
     capacity and counts. Keys by ``tie``, in the order of ``_TIES``."""
@@ -108,7 +108,7 @@ def _push(hf, hn, hg, size, counter, v, ng, W, gi, gj, conn8, eps, hk, slack, ti
 _FOUND, _NO_PATH, _HEAP_FULL = 0, 1, 2
 
 
-@nb.njit(cache=True)
+@kernel
 def _kernel(
     cost, W, start, goal, conn8, eps, hk, slack, entered, tie, reopen, lazy, parent, hf, hn, hg
 ):
