@@ -65,13 +65,13 @@ def kernel(
     (``inline="always"``: for small helpers only, each caller recompiles it)."""
 
     def wrap(f: _F) -> _F:
-        d = numba.njit(cache=True, nogil=nogil, inline="always" if inline else "never")(f)
+        d: Any = numba.njit(cache=True, nogil=nogil, inline="always" if inline else "never")(f)
         # numba's C dispatcher calls ``_compile_for_args`` when it has no compiled code for
         # the argument types, and calls whatever that returns (numba 0.68, _dispatcher.c
         # compile_and_invoke): the one hook between "not compiled" and "compile now".
         d._compile_for_args = functools.partial(_compile_or_python, d, d._compile_for_args)
         _kernels.append(d)
-        return d  # type: ignore[no-any-return]
+        return d  # type: ignore[no-any-return]  # a dispatcher is called like f
 
     return wrap if fn is None else wrap(fn)
 
@@ -109,6 +109,13 @@ def _entry(twin: Callable[..., Any]) -> Callable[..., Any]:
             return twin(*args)
 
     return run
+
+
+def python_of(d: Any) -> types.FunctionType:
+    """The kernel's Python source as a function whose callees are theirs too (tests
+    compare it with the compiled kernel)."""
+    with _twins_lock:
+        return _python_of(d)
 
 
 def _python_of(d: Any) -> types.FunctionType:

@@ -3,8 +3,9 @@
     python benchmarks/bench_startup.py [--runs 3] [--json out.json]
 
 Cold = a fresh, empty numba cache folder (NUMBA_CACHE_DIR), as on a first run after
-installing; warm = the same folder again, its kernels compiled. For each, ``runs``
-processes of
+installing (which starts the compile in a background process); warm = the same folder
+again once that compile has filled it (``compiled_after_cold_plan``: seconds from the
+cold run's start). For each, ``runs`` processes of
 
 - ``narrowspace plan`` (the built-in scene): wall time of the whole process, and
 - ``narrowspace serve --port P``: time until the page answers HTTP, and until the app
@@ -27,6 +28,7 @@ import sys
 import tempfile
 import time
 import urllib.request
+from pathlib import Path
 from typing import Any
 
 TARGETS_S = {
@@ -98,6 +100,16 @@ def time_serve(cache: str) -> tuple[float, float]:
             proc.wait()
 
 
+def wait_compiled(cache: str, t0: float, timeout_s: float = 900.0) -> float:
+    """Seconds from t0 until the background compile a cold run started has filled the
+    cache (its marker file is there): a warm run measured earlier would not be warm."""
+    while time.perf_counter() - t0 < timeout_s:
+        if any(Path(cache).glob("**/narrowspace-kernels-*.ok")):
+            return time.perf_counter() - t0
+        time.sleep(0.1)
+    raise RuntimeError("the background compile never finished")
+
+
 def _summary(xs: list[float]) -> dict[str, float]:
     return {"median_s": statistics.median(xs), "min_s": min(xs), "max_s": max(xs)}
 
@@ -109,14 +121,19 @@ def main(argv: list[str]) -> int:
     a = ap.parse_args(argv)
     rows: dict[str, list[float]] = {k: [] for k in (*TARGETS_S, "serve_page_warm")}
     rows["serve_first_plan_warm"] = []
+    rows["compiled_after_cold_plan"] = []
     for _ in range(a.runs):
         with tempfile.TemporaryDirectory(prefix="narrowspace-bench-cache-") as cache:
+            t0 = time.perf_counter()
             rows["plan_cold"].append(time_plan(cache))
+            rows["compiled_after_cold_plan"].append(wait_compiled(cache, t0))
             rows["plan_warm"].append(time_plan(cache))
         with tempfile.TemporaryDirectory(prefix="narrowspace-bench-cache-") as cache:
+            t0 = time.perf_counter()
             page, first = time_serve(cache)
             rows["serve_page_cold"].append(page)
             rows["serve_first_plan_cold"].append(first)
+            wait_compiled(cache, t0)
             page, first = time_serve(cache)
             rows["serve_page_warm"].append(page)
             rows["serve_first_plan_warm"].append(first)

@@ -381,13 +381,19 @@ def _solve(
         cu = cg[two * u]
         for k in range(nnb):
             v = u + ws[130 + k]
-            c = cu if reverse else cg[two * v]
             if k < 4:
+                c = cu if reverse else cg[two * v]
                 ng = gu + c
             else:
                 za = cg[two * (u + ws[138 + k])]
                 zb = cg[two * (u + ws[146 + k])]
-                ng = gu + (c * 1.4142135623730951 + ((za - za) + (zb - zb)))
+                corner = (za - za) + (zb - zb)
+                if corner != 0.0:
+                    # a cut corner (NaN): ng is NaN whatever v holds, and v may lie
+                    # outside the padded grid (up-left of row 0, column 0), so read u
+                    v = u
+                c = cu if reverse else cg[two * v]
+                ng = gu + (c * 1.4142135623730951 + corner)
             # false for a blocked v (ng = inf or g = -inf), a closed v (g = -inf), a
             # cut corner (ng = NaN), or no improvement
             if ng < cg[two * v + one]:

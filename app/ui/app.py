@@ -1053,7 +1053,11 @@ def serve(
         app.start()
         print(f"narrowspace: open {app.url}  (Ctrl-C to stop)", flush=True)
         if app.compiling:
-            print("narrowspace: first run: compiling the planner (about 12 s)...", flush=True)
+            print(
+                "narrowspace: first run: the planner compiles in the background; the "
+                "first plans run uncompiled...",
+                flush=True,
+            )
         # Short waits: Ctrl-C's SIGINT may land on another thread, and then only the
         # main thread's next return to Python raises KeyboardInterrupt (a long sleep or
         # wait would keep it asleep).
