@@ -32,7 +32,7 @@ from app.planning.result import Geometry, Plan
 from app.planning.search import CostToGo, SearchResult, astar, cost_to_go, descend, path_cost
 from app.scene import Scene
 from app.scene.grid import Grid
-from app.scene.shapes import MeshShape, Shape, footprint, rasterize
+from app.scene.shapes import Footprint, MeshShape, Shape, footprint, rasterize
 
 # The robot modules are imported lazily: the paper's experiments (arm_constraints off)
 # must not pay for loading a URDF.
@@ -89,8 +89,17 @@ def _search_inputs(
     return field, blocked, costs
 
 
+_Part = tuple[Footprint, np.ndarray, np.ndarray]
+"""One obstacle's footprint, (nx, nz) mask and distance field."""
+
+
 class Planner:
-    """Plans scenes, caching geometry and arm feasibility across calls. Thread-safe."""
+    """Plans scenes, caching geometry and arm feasibility across calls. Thread-safe.
+
+    An obstacle moved (the editor's drag) redoes only what the move can change: that
+    obstacle's section, rasterization and distance field (the others' are cached by
+    their shape), and the feasibility map where the arm can reach the obstacle before
+    or after (:func:`app.motion.collision.update_feasibility_map`)."""
 
     def __init__(self, urdf_path: str | None = None, cache_size: int = 8) -> None:
         self.urdf_path = urdf_path
@@ -108,6 +117,8 @@ class Planner:
             OrderedDict()
         )
         self._last_ctg_key: Scene | None = None
+        self._parts: OrderedDict[tuple[Shape, tuple[float, float], Grid], _Part] = OrderedDict()
+        self._last_feas: tuple[Scene, FeasibilityMap, Geometry] | None = None
         self._size = cache_size
 
     @property
@@ -145,13 +156,30 @@ class Planner:
         return carry_slab(self.robot, scene.plane_y_m)
 
     def geometry(self, scene: Scene) -> Geometry:
-        return self._cached(
-            self._geoms,
-            _geometry_key(scene),
-            lambda: build_geometry(
-                scene.grid, [o.shape for o in scene.obstacles], self.slab(scene)
-            ),
-        )
+        """The scene's :class:`Geometry` (cached; :func:`build_geometry`'s result, its
+        obstacles' parts cached one by one)."""
+        return self._cached(self._geoms, _geometry_key(scene), lambda: self._geometry(scene))
+
+    def _geometry(self, scene: Scene) -> Geometry:
+        slab = self.slab(scene)
+        grid = scene.grid
+        parts = [
+            self._cached(
+                self._parts,
+                (o.shape, slab, grid),
+                lambda o=o: _part(grid, o.shape, slab),  # type: ignore[misc]
+                # every obstacle of a few geometries, not more: a 1000² part is 9 MB
+                max(2 * len(scene.obstacles), self._size),
+            )
+            for o in scene.obstacles
+        ]
+        footprints = tuple(p[0] for p in parts)
+        masks = np.array([p[1] for p in parts]).reshape(len(parts), *grid.shape)
+        dmin = np.array([p[2] for p in parts]).reshape(len(parts), *grid.shape)
+        return Geometry(
+            grid, footprints, slab, masks, np.asarray(masks.any(axis=0)), dmin,
+            np.asarray(dmin.min(axis=0)),
+        )  # fmt: skip
 
     def check(self, scene: Scene) -> Geometry:
         """The scene's geometry, after the checks that need the arm's slab: every mesh
@@ -206,18 +234,41 @@ class Planner:
         )
 
     def feasibility(self, scene: Scene) -> FeasibilityMap:
-        """The arm feasibility map for the scene's geometry and plane (cached)."""
-        from app.motion.collision import feasibility_map
+        """The arm feasibility map for the scene's geometry and plane (cached; after an
+        obstacle moved, the last map updated where the move can matter)."""
+        key = _feasibility_key(scene)
+        fm = self._cached(self._feas, key, lambda: self._feasibility(scene, key))
+        geom = self.geometry(scene)
+        with self._lock:
+            self._last_feas = (key, fm, geom)
+        return fm
+
+    def _feasibility(self, scene: Scene, key: Scene) -> FeasibilityMap:
+        from app.motion.collision import (
+            feasibility_map,
+            obstacle_elements,
+            update_feasibility_map,
+        )
 
         model = self.collision_model(scene)
-        occupied = self.geometry(scene).occupied  # blocked anyway: not worth checking
-        return self._cached(
-            self._feas,
-            _feasibility_key(scene),
-            lambda: feasibility_map(
-                model, scene.grid.centres(), scene.search.arm_margin_m, skip=occupied
-            ),
-        )
+        geom = self.geometry(scene)
+        occupied = geom.occupied  # blocked anyway: not worth checking
+        with self._lock:
+            last = self._last_feas
+        if last is not None:
+            old_key, old, old_geom = last
+            moved = _moved_obstacles(old_key, key)
+            if moved is not None and len(moved) <= MAX_MOVED_FOR_UPDATE:
+                before, after = (
+                    obstacle_elements(m, [len(fp.pieces) for fp in g.footprints])
+                    for m, g in ((old.model, old_geom), (model, geom))
+                )
+                return update_feasibility_map(
+                    old, model, scene.grid.centres(), occupied, old_geom.occupied,
+                    np.concatenate([before[r] for r in moved]),
+                    np.concatenate([after[r] for r in moved]),
+                )  # fmt: skip
+        return feasibility_map(model, scene.grid.centres(), scene.search.arm_margin_m, occupied)
 
     def plan(
         self,
@@ -496,6 +547,28 @@ class Planner:
             except (IkError, TrajectoryError):
                 pass  # the requested point is out of reach or not clear: its cell centre
         return build(centres), offsets  # type: ignore[return-value]
+
+
+def _part(grid: Grid, shape: Shape, slab_m: tuple[float, float]) -> _Part:
+    """One obstacle's footprint, mask and distance field, as :func:`build_geometry`
+    makes them (each obstacle's are independent of the others')."""
+    fp = footprint(shape, slab_m)
+    mask = rasterize(grid, (fp,))
+    return fp, mask[0], costmod.distance_fields(mask)[0]
+
+
+MAX_MOVED_FOR_UPDATE = 2
+"""A feasibility map is updated, not remade, when at most this many obstacles changed."""
+
+
+def _moved_obstacles(old: Scene, new: Scene) -> list[int] | None:
+    """The obstacles that differ between two feasibility keys, or None when anything
+    else does (the grid, the plane, the margin, the number of obstacles)."""
+    if len(old.obstacles) != len(new.obstacles):
+        return None
+    if dataclasses.replace(new, obstacles=old.obstacles) != old:
+        return None
+    return [r for r, (a, b) in enumerate(zip(old.obstacles, new.obstacles, strict=True)) if a != b]
 
 
 MAX_REPAIRS = 25

@@ -29,7 +29,13 @@ are built, queries), :mod:`.feasibility` (the per-cell map) and :mod:`.sweep` (s
 checks along a joint path and straight cup segments).
 """
 
-from app.motion.collision.feasibility import FeasibilityMap, distance_words, feasibility_map
+from app.motion.collision.feasibility import (
+    FeasibilityMap,
+    distance_words,
+    feasibility_map,
+    obstacle_elements,
+    update_feasibility_map,
+)
 from app.motion.collision.kernels import _closest, _poly_sd
 from app.motion.collision.model import (
     MAX_CUP_STEP_M,
@@ -78,6 +84,8 @@ __all__ = [
     "distance_words",
     "elements_world",
     "feasibility_map",
+    "obstacle_elements",
+    "update_feasibility_map",
     "in_collision",
     "segment_clearance",
     "segment_sweep",

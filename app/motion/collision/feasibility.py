@@ -3,9 +3,10 @@ branches, decided with Lipschitz bounds instead of measured cell by cell."""
 
 from __future__ import annotations
 
+import functools
 import math
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -114,15 +115,118 @@ def feasibility_map(
     if sk.shape != (nx, nz):
         raise ValueError(f"skip must have shape {(nx, nz)}, got {sk.shape}")
     arm = model.arm
-    cap = float(margin_m) if margin_m > 0.0 else math.nextafter(TOUCH_TOL_M, math.inf)
+    cap = _cap_of(margin_m)
     q = np.empty((2, nx, nz, 4))
     reason = np.empty((2, nx, nz), dtype=np.int8)
     cl = np.empty((2, nx, nz))
     args = (
         np.ascontiguousarray(cc), sk, cap, MAP_SLACK_M, ik_params(arm, model.plane_y_m),
-        arm.lower, arm.upper, _pair_levers(model), *model.kernel_args, q, reason, cl,
+        arm.lower, arm.upper, _pair_levers(model), *model.kernel_args, q, reason, cl, True,
     )  # fmt: skip
     _in_column_chunks(nx, nz, lambda lo, hi: _map_columns(lo, hi, *args))
+    return _the_map(model, q, reason, cl, margin_m)
+
+
+def _cap_of(margin_m: float) -> float:
+    """The clearance a cell needs (a touch is never clear)."""
+    return float(margin_m) if margin_m > 0.0 else math.nextafter(TOUCH_TOL_M, math.inf)
+
+
+def obstacle_elements(
+    model: CollisionModel, pieces_per_obstacle: Sequence[int]
+) -> list[np.ndarray]:
+    """The element indices of each obstacle's pieces (the model lists them obstacle by
+    obstacle, piece by piece, after the robot's elements)."""
+    elems = np.unique(model.pairs[model.pair_kind == PAIR_OBSTACLE, 1])
+    if len(elems) != sum(pieces_per_obstacle):
+        raise ValueError("the model's obstacle elements are not the footprints' pieces")
+    ends = np.cumsum([0, *pieces_per_obstacle])
+    return [elems[lo:hi] for lo, hi in zip(ends, ends[1:], strict=False)]
+
+
+def update_feasibility_map(
+    old: FeasibilityMap,
+    model: CollisionModel,
+    cell_centres_xz: np.ndarray,
+    skip: np.ndarray,
+    old_skip: np.ndarray,
+    old_moved: np.ndarray,
+    new_moved: np.ndarray,
+) -> FeasibilityMap:
+    """The map :func:`feasibility_map` makes for ``model`` (same cells, ``old``'s
+    margin), from ``old``: the map of the same arm and plane among obstacles that differ
+    from this model's only in some elements, ``old_moved`` in ``old.model`` and
+    ``new_moved`` here (the pieces of the obstacles that moved). ``skip``, ``old_skip``:
+    the two maps' skip masks. The IK of every cell is ``old``'s.
+
+    The moved pieces' pairs alone are decided over the map, before and after (the same
+    column kernel, a few pairs instead of all). A clear cell stays clear iff the new
+    pieces are clear, its bound the smaller of the two; a blocked cell whose old pieces
+    were clear had an unmoved witness and stays blocked; one whose new pieces block it
+    is blocked by them. Only the rest, blocked before by what moved away, and the cells
+    whose skip changed, are decided again against every pair. Feasibility is exactly
+    the full map's; the bounds are as valid, not the same numbers.
+    """
+    cc = np.ascontiguousarray(cell_centres_xz, dtype=float)
+    nx, nz = cc.shape[:2]
+    margin_m = old.margin_m
+    cap = _cap_of(margin_m)
+    valid = old.ik_reason == IK_OK
+    live = valid & ~skip[None]
+    cl_new = _decide(model, _pairs_of(model, new_moved), cc, skip, cap, old)
+    was_clear = clear_enough(old.clearance_bound_m, margin_m)
+    new_clear = clear_enough(cl_new, margin_m)
+    cl = np.where(
+        was_clear,
+        np.where(new_clear, np.minimum(old.clearance_bound_m, cl_new), cl_new),
+        np.where(new_clear, old.clearance_bound_m, cl_new),
+    )
+    # blocked before, clear of the new pieces: blocked still if the old pieces were clear
+    ask = live & ~was_clear & new_clear
+    ask_cells = ask.any(axis=0) & ~old_skip
+    cl_old = _decide(old.model, _pairs_of(old.model, old_moved), cc, ~ask_cells, cap, old)
+    redo = (ask & ~clear_enough(cl_old, margin_m)).any(axis=0) | (skip != old_skip)
+    if redo.any():
+        cl_redo = _decide(model, np.arange(len(model.pairs)), cc, skip | ~redo, cap, old)
+        cl = np.where(redo[None], cl_redo, cl)
+    cl = np.where(live, cl, np.nan)
+    return _the_map(model, old.q, old.ik_reason, cl, margin_m)
+
+
+def _pairs_of(model: CollisionModel, elements: np.ndarray) -> np.ndarray:
+    """The indices of the model's pairs against any of these elements."""
+    return np.flatnonzero(np.isin(model.pairs[:, 1], elements))
+
+
+def _decide(
+    model: CollisionModel,
+    pairs: np.ndarray,
+    cc: np.ndarray,
+    skip: np.ndarray,
+    cap: float,
+    ik: FeasibilityMap,
+) -> np.ndarray:
+    """(2, nx, nz) bounds deciding the clearance over the given pairs only (NaN where
+    skipped or the IK failed), with the IK of ``ik``."""
+    nx, nz = cc.shape[:2]
+    q, reason = ik.q, ik.ik_reason  # read only: the kernel solves no IK here
+    cl = np.full((2, nx, nz), np.inf)
+    if len(pairs) == 0 or skip.all():
+        return np.where((reason == IK_OK) & ~skip[None], cl, np.nan)
+    arm = model.arm
+    lever = np.ascontiguousarray(_levers_of(model)[pairs])
+    kargs = (*model.kernel_args[:-1], np.ascontiguousarray(model.pairs[pairs]))
+    args = (
+        cc, skip, cap, MAP_SLACK_M, ik_params(arm, model.plane_y_m), arm.lower, arm.upper,
+        lever, *kargs, q, reason, cl, False,
+    )  # fmt: skip
+    _in_column_chunks(nx, nz, lambda lo, hi: _map_columns(lo, hi, *args))
+    return cl
+
+
+def _the_map(
+    model: CollisionModel, q: np.ndarray, reason: np.ndarray, cl: np.ndarray, margin_m: float
+) -> FeasibilityMap:
     valid = reason == IK_OK
     feas_b = valid & clear_enough(cl, margin_m)
     return FeasibilityMap(
@@ -157,6 +261,12 @@ def _in_column_chunks(nx: int, nz: int, run: Callable[[int, int], object]) -> No
             f.result()
 
 
+@functools.lru_cache(maxsize=8)
+def _levers_of(model: CollisionModel) -> np.ndarray:
+    """:func:`_pair_levers`, once per model (a drag updates the map from the last one)."""
+    return _pair_levers(model)
+
+
 def _pair_levers(model: CollisionModel) -> np.ndarray:
     """(P, 3): moving joint k by dq changes pair p's distance by at most
     lever[p, k] * |dq| (shoulder, elbow, wrist).
@@ -189,10 +299,11 @@ than this allows to matter, need no evaluation at all."""
 @kernel(nogil=True)
 def _map_columns(
     i0, i1, cc, skip, cap, slack, ikp, lower, upper, lever, chain, frame, start, count,
-    verts, radius, y_lo, y_hi, centre, reach, pairs, q_out, reason_out, cl_out,
+    verts, radius, y_lo, y_hi, centre, reach, pairs, q_out, reason_out, cl_out, solve_ik,
 ):  # fmt: skip
     """Columns i0..i1-1 of :func:`feasibility_map` into q_out, reason_out and cl_out,
-    cells visited in a serpentine so that consecutive cells are neighbours.
+    cells visited in a serpentine so that consecutive cells are neighbours. Without
+    ``solve_ik`` q_out and reason_out already hold the IK of every cell (an update).
 
     A pair's distance at q is within sum_k lever[p, k] |q_k - r_k| of its distance at r
     (:func:`_pair_levers`), either way. So, per elbow branch, with D that sum for the
@@ -227,10 +338,13 @@ def _map_columns(
     for i in range(i0, i1):
         for jj in range(nz):
             j = jj if (i - i0) % 2 == 0 else nz - 1 - jj
-            c0, c1 = _ik_cell(
-                cc[i, j, 0], cc[i, j, 1], ikp, lower, upper, q_out[0, i, j], q_out[1, i, j]
-            )
-            reason_out[0, i, j], reason_out[1, i, j] = c0, c1
+            if solve_ik:
+                c0, c1 = _ik_cell(
+                    cc[i, j, 0], cc[i, j, 1], ikp, lower, upper, q_out[0, i, j], q_out[1, i, j]
+                )
+                reason_out[0, i, j], reason_out[1, i, j] = c0, c1
+            else:
+                c0, c1 = reason_out[0, i, j], reason_out[1, i, j]
             cl_out[0, i, j] = cl_out[1, i, j] = np.nan
             if skip[i, j]:
                 continue

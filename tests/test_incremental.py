@@ -1,0 +1,75 @@
+"""An obstacle drag redoes only what the move can change: the result is the full rebuild's."""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from app.motion.collision import closest
+from app.planning.planner import Planner
+from app.scene import builtin_scene_path, parse_scene, read_scene_document
+from app.ui.editor import move_entry
+
+_PATH = builtin_scene_path("product_box")
+_DOC = read_scene_document(_PATH)
+_INCREMENTAL = Planner()  # one planner over every example: its caches carry across moves
+
+moves = st.lists(
+    st.tuples(
+        st.integers(0, len(_DOC["obstacles"]) - 1),
+        st.floats(-0.06, 0.06, allow_nan=False),
+        st.floats(-0.06, 0.06, allow_nan=False),
+    ),
+    min_size=1,
+    max_size=3,
+)
+
+
+def _assert_same(fast: Planner, scene: Any) -> None:
+    full = Planner()
+    g, h = fast.geometry(scene), full.geometry(scene)
+    for name in ("masks", "occupied", "dmin", "dmin_nearest"):
+        assert np.array_equal(getattr(g, name), getattr(h, name)), name
+    a, b = fast.feasibility(scene), full.feasibility(scene)
+    for name in ("q", "ik_reason", "ik_valid", "feasible_branch", "feasible"):
+        assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), name
+    # the bounds decide alike and hold: checked against the exact clearance
+    cap = max(a.margin_m, 1e-9)
+    rng = np.random.default_rng(0)
+    checked = np.argwhere(np.isfinite(a.clearance_bound_m))
+    for b_, i, j in checked[rng.permutation(len(checked))[:40]]:
+        exact = closest(a.model, a.q[b_, i, j]).distance_m
+        bound = a.clearance_bound_m[b_, i, j]
+        if bound >= cap:
+            assert exact >= bound - 1e-9, (b_, i, j, exact, bound)
+        else:
+            assert exact <= bound + 1e-9, (b_, i, j, exact, bound)
+
+
+@settings(max_examples=25)
+@given(moves, st.sampled_from([16, 23]))
+def test_moved_rects_give_the_full_rebuild(steps: list[tuple[int, float, float]], n: int) -> None:
+    """Random drags of the product box's rectangles, one after the other on one planner:
+    geometry and feasibility map equal a fresh planner's (the bounds as valid)."""
+    doc = copy.deepcopy(_DOC)
+    doc["grid"] = [n, n]
+    _INCREMENTAL.feasibility(parse_scene(doc, source=_PATH))
+    for r, dx, dz in steps:
+        move_entry(doc["obstacles"][r], dx, dz)
+        _assert_same(_INCREMENTAL, parse_scene(doc, source=_PATH))
+
+
+def test_moved_meshes_give_the_full_rebuild() -> None:
+    """The CAD box's inner wall dragged in the plane and along the rail, twice each."""
+    path = builtin_scene_path("cad_box")
+    doc = read_scene_document(path)
+    doc["grid"] = [24, 24]
+    fast = Planner()
+    fast.feasibility(parse_scene(doc, source=path))
+    for dx, dz in ((0.01, -0.02), (-0.03, 0.0)):
+        move_entry(doc["obstacles"][1], dx, dz)
+        _assert_same(fast, parse_scene(doc, source=path))
