@@ -9,11 +9,12 @@
    cleared before every run; the modules are imported once. The first load in a fresh
    Python process (importing trimesh and shapely included) is timed on its own.
 2. An obstacle moved (the editor's drag: a geometry the planner has not seen, so the
-   rasterization, the distance fields, the arm feasibility map, the cost field, A* and
-   the trajectory are all made again) beside a weight change (geometry and feasibility
-   cached: the replan budget of bench_replan.py), per grid size, for a rectangle of the
-   product box and a mesh of the CAD box; each move goes 1 mm further, so no run finds
-   its geometry cached. ``check`` is the edit's validation on the callback thread
+   moved obstacle's section, rasterization and distance field, the feasibility map where
+   the moved pieces decide, the cost field, A* and the trajectory are made again) beside
+   a weight change (geometry and feasibility cached: the replan budget of
+   bench_replan.py), per grid size, for a rectangle of the product box and a mesh of the
+   CAD box (also at 40², its own grid); each move goes 1 mm further, so no run finds its
+   geometry cached. ``check`` is the edit's validation on the callback thread
    (parse the document, Planner.check: sectioning and rasterizing the moved scene),
    which the plan then finds cached. Plans are timed as the app first shows them,
    without the 3-D certificate (it follows in the background; bench_certify.py).
@@ -37,6 +38,8 @@ from app.scene.shapes import _read_mesh, footprint
 from app.ui.editor import move_entry
 
 TARGETS_MS = {"cad_box_load_ms": 200.0}
+MOVE_TARGETS_MS = {20: 15.0, 40: 15.0, 200: 40.0}
+"""A drag's replan (check + plan) at n x n: 20² for the product box, 40² for the CAD box."""
 
 _COLD = """
 import time
@@ -153,18 +156,20 @@ def main(argv: list[str]) -> int:
     )
     moves = [
         bench_move(scene, r, n, a.repeats)
-        for scene, r in (("product_box", 0), ("cad_box", 1))
-        for n in a.sizes
+        for scene, r, own in (("product_box", 0, 20), ("cad_box", 1, 40))
+        for n in sorted({*a.sizes, own})
     ]
     print(
         f"\n{'scene':>12} {'moved':>17} {'grid':>5}  {'weight change':>13}  {'check':>7}"
         f"  {'move plan':>9}  {'move total':>10}  ratio"
     )
     for m in moves:
+        t = MOVE_TARGETS_MS.get(m["n"])
+        mark = "" if t is None else f"  {'ok' if m['move_total_ms'] <= t else 'MISS'} <= {t:g}"
         print(
             f"{m['scene']:>12} {m['obstacle']:>17} {m['n']:>4}²  {m['weight_change_ms']:13.2f}"
             f"  {m['check_ms']:7.2f}  {m['move_plan_ms']:9.2f}  {m['move_total_ms']:10.2f}"
-            f"  {m['move_over_weight']:5.1f}x"
+            f"  {m['move_over_weight']:5.1f}x{mark}"
         )
     print(
         "medians in ms; move total = check (parse + Planner.check, on the callback thread) + "

@@ -73,3 +73,25 @@ def test_moved_meshes_give_the_full_rebuild() -> None:
     for dx, dz in ((0.01, -0.02), (-0.03, 0.0)):
         move_entry(doc["obstacles"][1], dx, dz)
         _assert_same(fast, parse_scene(doc, source=path))
+
+
+def test_a_mesh_moved_in_the_plane_is_not_sectioned_again(monkeypatch) -> None:
+    """Its section is cached in its own frame and translated: the same pieces (to
+    rounding) as sectioning it where it is now, with no section computed."""
+    from app.scene.shapes import mesh as mesh_module
+
+    path = builtin_scene_path("cad_box")
+    doc = read_scene_document(path)
+    planner = Planner()
+    planner.geometry(parse_scene(doc, source=path))
+    move_entry(doc["obstacles"][1], 0.013, -0.021)
+    moved = parse_scene(doc, source=path)
+    calls: list[int] = []
+    real = mesh_module.mesh_section
+    monkeypatch.setattr(mesh_module, "mesh_section", lambda *a: calls.append(1) or real(*a))
+    fast = planner.geometry(moved).footprints[1]
+    assert calls == []
+    direct = moved.obstacles[1].shape.footprint(planner.slab(moved))
+    assert len(fast.pieces) == len(direct.pieces) and calls
+    for a, b in zip(fast.pieces, direct.pieces, strict=True):
+        np.testing.assert_allclose(a, b, atol=1e-12)

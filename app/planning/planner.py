@@ -28,11 +28,12 @@ from app.planning.keys import (
     _geometry_key,
     _motion_key,
 )
+from app.planning.parts import MAX_MOVED_FOR_UPDATE, Parts, moved_obstacles
 from app.planning.result import Geometry, Plan
 from app.planning.search import CostToGo, SearchResult, astar, cost_to_go, descend, path_cost
 from app.scene import Scene
 from app.scene.grid import Grid
-from app.scene.shapes import Footprint, Shape, rasterize
+from app.scene.shapes import Shape, rasterize
 
 # The robot modules are imported lazily: the paper's experiments (arm_constraints off)
 # must not pay for loading a URDF.
@@ -82,10 +83,6 @@ def _search_inputs(
     return field, blocked, costs
 
 
-_Part = tuple[Footprint, np.ndarray, np.ndarray]
-"""One obstacle's footprint, (nx, nz) mask and distance field."""
-
-
 class Planner:
     """Plans scenes, caching geometry and arm feasibility across calls. Thread-safe.
 
@@ -110,7 +107,7 @@ class Planner:
             OrderedDict()
         )
         self._last_ctg_key: Scene | None = None
-        self._parts: OrderedDict[tuple[Shape, tuple[float, float], Grid], _Part] = OrderedDict()
+        self._parts = Parts(max(2 * cache_size, 16))
         self._last_feas: tuple[Scene, FeasibilityMap, Geometry] | None = None
         self._size = cache_size
 
@@ -156,22 +153,12 @@ class Planner:
     def _geometry(self, scene: Scene) -> Geometry:
         slab = self.slab(scene)
         grid = scene.grid
-        parts = [
-            self._cached(
-                self._parts,
-                (o.shape, slab, grid),
-                lambda o=o: _part(grid, o.shape, slab),  # type: ignore[misc]
-                # every obstacle of a few geometries, not more: a 1000² part is 9 MB
-                max(2 * len(scene.obstacles), self._size),
-            )
-            for o in scene.obstacles
-        ]
-        footprints = tuple(p[0] for p in parts)
-        masks = np.array([p[1] for p in parts]).reshape(len(parts), *grid.shape)
-        dmin = np.array([p[2] for p in parts]).reshape(len(parts), *grid.shape)
+        parts = self._parts.geometry_parts(scene, slab)
+        masks = np.array([p.mask for p in parts]).reshape(len(parts), *grid.shape)
+        dmin = np.array([p.dmin for p in parts]).reshape(len(parts), *grid.shape)
         return Geometry(
-            grid, footprints, slab, masks, np.asarray(masks.any(axis=0)), dmin,
-            np.asarray(dmin.min(axis=0)),
+            grid, tuple(p.footprint for p in parts), slab, masks, np.asarray(masks.any(axis=0)),
+            dmin, np.asarray(dmin.min(axis=0)),
         )  # fmt: skip
 
     def check(self, scene: Scene) -> Geometry:
@@ -250,7 +237,7 @@ class Planner:
             last = self._last_feas
         if last is not None:
             old_key, old, old_geom = last
-            moved = _moved_obstacles(old_key, key)
+            moved = moved_obstacles(old_key, key)
             if moved is not None and len(moved) <= MAX_MOVED_FOR_UPDATE:
                 before, after = (
                     obstacle_elements(m, [len(fp.pieces) for fp in g.footprints])
@@ -541,28 +528,6 @@ class Planner:
             except (IkError, TrajectoryError):
                 pass  # the requested point is out of reach or not clear: its cell centre
         return build(centres), offsets  # type: ignore[return-value]
-
-
-def _part(grid: Grid, shape: Shape, slab_m: tuple[float, float]) -> _Part:
-    """One obstacle's footprint, mask and distance field, as :func:`build_geometry`
-    makes them (each obstacle's are independent of the others')."""
-    fp = shape.footprint(slab_m)
-    mask = rasterize(grid, (fp,))
-    return fp, mask[0], costmod.distance_fields(mask)[0]
-
-
-MAX_MOVED_FOR_UPDATE = 2
-"""A feasibility map is updated, not remade, when at most this many obstacles changed."""
-
-
-def _moved_obstacles(old: Scene, new: Scene) -> list[int] | None:
-    """The obstacles that differ between two feasibility keys, or None when anything
-    else does (the grid, the plane, the margin, the number of obstacles)."""
-    if len(old.obstacles) != len(new.obstacles):
-        return None
-    if dataclasses.replace(new, obstacles=old.obstacles) != old:
-        return None
-    return [r for r, (a, b) in enumerate(zip(old.obstacles, new.obstacles, strict=True)) if a != b]
 
 
 MAX_REPAIRS = 25
