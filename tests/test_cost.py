@@ -154,3 +154,22 @@ def test_path_moves_with_the_weight_as_its_weighting_says(weighting, sign):
     assert np.sign(gaps[-1] - gaps[0]) == sign, gaps
     if weighting == "divide":
         assert (gaps[0], gaps[-1]) == (4.0, 1.0)
+
+
+@given(
+    st.integers(1, 9).flatmap(
+        lambda nx: st.integers(1, 9).flatmap(
+            lambda nz: st.lists(st.booleans(), min_size=nx * nz, max_size=nx * nz).map(
+                lambda v: np.array(v).reshape(nx, nz)
+            )
+        )
+    )
+)
+def test_taxicab_distance_is_the_brute_force_minimum(mask):
+    """Dmin of equation (1): min over mask cells of |i - a| + |j - b|; inf without any."""
+    cells = np.argwhere(mask)
+    ii, jj = np.indices(mask.shape)
+    want = np.full(mask.shape, np.inf)
+    for a, b in cells:
+        want = np.minimum(want, np.abs(ii - a) + np.abs(jj - b))
+    assert np.array_equal(taxicab_distance(mask), want)

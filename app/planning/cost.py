@@ -26,6 +26,7 @@ from typing import Protocol
 
 import numpy as np
 
+from app.jit import kernel
 from app.scene import COMBINES, METHODS, WEIGHTINGS, CostSpec
 
 
@@ -54,25 +55,33 @@ def _l1_transform(mask: np.ndarray, out: np.ndarray) -> None:
 
     The L1 distance to a set separates by axis: min over (a, b) of |i - a| + |j - b| is
     min over a of (|i - a| + the 1-D distance along row a). Each 1-D transform is a
-    forward and a backward running minimum with +1 per step, done on contiguous rows
-    (the pass along j on a transposed copy). The distance to a set is a pure geometric
-    quantity: other obstacles do not shadow it.
+    forward and a backward running minimum with +1 per step (:func:`_l1_kernel`). The
+    distance to a set is a pure geometric quantity: other obstacles do not shadow it.
+    Every value is a whole number (or inf), so the order of the minima cannot change it.
     """
-    t = np.where(np.asarray(mask, dtype=bool).T, 0.0, np.inf)  # rows of t: columns of out
-    _running_l1(t)
-    np.copyto(out, t.T)
-    _running_l1(out)
+    _l1_kernel(np.ascontiguousarray(mask, dtype=np.bool_), out)
 
 
-def _running_l1(v: np.ndarray) -> None:
-    """In place, along axis 0: v[k] = min over m of (v[m] + |k - m|)."""
-    buf = np.empty(v.shape[1])
-    for k in range(1, v.shape[0]):
-        np.add(v[k - 1], 1.0, out=buf)
-        np.minimum(v[k], buf, out=v[k])
-    for k in range(v.shape[0] - 2, -1, -1):
-        np.add(v[k + 1], 1.0, out=buf)
-        np.minimum(v[k], buf, out=v[k])
+@kernel
+def _l1_kernel(mask, out):
+    """:func:`_l1_transform` into ``out`` (nx, nz) float64: along each row, then down
+    and up the columns a row at a time (contiguous inner loops)."""
+    nx, nz = mask.shape
+    for i in range(nx):
+        d = np.inf
+        for j in range(nz):
+            d = 0.0 if mask[i, j] else d + 1.0
+            out[i, j] = d
+        d = np.inf
+        for j in range(nz - 1, -1, -1):
+            d = min(out[i, j], d + 1.0)
+            out[i, j] = d
+    for i in range(1, nx):
+        for j in range(nz):
+            out[i, j] = min(out[i, j], out[i - 1, j] + 1.0)
+    for i in range(nx - 2, -1, -1):
+        for j in range(nz):
+            out[i, j] = min(out[i, j], out[i + 1, j] + 1.0)
 
 
 def distance_fields(masks: np.ndarray) -> np.ndarray:

@@ -32,6 +32,7 @@ from app import jit
 # the sources whose compiled kernels the cache holds, relative to the package
 _KERNEL_SOURCES = (
     "planning/search.py",
+    "planning/cost.py",
     "motion/kinematics.py",
     "motion/collision",
     "motion/topp.py",
