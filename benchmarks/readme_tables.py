@@ -142,6 +142,12 @@ def _startup_cell(s: dict[str, Any], k: str) -> str:
     return f"{v['median_s']:.2f} s ({v['min_s']:.2f}–{v['max_s']:.2f})"
 
 
+def startup_compiled(s: dict[str, Any]) -> str:
+    """When the background compile of a cold run was done, in words."""
+    v = s.get("compiled_after_cold_plan")
+    return "once compiled" if v is None else f"{v['median_s']:.0f} s"
+
+
 def startup_table(s: dict[str, Any]) -> list[str]:
     c = lambda k: _startup_cell(s, k)  # noqa: E731
     return [
@@ -201,7 +207,6 @@ def speed_md() -> str:
     s, b = _load("startup.json"), _load("browser.json")
     big, small = _pyastar_ratios(a, small=False), _pyastar_ratios(a, small=True)
     moves = {(m["scene"], m["n"]): m for m in e["move"]}
-    cad = [m for m in e["move"] if m["scene"] == "cad_box"]
     crow = {x["n"]: x for x in c["rows"]}
     text = f"""# Speed
 
@@ -262,12 +267,19 @@ checking every cell (a test compares them on random scenes):
 `python benchmarks/bench_editor.py --json docs/bench/editor.json`: loading and
 sectioning the shipped CAD box (five STL parts) takes {_ms(e["load"]["cad_box_load_ms"])} ms
 (target 200 ms; the product box's rectangles {_ms(e["load"]["rect_box_load_ms"])} ms). An
-obstacle drag is a new geometry (rasterization, distance fields, feasibility map, then
-the plan), so it replans in {_ms(moves[("product_box", 20)]["move_total_ms"])} ms at 20² and
-{_ms(moves[("product_box", 200)]["move_total_ms"])} ms at 200² on the product box,
-{_ms(moves[("cad_box", 20)]["move_total_ms"])} ms and {_ms(moves[("cad_box", 200)]["move_total_ms"])} ms
-on the CAD box (sectioning the moved mesh is {_span([m["check_ms"] for m in cad], "{:.0f}")} ms
-of that): above a weight change's budget (2 ms and 25 ms).
+obstacle drag redoes only what the move can change (`app/planning/parts.py`,
+`update_feasibility_map`): the moved obstacle's section (a mesh moved in the plane is
+not sectioned again: its section is cached in its own frame and translated),
+rasterization and distance field, and the feasibility map where the moved pieces
+decide; then the cost field, A\\* and the trajectory. It replans in
+{_ms(moves[("product_box", 20)]["move_total_ms"])} ms at 20² and
+{_ms(moves[("product_box", 200)]["move_total_ms"])} ms at 200² on the product box
+(targets 15 and 40 ms), {_ms(moves[("cad_box", 40)]["move_total_ms"])} ms at 40² and
+{_ms(moves[("cad_box", 200)]["move_total_ms"])} ms at 200² on the CAD box (targets 15 and
+40 ms), against a weight change's {_ms(moves[("product_box", 20)]["weight_change_ms"])} and
+{_ms(moves[("product_box", 200)]["weight_change_ms"])} ms; what is left is mostly the new
+trajectory (its swept checks see the moved obstacle). A hypothesis test holds the
+result equal to a full rebuild on random moves.
 
 ## The 3-D check
 
@@ -286,12 +298,15 @@ fresh numba cache, the first run on a machine:
 
 {chr(10).join(startup_table(s))}
 
-A cold start is numba compiling the search, kinematics and collision kernels (two at a
-time, in two processes, `app/tools/kernels.py`); most of it is LLVM optimising the
-inlined whole-robot collision kernels. The app's page answers in about a second and says
-"compiling" until the first plan. The cache lives beside the sources, or in
-`~/.cache/numba` for a read-only install, or in a private temp folder when neither is
-writable (`app/_numba_cache.py`).
+A first run does not wait for numba: `app/tools/kernels.py` starts the compile in a
+detached low-priority process and, for a grid of up to 48² cells, runs the kernels'
+own Python source meanwhile (`app/jit.py`: the same source, so the same plan, bit for
+bit; a test compares them), so the first plan of the built-in box takes a few seconds;
+the cache is full {startup_compiled(s)} after a cold `narrowspace plan` started, and
+later plans use the compiled kernels. A larger grid on a cold cache waits for the
+compile. The app's page answers at once and says "compiling" until the first plan. The
+cache lives beside the sources, or in `~/.cache/numba` for a read-only install, or in a
+private temp folder when neither is writable (`app/_numba_cache.py`).
 
 ## The browser
 
@@ -328,8 +343,9 @@ def readme_summary() -> str:
         f"{rows[20]['weight_change_ms']:.2f} ms at 20² and {rows[1000]['weight_change_ms']:.2f} ms "
         f"at 1000², and a start-only change in "
         + ("under 1 ms" if start_only < 1 else f"at most {start_only:.2f} ms")
-        + f". A first run waits {s['serve_first_plan_cold']['median_s']:.2f} s for numba to "
-        f"compile; warm, `narrowspace plan` takes {s['plan_warm']['median_s']:.2f} s. In "
+        + f". A first run shows its first plan after {s['serve_first_plan_cold']['median_s']:.2f} s "
+        f"(the kernels run as Python while numba compiles them in the background); warm, "
+        f"`narrowspace plan` takes {s['plan_warm']['median_s']:.2f} s. In "
         f"headless, software-rendered Chromium a key press reaches the Result panel in "
         f"{_span([x['median_ms'] for x in b], '{:.0f}')} ms: the page's frames, not the "
         f"planner. Every table: [docs/speed.md](docs/speed.md)."

@@ -6,10 +6,12 @@ import copy
 from typing import Any
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from app.motion.collision import closest
+from app.planning import parts
 from app.planning.planner import Planner
 from app.scene import builtin_scene_path, parse_scene, read_scene_document
 from app.ui.editor import move_entry
@@ -17,6 +19,15 @@ from app.ui.editor import move_entry
 _PATH = builtin_scene_path("product_box")
 _DOC = read_scene_document(_PATH)
 _INCREMENTAL = Planner()  # one planner over every example: its caches carry across moves
+
+
+@pytest.fixture(autouse=True)
+def _update_small_grids() -> Any:
+    """The planner updates maps from 64² up; these small grids take the same path."""
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(parts, "UPDATE_MIN_CELLS", 0)
+        yield
+
 
 moves = st.lists(
     st.tuples(

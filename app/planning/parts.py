@@ -106,6 +106,9 @@ def _at_origin(shape: MeshShape, local: np.ndarray, slab_m: tuple[float, float])
 
 MAX_MOVED_FOR_UPDATE = 2
 """A feasibility map is updated, not remade, when at most this many obstacles changed."""
+UPDATE_MIN_CELLS = 64 * 64
+"""... and the grid has at least this many cells: below, the whole map costs a few
+milliseconds, less than the update's three passes and their bookkeeping."""
 
 
 def moved_obstacles(old: Scene, new: Scene) -> list[int] | None:

@@ -21,6 +21,7 @@ import numpy as np
 
 from app.errors import IkError, NoPathError, SceneError, TrajectoryError
 from app.planning import cost as costmod
+from app.planning import parts
 from app.planning.keys import (
     _cost_to_go_key,
     _feasibility_key,
@@ -235,7 +236,7 @@ class Planner:
         occupied = geom.occupied  # blocked anyway: not worth checking
         with self._lock:
             last = self._last_feas
-        if last is not None:
+        if last is not None and scene.shape[0] * scene.shape[1] >= parts.UPDATE_MIN_CELLS:
             old_key, old, old_geom = last
             moved = moved_obstacles(old_key, key)
             if moved is not None and len(moved) <= MAX_MOVED_FOR_UPDATE:
