@@ -35,6 +35,14 @@ SUMMARY_END = "<!-- end of speed summary -->"
 
 PEERS = ("pyastar2d", "skimage MCP", "scipy csgraph", "networkx")
 
+LOADED_NOTE = (
+    "\nThe start-up, editing and new-grid-size figures (`startup.json`, `editor.json`,\n"
+    "`replan.json`) were last measured while the machine was shared with other jobs (load\n"
+    "average 5-13 on its 2 cores): their absolute values are 1.3-4x the idle machine's (the\n"
+    "brute-force feasibility map, code unchanged, took 2.4x its idle time at 400²). Compare\n"
+    "within a table, not across them.\n"
+)
+
 
 def _load(name: str) -> Any:
     return json.loads((BENCH / name).read_text(encoding="utf-8"))
@@ -216,6 +224,7 @@ Measured on this project's CI machine ({_machine(a)}), medians of alternating ru
 one process (`pip install ".[bench]"` for the peers). Every table below is written by
 `python benchmarks/readme_tables.py` from the JSON in `docs/bench/` that the benchmark
 named beside it writes; the benchmarks live in `benchmarks/`, never as timed tests.
+{LOADED_NOTE}
 
 ## A\\* against peer libraries
 
