@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from app.errors import SceneError
 from app.motion.collision import closest
 from app.planning import parts
 from app.planning.planner import Planner
@@ -70,8 +71,14 @@ def test_moved_rects_give_the_full_rebuild(steps: list[tuple[int, float, float]]
     doc["grid"] = [n, n]
     _INCREMENTAL.feasibility(parse_scene(doc, source=_PATH))
     for r, dx, dz in steps:
-        move_entry(doc["obstacles"][r], dx, dz)
-        _assert_same(_INCREMENTAL, parse_scene(doc, source=_PATH))
+        moved = copy.deepcopy(doc)
+        move_entry(moved["obstacles"][r], dx, dz)
+        try:
+            scene = parse_scene(moved, source=_PATH)
+        except SceneError:  # moved off the plane: the editor refuses it too
+            continue
+        doc = moved
+        _assert_same(_INCREMENTAL, scene)
 
 
 def test_moved_meshes_give_the_full_rebuild() -> None:
