@@ -740,9 +740,11 @@ def test_a_first_plan_that_compiled_kernels_says_so(app):
 
     assert compiled_kernels() >= 0
     p = app.outcome.plan
-    app._publish(Outcome(app.worker._next_id, p.scene, p, None, compiled=23))
+    app._publish(Outcome(app.worker._next_id, p.scene, p, None, compiled=23, wall_s=45.25))
     assert "(first run: 23 kernels compiled)" in app.handles.result.content
-    assert app.notifications[-1][0] == "Compiling kernels (first run)"
+    title, body = app.notifications[-1]
+    assert title == "Compiling kernels (first run)"
+    assert "this plan took 45.2 s with the compiling" in body  # measured, not the plan's own
     app.outcome = None
     app._first_plan_is_slow()
     assert "compiles the planner's numba kernels" in app.handles.result.content
@@ -813,37 +815,41 @@ def test_serve_prints_url_warns_off_loopback_and_stops_on_ctrl_c(free_port):
     import urllib.request
 
     port = free_port()
-    code = f"from app.ui.app import serve; serve(host='0.0.0.0', port={port})"
+    # A test run started in the background of a non-interactive shell inherits SIGINT
+    # ignored, and Python then installs no KeyboardInterrupt handler: the child asks
+    # for the default one, as an interactive `narrowspace serve` has.
+    code = (
+        "import signal; signal.signal(signal.SIGINT, signal.default_int_handler); "
+        f"from app.ui.app import serve; serve(host='0.0.0.0', port={port})"
+    )
     proc = subprocess.Popen(
         [sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
+    lines: list[str] = []
+    assert proc.stdout is not None
+    reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)  # type: ignore[arg-type]
+    reader.start()
     try:
         deadline = time.monotonic() + 60
         while True:
             try:
                 with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=2) as r:
                     assert r.status == 200
-                break
+                if any("narrowspace: open" in ln for ln in lines):  # start() has returned
+                    break
             except OSError:
-                assert proc.poll() is None, proc.communicate()
-                assert time.monotonic() < deadline, "server did not come up"
-                time.sleep(0.2)
-        # The URL line follows the bind once the page is built, which takes seconds on
-        # a loaded machine: signal only after it is out.
-        lines: list[str] = []
-        reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")))
-        reader.start()
-        while not any("open http" in line for line in lines):
-            assert proc.poll() is None and time.monotonic() < deadline, "no URL line"
-            time.sleep(0.1)
+                pass
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, "server did not come up"
+            time.sleep(0.2)
         proc.send_signal(signal.SIGINT)
         proc.wait(timeout=20)
-        reader.join(timeout=5)  # the reader alone reads stdout, to its end
-        out = "".join(lines)
-        err = proc.stderr.read()
+        reader.join(5)
+        err = proc.stderr.read() if proc.stderr else ""
     finally:
         if proc.poll() is None:
             proc.kill()
+    out = "".join(lines)
     assert proc.returncode == 0, err
     assert f"open http://127.0.0.1:{port}" in out
     assert "narrowspace: stopped" in out

@@ -58,6 +58,7 @@ from app.ui.scene_view import (
     add_robot,
     camera_pose,
     camera_view,
+    robot_bounds,
 )
 from app.ui.state import Outcome, PlanWorker
 from app.ui.upload import MAX_UPLOAD_BYTES, Upload, upload_hint
@@ -77,6 +78,9 @@ FIRST_PLAN_WAIT_S = 600.0
 """serve() reports the first plan's time if it comes within this (it always should)."""
 SIGNAL_POLL_S = 0.25
 """How often the main thread of ``serve`` wakes to take a Ctrl-C, seconds."""
+TOAST_DEDUPE_S = 8.0
+"""A notification that stays until closed counts as shown for this long: the same
+message again within it adds no second toast."""
 COMPILING_NOTE = (
     "compiling the planner's kernels (first run only, in the background; numba caches "
     "them for every later start): the first plans run them uncompiled..."
@@ -135,6 +139,11 @@ class NarrowspaceApp:
         """The last published outcome (plan or failure)."""
         self._field: Field | None = None
         self.notifications: list[tuple[str, str]] = []
+        self._toasts_lock = threading.Lock()
+        self._open_toasts: dict[tuple[int, str, str], tuple[Any, float]] = {}
+        """(client, title, body) -> (its toast, when it closes): one toast per message."""
+        self._failure_toasts: list[Any] = []
+        """The newest "No path" toasts, withdrawn when a plan arrives."""
         """Every (title, body) notification shown, newest last (tests read this)."""
         self._min_request_id = 0
         self.first_published = threading.Event()
@@ -191,7 +200,7 @@ class NarrowspaceApp:
     def start(self) -> NarrowspaceApp:
         from app.planning.search import warm_up
         from app.tools.kernels import cache_is_warm
-        from app.ui.security import harden, limit_uploads
+        from app.ui.security import guard_gui_updates, harden, limit_uploads
 
         # A first run has no compiled kernels: the page opens at once and says so, and
         # the worker compiles them before its first plan (app.tools.kernels.warm).
@@ -207,6 +216,7 @@ class NarrowspaceApp:
         harden(server, allowed_hosts=self.allowed_hosts)
         self._server = server
         limit_uploads(server, MAX_UPLOAD_BYTES, self.upload.refused)
+        guard_gui_updates(server)
         # harden() resets the theme; every configure_theme call must hide the Share button.
         server.gui.configure_theme(
             show_share_button=False, control_width="medium", brand_color=(31, 95, 168)
@@ -305,7 +315,12 @@ class NarrowspaceApp:
     def camera_preset(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """(position, look_at) of a camera preset for the current scene."""
         bounds = None
-        if self._urdf is not None:
+        view = self.view
+        if self.robot_ok and view is not None and getattr(view, "robot_cfg", None) is not None:
+            # the robot as drawn (the weld arm parked beside the carry arm), not the
+            # URDF's zero configuration
+            bounds = robot_bounds(self.planner.robot.model, view.robot_cfg)
+        if bounds is None and self._urdf is not None:
             with contextlib.suppress(Exception):  # a robot without geometry: box only
                 bounds = np.asarray(self._urdf.scene.bounds, dtype=np.float64)
         return camera_view(name, self.scene, bounds)
@@ -335,7 +350,16 @@ class NarrowspaceApp:
         self.notifications.append((title, body))
         clients = [client] if client is not None else list(self.server.get_clients().values())
         handles = []
+        now = time.monotonic()
+        with self._toasts_lock:
+            self._open_toasts = {k: v for k, v in self._open_toasts.items() if v[1] > now}
         for c in clients:
+            key = (c.client_id, title, body)
+            with self._toasts_lock:
+                open_ = self._open_toasts.get(key)
+            if open_ is not None:  # one toast per distinct message: it is still shown
+                handles.append(open_[0])
+                continue
             try:
                 handles.append(
                     c.add_notification(
@@ -346,6 +370,8 @@ class NarrowspaceApp:
                         with_close_button=True,
                     )
                 )
+                with self._toasts_lock:
+                    self._open_toasts[key] = (handles[-1], now + (seconds or TOAST_DEDUPE_S))
             except Exception:  # a client that just disconnected
                 logger.debug("notification to a gone client dropped", exc_info=True)
         return handles
@@ -577,13 +603,28 @@ class NarrowspaceApp:
                 None,
                 "Compiling kernels (first run)",
                 f"numba compiled {out.compiled} kernels for this plan "
-                f"({out.plan.plan_time_s:.1f} s); they are cached, so later plans and "
+                f"(this plan took {out.wall_s:.1f} s with the compiling); they are "
+                "cached, so later plans and "
                 "later starts take milliseconds",
                 "blue",
             )
         if out.plan is None:
-            title = "Planning failed" if out.internal else "No path"
-            self.notify(None, title, out.error or "planning failed")
+            # A request typing has already superseded (1 of 1000 in Grid cells) says
+            # nothing: its successor's result is on the way.
+            if not self.worker.superseded(out.request_id):
+                title = "Planning failed" if out.internal else "No path"
+                self._failure_toasts = self.notify(None, title, out.error or "planning failed")
+        else:
+            # a plan arrived: an earlier request's failure no longer describes the scene
+            gone = {id(t) for t in self._failure_toasts}
+            for t in self._failure_toasts:
+                with contextlib.suppress(Exception):  # a tab that just closed
+                    t.remove()
+            self._failure_toasts = []
+            with self._toasts_lock:
+                self._open_toasts = {
+                    k: v for k, v in self._open_toasts.items() if id(v[0]) not in gone
+                }
         self.first_published.set()
 
     def _publish_new(self, out: Outcome) -> None:
@@ -769,7 +810,7 @@ class NarrowspaceApp:
             h.show_collision,
             lambda v, c: self._with_view(lambda view: view.set_collision_visible(bool(v))),
         )
-        on(h.show_pinned, lambda v, c: self._with_atomic(self.results.redraw_pinned))
+        on(h.show_pinned, lambda v, c: self._with_atomic(self.results.show_pinned_toggled))
         on(h.show_closest, lambda v, c: self._with_atomic(self.playback.show_closest))
         on(h.show_slab, lambda v, c: self._with_atomic(self._redraw_slab))
         on(h.shadows, lambda v, c: self.server.scene.configure_default_lights(cast_shadow=bool(v)))
@@ -883,7 +924,8 @@ class NarrowspaceApp:
                 controls.widen(handle, value)
 
                 def review(clamped: tuple[Any, str] | None) -> None:
-                    self._review_number(handle, label, base, clamped, event.client)
+                    burst = self.entries.last_burst.get(key, [])
+                    self._review_number(handle, label, base, clamped, event.client, burst)
 
                 self.entries.accepted(key, value, event.client, review)
 
@@ -919,10 +961,34 @@ class NarrowspaceApp:
         base: tuple[float, float],
         clamped: tuple[Any, str] | None,
         client: viser.ClientHandle | None,
+        burst: Sequence[Any] = (),
     ) -> None:
         """After the typing paused: say what is unusual about the value in force."""
         v = float(handle.value)
         lo, hi = base
+        before = [float(b) for b in burst[:-1]]
+        typing = (
+            bool(before)
+            and all(  # 1, 12: keystrokes; 7.3, 8.1, 9: a drag
+                _may_continue(a, b) for a, b in zip(before, before[1:], strict=False)
+            )
+        )
+        if v in (lo, hi) and typing and not _may_continue(before[-1], v) and clamped is None:
+            # 2 then 10 (the end): the browser clamped what was typed after the 2 when
+            # the box lost focus, and the typed value never reached the server
+            span = hi - lo
+            wide = (lo, hi + 9 * span) if v == hi else (lo - 9 * span, hi)
+            with self._programmatic():
+                controls.show_number(handle, handle.value, wide)
+            self.notify(
+                client,
+                "At the slider's end",
+                f"{label} = {v:g}, the slider's end, is in force; if you typed more than "
+                f"{v:g} and left the box at once, the box clamped it before it was sent: "
+                f"type it again (the slider now spans {wide[0]:g} to {wide[1]:g})",
+                "yellow",
+            )
+            return
         with self._programmatic():
             controls.show_number(handle, handle.value, base)  # drop transient widening
         if not lo <= v <= hi:

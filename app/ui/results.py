@@ -42,6 +42,28 @@ def metrics(plan: Plan) -> dict[str, str]:
     }
 
 
+def costed_apart(pinned: Plan, current: Plan) -> str:
+    """A note when the pinned and the current plan's costs come from different cost
+    fields (another C, method, weighting, combine or weights): their costs side by side
+    are then not a comparison of paths."""
+    a, b = pinned.scene.cost, current.scene.cost
+    what = []
+    if a.method != b.method:
+        what.append(f"method {a.method} → {b.method}")
+    if pinned.C_used != current.C_used and pinned.C_used is not None and current.C_used is not None:
+        what.append(f"C {pinned.C_used:.4g} → {current.C_used:.4g}")
+    if (a.combine, a.weighting) != (b.combine, b.weighting):
+        what.append("combine / weighting")
+    if [o.weight for o in pinned.scene.obstacles] != [o.weight for o in current.scene.obstacles]:
+        what.append("weights")
+    if not what:
+        return ""
+    return (
+        f"\n\n_pinned and current costs come from different cost fields ({', '.join(what)}):"
+        " compare their lengths and clearances, not their costs_"
+    )
+
+
 def snapped_note(plan: Plan) -> str:
     """Where the motion does not end at the requested start or goal point (the point is
     not reachable clear, so its cell's centre was used): by how much."""
@@ -81,6 +103,10 @@ class Results:
         self.marked = False
         """The Path cell slider was used: its cell is marked (not before, so that no
         mark sits on the start marker of a fresh plan)."""
+        self._mark_xz: np.ndarray | None = None
+        """Where the marked cell is in the plane (a new path keeps the mark there)."""
+        self._mark_plan: Plan | None = None
+        """The plan ``_mark_xz`` was taken on."""
         self.failure: str | None = None
         """Why the newest change was not planned (an internal error) while the previous
         plan stays on screen; None once a change plans again."""
@@ -112,6 +138,8 @@ class Results:
             note += f"\n\n_{app.robot_note}_"
         if self.failure:
             note += f"\n\n**last change not planned** ({self.failure}): previous plan shown"
+        if self.pinned is not None:
+            note += costed_apart(self.pinned, p)
         self._handles().result.content = head + "\n".join(rows) + note
 
     def show_waiting(self, why: str) -> None:
@@ -162,7 +190,8 @@ class Results:
                 return
             p = out.plan
         g, clr = _along(p)
-        pg, pclr = _along(self.pinned) if self.pinned is not None else (np.zeros(0),) * 2
+        shown = self.pinned is not None and h.show_pinned.value  # View > Pinned path
+        pg, pclr = _along(self.pinned) if shown and self.pinned else (np.zeros(0),) * 2
         n = max(len(g), len(pg), 2)  # uPlot needs two points
         k = self.picked_cell(p)
         mark = np.full(n, np.nan)
@@ -185,7 +214,7 @@ class Results:
             _padded(pclr, n),
             mark,
         )
-        pinned = f", pinned {len(pg)}" if self.pinned is not None else ""
+        pinned = f", pinned {len(pg)}" if shown else ""
         h.chart.title = f"Along the path ({len(g)} cells{pinned})"
         h.chart.visible = True
         with self.app._programmatic():
@@ -194,13 +223,25 @@ class Results:
         self.show_mark(p)
 
     def picked_cell(self, p: Plan) -> int:
-        """The path cell picked with the Path cell slider, within this path."""
-        return int(np.clip(self._handles().path_cell.value, 0, len(p.path_cells) - 1))
+        """The path cell picked with the Path cell slider, within this path. A new path
+        (a grid or an edit changed it) keeps the mark where it was in the plane, on the
+        nearest cell of the new path, rather than its index (which clamps onto the goal
+        of a shorter path and hides it)."""
+        n = len(p.path_cells)
+        k = int(np.clip(self._handles().path_cell.value, 0, n - 1))
+        xz = self._mark_xz
+        if self.marked and xz is not None and p is not self._mark_plan:
+            d = np.linalg.norm(p.path_xz_m - xz, axis=1)
+            k = int(np.argmin(d))
+        if self.marked:
+            self._mark_plan, self._mark_xz = p, p.path_xz_m[k].copy()
+        return k
 
     def pick_cell(self, k: int) -> None:
         """The Path cell slider: mark cell ``k`` of the current path."""
         with self.app._lock, self.app.server.atomic():
             self.marked = True
+            self._mark_xz = None  # the slider's own value decides
             self.show_chart()
 
     def show_mark(self, p: Plan | None) -> None:
@@ -243,8 +284,16 @@ class Results:
         self.pinned = None
         self.failure = None
         self.marked = False
+        self._mark_xz = None
+        with self.app._programmatic():  # the box and the (hidden) mark agree: no cell
+            set_value(h.path_cell, 0)
         h.unpin.visible = False
         h.result.content = "planning..."
+
+    def show_pinned_toggled(self) -> None:
+        """View > Pinned path: the pinned plan in 3-D and in the chart, or in neither."""
+        self.redraw_pinned()
+        self.show_chart()
 
     def redraw_pinned(self) -> None:
         view, h = self.app.view, self._handles()
