@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 import threading
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import coal
@@ -35,6 +35,7 @@ from app.motion.collision import densify
 from app.motion.distance import GJK_TOLERANCE, REQUEST, primitive_shape, transform
 from app.motion.kinematics import CarryArm, fk, rail_for_plane
 from app.motion.robot import CollisionPrimitive
+from app.scene.payload import Payload
 from app.scene.shapes import BoxSolid, ConvexSolid, MeshSolid, Shape
 
 CHECKER = f"coal {coal.__version__} (signed distance: GJK to {GJK_TOLERANCE:g} m, EPA)"
@@ -111,6 +112,11 @@ class _Part:
     """(k, 4) covering spheres (x, y, z, r) in the part's own frame (robot parts)."""
     aabb: np.ndarray
     """(2, 3) world bounding box (obstacles and static robot parts)."""
+    attached: bool = False
+    """The held part: fixed to carry_cup, checked against everything but carry_cup."""
+    cup_only: bool | None = None
+    """For the obstacle the cup may touch: True for its lowered copy (checked against
+    carry_cup only), False for the obstacle itself (checked against all but carry_cup)."""
 
 
 class Certifier:
@@ -122,7 +128,12 @@ class Certifier:
         plane_y_m: float,
         shapes: Sequence[Shape] = (),
         obstacle_names: Sequence[str] = (),
+        payload: Payload | None = None,
+        touch: tuple[str, Shape] | None = None,
     ) -> None:
+        """``payload``: the held part, attached to carry_cup (its touch link: the pair
+        is not checked). ``touch``: (obstacle name, a copy of it lowered by the margin):
+        carry_cup is checked against the copy, everything else against the obstacle."""
         self.arm = arm
         self.plane_y_m = float(plane_y_m)
         self._lock = threading.Lock()  # one query at a time (coal's results are reused)
@@ -130,15 +141,25 @@ class Certifier:
         q0 = np.array([rail_for_plane(arm, plane_y_m), 0.0, 0.0, 0.0])
         world = model.link_poses(arm.full_cfg(q0))
         self.moving_links = tuple(n for n in arm.link_names if model.collision.get(n))
+        self.tool = arm.link_names[4]
+        """The tool (cup) link: a held part hangs from it."""
         parts: list[_Part] = []
         for link, prims in model.collision.items():
             for prim in prims:
                 parts.append(_robot_part(link, prim, world[link]))
+        if payload is not None:
+            parts.append(_payload_part(payload, self.tool, world[self.tool]))
         self.n_robot = len(parts)
         for r, shape in enumerate(shapes):
             name = obstacle_names[r] if r < len(obstacle_names) else f"obstacle {r + 1}"
-            parts.extend(_obstacle_parts(name, shape))
+            own = [replace(p, cup_only=False) for p in _obstacle_parts(name, shape)]
+            parts.extend(
+                own if touch is not None and name == touch[0] else _obstacle_parts(name, shape)
+            )
+        if touch is not None:
+            parts.extend(replace(p, cup_only=True) for p in _obstacle_parts(*touch))
         self.parts = parts
+        self.attached_far_m = _far_from_wrist(arm, payload)
         moving = set(self.moving_links)
         self.moving = [i for i, p in enumerate(parts[: self.n_robot]) if p.link in moving]
         static = [i for i in range(len(parts)) if i not in set(self.moving)]
@@ -165,7 +186,9 @@ class Certifier:
     def _checked(self, a: int, b: int) -> bool:
         pa, pb = self.parts[a], self.parts[b]
         if pb.link is None:
-            return True
+            return pb.cup_only is None or (pa.link == self.tool and not pa.attached) == pb.cup_only
+        if pa.attached or pb.attached:
+            return pa.link != self.tool or pb.link != self.tool  # its touch link, or itself
         return pa.link != pb.link and self.arm.model.collision_checked(pa.link, pb.link)  # type: ignore[arg-type]
 
     def _static_minimum(self, static: list[int]) -> tuple[float, tuple[str, str], np.ndarray]:
@@ -213,7 +236,7 @@ class Certifier:
         densified (<= 5 mm of cup travel, <= 1 degree of a joint, linear in joints)."""
         q = np.asarray(q, dtype=float).reshape(-1, 4)
         times_s = np.asarray(times_s, dtype=float).reshape(-1)
-        qd, param = densify(self.arm, q)
+        qd, param = densify(self.arm, q, self.attached_far_m)
         td = (
             np.interp(param, np.arange(len(times_s)), times_s)
             if len(times_s) > 1
@@ -260,9 +283,8 @@ class Certifier:
     def all_pairs_count(self, q: np.ndarray) -> int:
         """How many narrow-phase queries checking every pair at every sample would be
         (what the sphere bounds save; for the benchmark)."""
-        return len(densify(self.arm, np.asarray(q, dtype=float).reshape(-1, 4))[0]) * len(
-            self.pairs
-        )
+        q = np.asarray(q, dtype=float).reshape(-1, 4)
+        return len(densify(self.arm, q, self.attached_far_m)[0]) * len(self.pairs)
 
     def _bounds(self, pose: dict[int, np.ndarray], n: int) -> np.ndarray:
         """(n, P) sound lower bounds of every pair's distance at every sample."""
@@ -356,6 +378,49 @@ def _robot_part(link: str, prim: CollisionPrimitive, T_world_link: np.ndarray) -
     world = corners @ Tw[:3, :3].T + Tw[:3, 3]
     aabb = np.stack([world.min(axis=0), world.max(axis=0)])
     return _Part(link, prim.name, link, geom, None, T, spheres, aabb)
+
+
+def _payload_part(payload: Payload, tool: str, T_world_cup: np.ndarray) -> _Part:
+    """The held part as a part of carry_cup: its box, or its mesh's convex hull (the
+    solid it spans, never smaller than the mesh)."""
+    if payload.box_m is not None:
+        prim = CollisionPrimitive(
+            tool, payload.name, "box", tuple(payload.box_m), payload.T_cup_part()
+        )
+        part = _robot_part(tool, prim, T_world_cup)
+        return replace(part, owner=payload.name, attached=True, spheres=_box_cover(payload.box_m))
+    v = payload.vertices_cup_m()
+    centre = (v.min(axis=0) + v.max(axis=0)) / 2
+    T = np.eye(4)
+    T[:3, 3] = centre
+    local = v - centre
+    spheres = np.array([[0.0, 0.0, 0.0, float(np.linalg.norm(local, axis=1).max())]])
+    world = v @ T_world_cup[:3, :3].T + T_world_cup[:3, 3]
+    aabb = np.stack([world.min(axis=0), world.max(axis=0)])
+    geom = _convex(local)
+    return _Part(payload.name, "mesh", tool, geom, None, T, spheres, aabb, attached=True)
+
+
+def _box_cover(size: tuple[float, float, float], most: int = 4) -> np.ndarray:
+    """(k, 4) spheres covering a box centred at its origin: its sub-boxes' circumspheres,
+    split along each axis into up to ``most`` near-cubes (a plate is covered far more
+    tightly than by spheres along its longest axis alone)."""
+    s = np.asarray(size, dtype=float)
+    n = np.minimum(np.ceil(s / s.min()), most).astype(int)
+    sub = s / n
+    r = float(np.linalg.norm(sub) / 2)
+    axes = [(np.arange(k) + 0.5) * d - w / 2 for k, d, w in zip(n, sub, s, strict=True)]
+    c = np.array(np.meshgrid(*axes, indexing="ij")).reshape(3, -1).T
+    return np.column_stack([c, np.full(len(c), r)])
+
+
+def _far_from_wrist(arm: CarryArm, payload: Payload | None) -> float:
+    """How far the held part's farthest point lies from the wrist axis (0 without one)."""
+    if payload is None:
+        return 0.0
+    T = np.asarray(arm.T_joint_origins[3], dtype=float)
+    v = payload.vertices_cup_m() @ T[:3, :3].T + T[:3, 3]
+    return float(np.hypot(v[:, 0], v[:, 2]).max())
 
 
 def _box_part(owner: str, piece: str, solid: BoxSolid) -> _Part:

@@ -34,12 +34,13 @@ from app.planning.result import Geometry, Plan
 from app.planning.search import CostToGo, SearchResult, astar, cost_to_go, descend, path_cost
 from app.scene import Scene
 from app.scene.grid import Grid
+from app.scene.payload import held_part, touch_copy
 from app.scene.shapes import Shape, rasterize
 
 # The robot modules are imported lazily: the paper's experiments (arm_constraints off)
 # must not pay for loading a URDF.
 if TYPE_CHECKING:
-    from app.motion.certify import Certifier
+    from app.motion.certify import Certificate, Certifier
     from app.motion.collision import CollisionModel, FeasibilityMap, SweptClearance
     from app.motion.kinematics import CarryArm
     from app.motion.trajectory import Trajectory
@@ -48,10 +49,21 @@ _T = TypeVar("_T")
 _K = TypeVar("_K", bound=Hashable)
 
 
-def build_geometry(grid: Grid, shapes: Sequence[Shape], slab_m: tuple[float, float]) -> Geometry:
-    """Footprints over the slab, their cells (equation 1's obstacle sets) and Dmin_r."""
+def build_geometry(
+    grid: Grid,
+    shapes: Sequence[Shape],
+    slab_m: tuple[float, float],
+    free: tuple[int, Sequence[tuple[int, int]]] | None = None,
+) -> Geometry:
+    """Footprints over the slab, their cells (equation 1's obstacle sets) and Dmin_r.
+
+    ``free``: (obstacle r, cells) that obstacle does not block: the cells the cup
+    stands in where it touches the part it picks or has just placed."""
     footprints = tuple(shape.footprint(slab_m) for shape in shapes)
     masks = rasterize(grid, footprints)
+    if free is not None:
+        for cell in free[1]:
+            masks[free[0], cell[0], cell[1]] = False
     dmin = costmod.distance_fields(masks)
     return Geometry(
         grid, footprints, slab_m, masks, np.asarray(masks.any(axis=0)), dmin,
@@ -107,6 +119,7 @@ class Planner:
         self._motions: OrderedDict[tuple[Scene, bytes], tuple[Trajectory, tuple[float, float]]] = (
             OrderedDict()
         )
+        self._certs: OrderedDict[tuple[Scene, bytes], Certificate] = OrderedDict()
         self._last_ctg_key: Scene | None = None
         self._parts = Parts(max(2 * cache_size, 16))
         self._last_feas: tuple[Scene, FeasibilityMap, Geometry] | None = None
@@ -144,7 +157,7 @@ class Planner:
         """The y range the carry arm occupies at the scene's plane (see carry_slab)."""
         from app.motion.collision import carry_slab
 
-        return carry_slab(self.robot, scene.plane_y_m)
+        return carry_slab(self.robot, scene.plane_y_m, held_part(scene.payload))
 
     def geometry(self, scene: Scene) -> Geometry:
         """The scene's :class:`Geometry` (cached; :func:`build_geometry`'s result, its
@@ -154,6 +167,11 @@ class Planner:
     def _geometry(self, scene: Scene) -> Geometry:
         slab = self.slab(scene)
         grid = scene.grid
+        if scene.cup_touches is not None:
+            # the touched part's cells under the cup are freed: its mask is the scene's own
+            r = [o.name for o in scene.obstacles].index(scene.cup_touches)
+            free = (r, [ep.cell_in(grid) for ep in (scene.start, scene.goal)])
+            return build_geometry(grid, [o.shape for o in scene.obstacles], slab, free)
         parts = self._parts.geometry_parts(scene, slab)
         masks = np.array([p.mask for p in parts]).reshape(len(parts), *grid.shape)
         dmin = np.array([p.dmin for p in parts]).reshape(len(parts), *grid.shape)
@@ -161,6 +179,11 @@ class Planner:
             grid, tuple(p.footprint for p in parts), slab, masks, np.asarray(masks.any(axis=0)),
             dmin, np.asarray(dmin.min(axis=0)),
         )  # fmt: skip
+
+    def touch(self, scene: Scene) -> tuple[str, Shape] | None:
+        """(name, lowered copy) of the obstacle the cup may touch, or None."""
+        shapes = {o.name: o.shape for o in scene.obstacles}
+        return touch_copy(shapes, scene.cup_touches, scene.search.arm_margin_m)
 
     def check(self, scene: Scene) -> Geometry:
         """The scene's geometry, after the checks that need the arm's slab: every mesh
@@ -191,11 +214,17 @@ class Planner:
         from app.motion.collision import collision_model
 
         geom = self.geometry(scene)
+        touch = self.touch(scene)
         return self._cached(
             self._models,
-            _geometry_key(scene),
+            _feasibility_key(scene) if touch is not None else _geometry_key(scene),
             lambda: collision_model(
-                self.robot, scene.plane_y_m, geom.footprints, [o.name for o in scene.obstacles]
+                self.robot,
+                scene.plane_y_m,
+                geom.footprints,
+                [o.name for o in scene.obstacles],
+                held_part(scene.payload),
+                None if touch is None else (touch[0], touch[1].footprint(geom.slab_m)),
             ),
         )
 
@@ -203,14 +232,17 @@ class Planner:
         """The FCL models of the robot and the scene's obstacle solids (cached)."""
         from app.motion.certify import Certifier
 
+        touch = self.touch(scene)
         return self._cached(
             self._certifiers,
-            _geometry_key(scene),
+            _feasibility_key(scene) if touch is not None else _geometry_key(scene),
             lambda: Certifier(
                 self.robot,
                 scene.plane_y_m,
                 [o.shape for o in scene.obstacles],
                 [o.name for o in scene.obstacles],
+                held_part(scene.payload),
+                touch,
             ),
         )
 
@@ -236,14 +268,18 @@ class Planner:
         occupied = geom.occupied  # blocked anyway: not worth checking
         with self._lock:
             last = self._last_feas
-        if last is not None and scene.shape[0] * scene.shape[1] >= parts.UPDATE_MIN_CELLS:
+        big = scene.shape[0] * scene.shape[1] >= parts.UPDATE_MIN_CELLS
+        # a touched part adds its lowered copy to the model: not one element per piece
+        if last is not None and big and scene.cup_touches is None:
             old_key, old, old_geom = last
             moved = moved_obstacles(old_key, key)
+            pieces = [[len(fp.pieces) for fp in g.footprints] for g in (old_geom, geom)]
+            try:
+                before = obstacle_elements(old.model, pieces[0])
+                after = obstacle_elements(model, pieces[1])
+            except ValueError:
+                moved = None
             if moved is not None and len(moved) <= MAX_MOVED_FOR_UPDATE:
-                before, after = (
-                    obstacle_elements(m, [len(fp.pieces) for fp in g.footprints])
-                    for m, g in ((old.model, old_geom), (model, geom))
-                )
                 return update_feasibility_map(
                     old, model, scene.grid.centres(), occupied, old_geom.occupied,
                     np.concatenate([before[r] for r in moved]),
@@ -326,7 +362,15 @@ class Planner:
         if p.trajectory is None or p.certificate is not None:
             return p
         t = p.trajectory
-        cert = self.certifier(p.scene).certify(t.positions, t.times_s, p.scene.search.arm_margin_m)
+        # A replan that keeps the motion (a task's unchanged steps) keeps its certificate.
+        key = (_motion_key(p.scene), t.positions.tobytes() + t.times_s.tobytes())
+        cert = self._cached(
+            self._certs,
+            key,
+            lambda: self.certifier(p.scene).certify(
+                t.positions, t.times_s, p.scene.search.arm_margin_m
+            ),
+        )
         if cert.ok:
             return dataclasses.replace(p, certificate=cert)
         if p.scene.search.arm_constraints and refuse:
@@ -359,6 +403,9 @@ class Planner:
             )
         except NoPathError as e:
             why = " with the arm's feasibility map" if scene.search.arm_constraints else ""
+            held = held_part(scene.payload)
+            if why and held is not None:
+                why += f" holding {held.words()}"
             raise NoPathError(f"{e}{why}") from None
 
     def _reuse(

@@ -30,7 +30,9 @@ from app.scene.model import (
     yaml_fields,
     yaml_keys,
 )
+from app.scene.payload import parse_payload
 from app.scene.shapes import SHAPE_KINDS, Shape, ShapeContext
+from app.scene.task import parse_task
 
 _T = TypeVar("_T")
 
@@ -87,10 +89,14 @@ def parse_scene(
     ctx = ShapeContext(grid, base_dir_of(source), mesh_roots)
     obstacles = _parse_obstacles(doc, ctx)
     start, goal = (_endpoint(doc, key, grid) for key in ("start", "goal"))
+    payload = parse_payload(doc.get("payload"), grid, ctx.base_dir, mesh_roots)
+    if payload is not None and any(o.name == payload.name for o in obstacles):
+        raise SceneError("payload.name", f"{payload.name!r} is an obstacle's name already")
     return Scene(
         name, origin, size, plane_y, grid.shape, obstacles, start, goal,
         _parse_cost(doc, grid.shape), _section(doc, "search", SearchSpec),
         _section(doc, "trajectory", TrajectorySpec), source,
+        payload, parse_task(doc.get("task"), grid, payload is not None),
     )  # fmt: skip
 
 
