@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -55,7 +56,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         check_bag_target(args.bag)
     planner = Planner(urdf_path=args.urdf)
     _ = planner.robot  # a broken --urdf is one line before anything is compiled
-    _compile_kernels_once()
+    _kernels_for(scene.shape[0] * scene.shape[1])
     if scene.task:
         return _plan_task(args, scene, planner)
     # The 3-D certificate is what an export needs; the summary's in-plane clearance is a
@@ -193,19 +194,30 @@ def _cells(n: float) -> str:
     return f"{n:g} cell" if n == 1 else f"{n:g} cells"
 
 
-def _compile_kernels_once() -> None:
-    """On the first run on a machine, compile the kernels (in two processes) and say
-    so: otherwise the first plan is ten silent seconds."""
+def _kernels_for(cells: int) -> None:
+    """On the first run on a machine the kernels compile in the background while a
+    small grid plans with their Python source; a large grid waits. Either way, say so:
+    otherwise the first plan is seconds of silence."""
     from app.tools import kernels
 
     if kernels.cache_is_warm():
+        return
+    if cells <= kernels.PYTHON_MAX_CELLS:
+        print(
+            "narrowspace: first run on this machine: the planner's kernels compile in the "
+            "background (cached for later runs); this plan runs them uncompiled ...",
+            flush=True,
+        )
+        kernels.before_plan(cells)
         return
     print(
         "narrowspace: compiling the planner's kernels (first run on this machine; "
         "they are cached for later runs) ...",
         flush=True,
     )
-    print(f"narrowspace: compiled in {kernels.warm():.1f} s", flush=True)
+    t0 = time.perf_counter()
+    kernels.before_plan(cells)
+    print(f"narrowspace: compiled in {time.perf_counter() - t0:.1f} s", flush=True)
 
 
 def _parse_sizes(text: str) -> list[int]:
@@ -377,12 +389,12 @@ def _cmd_import(args: argparse.Namespace) -> int:
 
 def _cmd_scenes(args: argparse.Namespace) -> int:
     """One line per built-in scene: name, what it shows, how it is planned."""
-    from app.scene import builtin_scenes, load_scene, scene_summary
+    from app.scene import builtin_scenes, scene_search, scene_summary
 
     named = builtin_scenes()
     width = max(len(n) for n in named)
     for name, path in named.items():
-        arm = load_scene(path).search.arm_constraints
+        arm = scene_search(path).arm_constraints
         how = "whole arm checked" if arm else "planned end-effector only"
         print(f"{name:<{width}}  {scene_summary(path)} ({how})")
     folder = Path(next(iter(named.values()))).parent

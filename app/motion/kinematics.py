@@ -11,10 +11,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from app.errors import IkError
+from app.jit import kernel
 
 # The arm description is read in app.motion.arm; its names stay importable from here,
 # where the planner, the collision model and the UI have always found them.
@@ -135,7 +135,7 @@ def cup_xyz(arm: CarryArm, q: np.ndarray) -> np.ndarray:
     return out.reshape((*q.shape[:-1], 3))
 
 
-@numba.njit(cache=True)
+@kernel
 def _cup_kernel(q, shoulder, oxz, oth, sign, y0, rail_sign):
     """``fk_planar``'s cup row, compiled (the same operations in the same order)."""
     out = np.empty((q.shape[0], 3))
@@ -202,7 +202,7 @@ def ik(arm: CarryArm, xz_m: np.ndarray, plane_y_m: float) -> IkSolution:
     )
 
 
-@numba.njit(cache=True)
+@kernel
 def _ik_cell(
     x: float,
     z: float,
@@ -232,7 +232,7 @@ def _ik_cell(
     )
 
 
-@numba.njit(cache=True)
+@kernel
 def _ik_branch_point(
     x: float,
     z: float,
@@ -253,7 +253,7 @@ def _ik_branch_point(
     return _ik_joints(base - bend, g, p, lower, upper, out)
 
 
-@numba.njit(cache=True, inline="always")
+@kernel(inline=True)
 def _ik_bend(x: float, z: float, p: np.ndarray) -> tuple[float, float, float]:
     """(elbow bend |g|, direction of the wrist from the shoulder, angle between that
     and the upper arm) of the two-link closed form; |g| is NaN out of reach."""
@@ -267,7 +267,7 @@ def _ik_bend(x: float, z: float, p: np.ndarray) -> tuple[float, float, float]:
     return g, math.atan2(wz, wx), math.atan2(L2 * math.sin(g), L1 + L2 * math.cos(g))
 
 
-@numba.njit(cache=True, inline="always")
+@kernel(inline=True)
 def _ik_joints(
     psi1: float, g: float, p: np.ndarray, lower: np.ndarray, upper: np.ndarray, out: np.ndarray
 ) -> int:
@@ -289,7 +289,7 @@ def _ik_joints(
     return code
 
 
-@numba.njit(cache=True)
+@kernel
 def _ik_serial(xz, p, lower, upper, q, reason):
     for i in range(xz.shape[0]):
         reason[0, i], reason[1, i] = _ik_cell(xz[i, 0], xz[i, 1], p, lower, upper, q[0, i], q[1, i])

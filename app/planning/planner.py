@@ -21,6 +21,7 @@ import numpy as np
 
 from app.errors import IkError, NoPathError, SceneError, TrajectoryError
 from app.planning import cost as costmod
+from app.planning import parts
 from app.planning.keys import (
     _cost_to_go_key,
     _feasibility_key,
@@ -28,6 +29,7 @@ from app.planning.keys import (
     _geometry_key,
     _motion_key,
 )
+from app.planning.parts import MAX_MOVED_FOR_UPDATE, Parts, moved_obstacles
 from app.planning.result import Geometry, Plan
 from app.planning.search import CostToGo, SearchResult, astar, cost_to_go, descend, path_cost
 from app.scene import Scene
@@ -95,7 +97,12 @@ def _search_inputs(
 
 
 class Planner:
-    """Plans scenes, caching geometry and arm feasibility across calls. Thread-safe."""
+    """Plans scenes, caching geometry and arm feasibility across calls. Thread-safe.
+
+    An obstacle moved (the editor's drag) redoes only what the move can change: that
+    obstacle's section, rasterization and distance field (the others' are cached by
+    their shape), and the feasibility map where the arm can reach the obstacle before
+    or after (:func:`app.motion.collision.update_feasibility_map`)."""
 
     def __init__(self, urdf_path: str | None = None, cache_size: int = 8) -> None:
         self.urdf_path = urdf_path
@@ -114,6 +121,8 @@ class Planner:
         )
         self._certs: OrderedDict[tuple[Scene, bytes], Certificate] = OrderedDict()
         self._last_ctg_key: Scene | None = None
+        self._parts = Parts(max(2 * cache_size, 16))
+        self._last_feas: tuple[Scene, FeasibilityMap, Geometry] | None = None
         self._size = cache_size
 
     @property
@@ -151,17 +160,25 @@ class Planner:
         return carry_slab(self.robot, scene.plane_y_m, held_part(scene.payload))
 
     def geometry(self, scene: Scene) -> Geometry:
-        free = None
+        """The scene's :class:`Geometry` (cached; :func:`build_geometry`'s result, its
+        obstacles' parts cached one by one)."""
+        return self._cached(self._geoms, _geometry_key(scene), lambda: self._geometry(scene))
+
+    def _geometry(self, scene: Scene) -> Geometry:
+        slab = self.slab(scene)
+        grid = scene.grid
         if scene.cup_touches is not None:
+            # the touched part's cells under the cup are freed: its mask is the scene's own
             r = [o.name for o in scene.obstacles].index(scene.cup_touches)
-            free = (r, [ep.cell_in(scene.grid) for ep in (scene.start, scene.goal)])
-        return self._cached(
-            self._geoms,
-            _geometry_key(scene),
-            lambda: build_geometry(
-                scene.grid, [o.shape for o in scene.obstacles], self.slab(scene), free
-            ),
-        )
+            free = (r, [ep.cell_in(grid) for ep in (scene.start, scene.goal)])
+            return build_geometry(grid, [o.shape for o in scene.obstacles], slab, free)
+        parts = self._parts.geometry_parts(scene, slab)
+        masks = np.array([p.mask for p in parts]).reshape(len(parts), *grid.shape)
+        dmin = np.array([p.dmin for p in parts]).reshape(len(parts), *grid.shape)
+        return Geometry(
+            grid, tuple(p.footprint for p in parts), slab, masks, np.asarray(masks.any(axis=0)),
+            dmin, np.asarray(dmin.min(axis=0)),
+        )  # fmt: skip
 
     def touch(self, scene: Scene) -> tuple[str, Shape] | None:
         """(name, lowered copy) of the obstacle the cup may touch, or None."""
@@ -230,18 +247,45 @@ class Planner:
         )
 
     def feasibility(self, scene: Scene) -> FeasibilityMap:
-        """The arm feasibility map for the scene's geometry and plane (cached)."""
-        from app.motion.collision import feasibility_map
+        """The arm feasibility map for the scene's geometry and plane (cached; after an
+        obstacle moved, the last map updated where the move can matter)."""
+        key = _feasibility_key(scene)
+        fm = self._cached(self._feas, key, lambda: self._feasibility(scene, key))
+        geom = self.geometry(scene)
+        with self._lock:
+            self._last_feas = (key, fm, geom)
+        return fm
+
+    def _feasibility(self, scene: Scene, key: Scene) -> FeasibilityMap:
+        from app.motion.collision import (
+            feasibility_map,
+            obstacle_elements,
+            update_feasibility_map,
+        )
 
         model = self.collision_model(scene)
-        occupied = self.geometry(scene).occupied  # blocked anyway: not worth checking
-        return self._cached(
-            self._feas,
-            _feasibility_key(scene),
-            lambda: feasibility_map(
-                model, scene.grid.centres(), scene.search.arm_margin_m, skip=occupied
-            ),
-        )
+        geom = self.geometry(scene)
+        occupied = geom.occupied  # blocked anyway: not worth checking
+        with self._lock:
+            last = self._last_feas
+        big = scene.shape[0] * scene.shape[1] >= parts.UPDATE_MIN_CELLS
+        # a touched part adds its lowered copy to the model: not one element per piece
+        if last is not None and big and scene.cup_touches is None:
+            old_key, old, old_geom = last
+            moved = moved_obstacles(old_key, key)
+            pieces = [[len(fp.pieces) for fp in g.footprints] for g in (old_geom, geom)]
+            try:
+                before = obstacle_elements(old.model, pieces[0])
+                after = obstacle_elements(model, pieces[1])
+            except ValueError:
+                moved = None
+            if moved is not None and len(moved) <= MAX_MOVED_FOR_UPDATE:
+                return update_feasibility_map(
+                    old, model, scene.grid.centres(), occupied, old_geom.occupied,
+                    np.concatenate([before[r] for r in moved]),
+                    np.concatenate([after[r] for r in moved]),
+                )  # fmt: skip
+        return feasibility_map(model, scene.grid.centres(), scene.search.arm_margin_m, occupied)
 
     def plan(
         self,

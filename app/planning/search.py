@@ -19,11 +19,11 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
-import numba as nb
 import numpy as np
 from numba.cpython.unsafe.numbers import leading_zeros, trailing_zeros
 
 from app.errors import NoPathError
+from app.jit import kernel
 
 SQRT2 = math.sqrt(2.0)
 """The length of a diagonal step, in cells (8-neighbour search and path costs)."""
@@ -87,13 +87,13 @@ class SearchResult:
 #   int64 and uint64 in numba gives float64, hence the explicit constants.
 
 
-@nb.njit(cache=True, inline="always")
+@kernel(inline=True)
 def _before(fa, ka, fb, kb):
     """(fa, ka) < (fb, kb), lexicographically."""
     return fa < fb or (fa == fb and ka < kb)
 
 
-@nb.njit(cache=True)
+@kernel
 def _heap_pop(heap, size):
     """Remove the root of a heap of (f, key) pairs that now holds ``size`` entries (the
     last one moves)."""
@@ -122,7 +122,7 @@ def _heap_pop(heap, size):
     heap[pos + one] = key
 
 
-@nb.njit(cache=True)
+@kernel
 def _heap_push(heap, pos, f, key):
     """Insert (f, key) at entry ``pos`` (the new last entry) and restore heap order."""
     one = np.uint64(1)
@@ -142,7 +142,7 @@ def _heap_push(heap, pos, f, key):
     heap[two * pos + one] = key
 
 
-@nb.njit(cache=True)
+@kernel
 def _key_heap_pop(heap, size):
     """Remove the root of a heap of keys (f all equal) that now holds ``size`` entries."""
     one = np.uint64(1)
@@ -165,7 +165,7 @@ def _key_heap_pop(heap, size):
     heap[pos] = key
 
 
-@nb.njit(cache=True)
+@kernel
 def _key_heap_push(heap, pos, key):
     """Insert ``key`` at entry ``pos`` (the new last entry) of a heap of keys."""
     one = np.uint64(1)
@@ -181,7 +181,7 @@ def _key_heap_push(heap, pos, key):
     heap[pos] = key
 
 
-@nb.njit(cache=True, inline="always")
+@kernel(inline=True)
 def _follow(link, shift, a, b, nmax, out):
     """Write the cells of the chain a, link[a], ..., b (padded node indices) into
     ``out`` as (i, j) pairs; returns the number of cells, or 0 if there are more than
@@ -200,7 +200,7 @@ def _follow(link, shift, a, b, nmax, out):
         p = np.int64(link[p])
 
 
-@nb.njit(cache=True)
+@kernel
 def _solve(
     costs,
     shift,
@@ -382,13 +382,19 @@ def _solve(
         cu = cg[two * u]
         for k in range(nnb):
             v = u + ws[130 + k]
-            c = cu if reverse else cg[two * v]
             if k < 4:
+                c = cu if reverse else cg[two * v]
                 ng = gu + c
             else:
                 za = cg[two * (u + ws[138 + k])]
                 zb = cg[two * (u + ws[146 + k])]
-                ng = gu + (c * 1.4142135623730951 + ((za - za) + (zb - zb)))
+                corner = (za - za) + (zb - zb)
+                if corner != 0.0:
+                    # a cut corner (NaN): ng is NaN whatever v holds, and v may lie
+                    # outside the padded grid (up-left of row 0, column 0), so read u
+                    v = u
+                c = cu if reverse else cg[two * v]
+                ng = gu + (c * 1.4142135623730951 + corner)
             # false for a blocked v (ng = inf or g = -inf), a closed v (g = -inf), a
             # cut corner (ng = NaN), or no improvement
             if ng < cg[two * v + one]:
@@ -609,7 +615,7 @@ def astar(
     return SearchResult(path, float(cost), int(expansions), duration, expanded)
 
 
-@nb.njit(cache=True)
+@kernel
 def _descend(succ, shift, start, goal, out):
     """The cells from start to goal along ``succ`` into ``out`` (see :func:`_follow`)."""
     return _follow(succ, shift, start, goal, out.shape[0] // 2, out)

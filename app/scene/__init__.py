@@ -19,6 +19,7 @@ from app.scene.files import (
     load_scene,
     parse_scene_text,
     read_scene_document,
+    scene_search,
     scene_summary,
 )
 from app.scene.model import (
@@ -65,6 +66,7 @@ __all__ = [
     "parse_scene",
     "parse_scene_text",
     "read_scene_document",
+    "scene_search",
     "scene_summary",
     "scene_to_dict",
     "shape_to_dict",

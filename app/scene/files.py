@@ -17,8 +17,8 @@ import yaml
 
 from app.errors import SceneError
 from app.scene import checks
-from app.scene.model import DEFAULT_SCENE, MAX_SCENE_BYTES, Scene
-from app.scene.parse import TOP_KEYS, parse_scene
+from app.scene.model import DEFAULT_SCENE, MAX_SCENE_BYTES, Scene, SearchSpec
+from app.scene.parse import TOP_KEYS, parse_scene, parse_search
 
 
 def builtin_scenes() -> dict[str, str]:
@@ -39,6 +39,12 @@ def scene_summary(path: str | Path) -> str:
     except OSError:
         return ""
     return first[1:].strip() if first.startswith("#") else ""
+
+
+def scene_search(path: str | Path) -> SearchSpec:
+    """A scene file's ``search`` keys, validated, without reading its mesh files (the
+    scene list needs no trimesh)."""
+    return parse_search(read_scene_document(path))
 
 
 def builtin_scene_path(name: str) -> str | None:

@@ -117,6 +117,11 @@ def section_keys(cls: type) -> tuple[str, ...]:
     return (*plain, *(k for k in yaml_keys(cls) if k not in plain))
 
 
+def parse_search(doc: Mapping[str, Any]) -> SearchSpec:
+    """Only the ``search`` keys of a scene mapping, validated (no mesh file is read)."""
+    return _section(doc, "search", SearchSpec)
+
+
 def _section(doc: Mapping[str, Any], where: str, cls: type[_T]) -> _T:
     """A section of plain keys (search, trajectory), read field by field."""
     m = checks.mapping(doc.get(where, {}), where)

@@ -61,8 +61,8 @@ logger = logging.getLogger(__name__)
 SLOW_FIRST_PLAN_S = 2.0
 """A first plan slower than this gets a word on why (numba compiling, on a first run)."""
 COMPILING_NOTE = (
-    "compiling the planner's kernels (first run only; numba caches them for every later "
-    "start; the time it took is shown when done)..."
+    "compiling the planner's kernels (first run only, in the background; numba caches "
+    "them for every later start): the first plans run them uncompiled..."
 )
 
 
@@ -247,8 +247,8 @@ class NarrowspaceApp(Panel):
         with self.lock:
             if self.outcome is None and self._server is not None:
                 self.results.show_waiting(
-                    "(a first run compiles the planner's numba kernels first; they are "
-                    "cached for every later start)"
+                    "(a first run compiles the planner's numba kernels in the background; "
+                    "they are cached for every later start)"
                 )
 
     def stop(self) -> None:

@@ -127,9 +127,11 @@ class Panel:
 
     def _plan(self, scene: Scene) -> Plan:
         if self.compiling:
-            from app.tools.kernels import warm
+            from app.tools.kernels import before_plan
 
-            warm()
+            # a small grid plans with the kernels' Python source while they compile in
+            # the background; a large one waits for them
+            before_plan(scene.shape[0] * scene.shape[1])
             with self.lock:
                 self.compiling = False
         if not self.robot_ok:

@@ -40,8 +40,8 @@ def serve(
         print(f"narrowspace: open {ui_app.url}  (Ctrl-C to stop)", flush=True)
         if ui_app.compiling:
             print(
-                "narrowspace: first run: compiling the planner (the time is reported when "
-                "the first plan is shown)...",
+                "narrowspace: first run: the planner compiles in the background; the "
+                "first plans run uncompiled...",
                 flush=True,
             )
         # Short waits: Ctrl-C's SIGINT may land on another thread, and then only the
