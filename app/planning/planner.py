@@ -10,7 +10,6 @@ weight slider redoes only the cost field, the search and the trajectory.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import threading
 import time
 from collections import OrderedDict
@@ -19,7 +18,7 @@ from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 
-from app.errors import IkError, NoPathError, SceneError, TrajectoryError
+from app.errors import NoPathError, SceneError
 from app.planning import cost as costmod
 from app.planning import parts
 from app.planning.keys import (
@@ -29,6 +28,7 @@ from app.planning.keys import (
     _geometry_key,
     _motion_key,
 )
+from app.planning.motion import follow_path, time_motion
 from app.planning.parts import MAX_MOVED_FOR_UPDATE, Parts, moved_obstacles
 from app.planning.result import Geometry, Plan
 from app.planning.search import CostToGo, SearchResult, astar, cost_to_go, descend, path_cost
@@ -339,7 +339,16 @@ class Planner:
         repaired: tuple[tuple[int, int], ...] = ()
         if with_trajectory:
             must = feasible is not None
-            traj, traj_err, offsets, result, repaired = self._trajectory(scene, result, costs, must)
+            traj, traj_err, offsets, result, repaired = follow_path(
+                scene,
+                result,
+                costs,
+                must,
+                collision_model=self.collision_model,
+                feasibility=self.feasibility,
+                search=self._search,
+                timed=self._timed_motion,
+            )
             pending = pending and not repaired
         xz = grid.centres_of(result.path)
         length = float(np.linalg.norm(np.diff(xz, axis=0), axis=1).sum())
@@ -436,116 +445,12 @@ class Planner:
         cost = path_cost(costs, path)
         return SearchResult(path, cost, 0, time.perf_counter() - t0, np.zeros(costs.shape, bool))
 
-    def _trajectory(
-        self, scene: Scene, result: SearchResult, costs: np.ndarray, must: bool
-    ) -> tuple[
-        Trajectory | None,
-        str | None,
-        tuple[float, float],
-        SearchResult,
-        tuple[tuple[int, int], ...],
-    ]:
-        """(trajectory, why none, endpoint offsets, the search it follows, repaired
-        cells): the timed motion, whose swept clearance holds the margin.
-
-        The motion ends at the requested start and goal points when they are reachable
-        and clear, else at their cells' centres. ``must`` (arm constraints on): when the
-        swept motion between two cells comes closer than ``search.arm_margin`` (the map
-        only vouches for cell centres), the cell nearest that point leaves the search
-        and A* runs again, up to MAX_REPAIRS times; no motion below the margin is ever
-        returned. Otherwise (the paper's setting) the path stands and the trajectory is
-        reported missing.
-        """
-        from app.motion.kinematics import cup_xyz
-
-        margin = scene.search.arm_margin_m
-        repaired: list[tuple[int, int]] = []
-        extra = costs
-        last = ""
-        one_branch = False
-        ends = (tuple(int(v) for v in result.path[0]), tuple(int(v) for v in result.path[-1]))
-        for _ in range(MAX_REPAIRS + 1):
-            try:
-                traj, offsets = self._timed_motion(scene, result)
-            except (IkError, NoPathError, TrajectoryError) as e:
-                if must and isinstance(e, IkError) and not one_branch:
-                    # The cells are reachable, but not all on one elbow branch (the arm
-                    # would have to flip its elbow on the way): search each branch's
-                    # own map and keep the cheaper path.
-                    one_branch = True
-                    alt = self._one_branch_search(scene, extra, ends)
-                    if alt is None:
-                        raise NoPathError(
-                            f"no path on one elbow branch from {ends[0]} to {ends[1]} (the "
-                            f"arm would have to flip its elbow on the way): {e}"
-                        ) from None
-                    result, extra = alt
-                    continue
-                if must:
-                    raise
-                return (
-                    None,
-                    f"no collision-free arm trajectory for this path: {e}",
-                    (0.0, 0.0),
-                    result,
-                    (),
-                )
-            if clear_of_margin(traj.min_clearance_m, margin):
-                return traj, None, offsets, result, tuple(repaired)
-            model = self.collision_model(scene)
-            last = distance_words_of(model, traj.sweep, margin)
-            if not must:
-                return (
-                    None,
-                    f"no collision-free arm trajectory for this path: {last}",
-                    (0.0, 0.0),
-                    result,
-                    (),
-                )
-            cup = cup_xyz(model.arm, traj.sweep.q_at)[[0, 2]]
-            cell = _nearest_inner_cell(scene.grid, result.path, cup)
-            if cell is None:
-                break
-            repaired.append(cell)
-            extra = np.array(extra)
-            extra[cell] = np.inf
-            try:
-                result = self._search(scene, extra, *ends)  # type: ignore[arg-type]
-            except NoPathError:
-                break
-        raise NoPathError(
-            f"no path whose swept arm motion keeps search.arm_margin = {margin * 1000:g} mm: "
-            f"{last} (after taking {len(repaired)} cells out); lower search.arm_margin or "
-            "move the start or goal"
-        )
-
-    def _one_branch_search(
-        self, scene: Scene, costs: np.ndarray, ends: tuple[tuple[int, ...], tuple[int, ...]]
-    ) -> tuple[SearchResult, np.ndarray] | None:
-        """The cheaper of the searches restricted to one elbow branch's feasible cells
-        (and its costs), or None when neither branch connects start and goal."""
-        fm = self.feasibility(scene)
-        best: tuple[SearchResult, np.ndarray] | None = None
-        for b in range(len(fm.branches)):
-            ok = fm.feasible_branch[b]
-            if not (ok[ends[0]] and ok[ends[1]]):
-                continue
-            c = np.where(ok, costs, np.inf)
-            try:
-                r = self._search(scene, c, *ends)  # type: ignore[arg-type]
-            except NoPathError:
-                continue
-            if best is None or r.cost < best[0].cost:
-                best = (r, c)
-        return best
-
     def _timed_motion(
         self, scene: Scene, result: SearchResult
     ) -> tuple[Trajectory, tuple[float, float]]:
-        """The trajectory along a search's path, through the requested endpoints when
-        that motion holds the margin, else through the cells' centres. Cached by the
-        path: a replan that finds the same cells (most weight changes) reuses the
-        motion, and the app's playback goes on."""
+        """:func:`app.planning.motion.time_motion`, cached by the path: a replan that
+        finds the same cells (most weight changes) reuses the motion, and the app's
+        playback goes on."""
         path = np.ascontiguousarray(result.path, dtype=np.int64)
         key = (_motion_key(scene), path.tobytes() + bytes(str(path.shape), "ascii"))
         return self._cached(self._motions, key, lambda: self._time_motion(scene, result))
@@ -553,57 +458,7 @@ class Planner:
     def _time_motion(
         self, scene: Scene, result: SearchResult
     ) -> tuple[Trajectory, tuple[float, float]]:
-        from app.motion.trajectory import build_trajectory
-
-        model = self.collision_model(scene)
-        centres = scene.grid.centres_of(result.path)
-        exact = centres.copy()
-        for k, ep in ((0, scene.start), (-1, scene.goal)):
-            if ep.xz_m is not None:
-                exact[k] = ep.xz_m
-        offsets = tuple(float(np.linalg.norm(exact[k] - centres[k])) for k in (0, -1))
-        build = functools.partial(
-            build_trajectory,
-            model,
-            smoothing=scene.trajectory.smoothing,
-            max_acceleration=scene.trajectory.max_acceleration,
-        )
-        if any(offsets):
-            try:
-                traj = build(exact)
-                if clear_of_margin(traj.min_clearance_m, scene.search.arm_margin_m):
-                    return traj, (0.0, 0.0)
-            except (IkError, TrajectoryError):
-                pass  # the requested point is out of reach or not clear: its cell centre
-        return build(centres), offsets  # type: ignore[return-value]
-
-
-MAX_REPAIRS = 25
-"""How many cells the planner takes out of the search, one per failed swept check,
-before it says there is no path that keeps the margin."""
-
-
-def clear_of_margin(clearance_m: float, margin_m: float) -> bool:
-    """The margin rule of the whole package (see app.motion.collision.clear_enough)."""
-    from app.motion.collision import clear_enough
-
-    return bool(clear_enough(clearance_m, margin_m))
-
-
-def distance_words_of(model: CollisionModel, sweep: SweptClearance, margin_m: float) -> str:
-    from app.motion.collision import distance_words
-
-    return distance_words(model, sweep.pair, sweep.min_clearance_m, margin_m)
-
-
-def _nearest_inner_cell(grid: Grid, path: np.ndarray, xz: np.ndarray) -> tuple[int, int] | None:
-    """The path cell (not the start, not the goal) whose centre is nearest xz."""
-    if len(path) <= 2:
-        return None
-    inner = path[1:-1]
-    d = np.linalg.norm(grid.centres_of(inner) - xz, axis=1)
-    c = inner[int(np.argmin(d))]
-    return (int(c[0]), int(c[1]))
+        return time_motion(self.collision_model(scene), scene, result)
 
 
 _default = Planner()
