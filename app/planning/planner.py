@@ -41,7 +41,7 @@ from app.scene.shapes import Shape, rasterize
 # must not pay for loading a URDF.
 if TYPE_CHECKING:
     from app.motion.certify import Certificate, Certifier
-    from app.motion.collision import CollisionModel, FeasibilityMap, SweptClearance
+    from app.motion.collision import CollisionModel, FeasibilityMap
     from app.motion.kinematics import CarryArm
     from app.motion.trajectory import Trajectory
 
