@@ -15,7 +15,8 @@ marked here: that is the planner's ``blocked`` mask.
 
 :data:`COST_METHODS` is the one table of the methods: how each builds its field from a
 scene's cost spec and what the planner's caches ask of it. A new method is one
-function here, one entry in the table and its name in ``app.scene.METHODS``.
+function here, one entry in the table and its name in ``app.scene.METHODS`` (and in
+the ``Literal`` of ``CostSpec.method`` beside it).
 """
 
 from __future__ import annotations

@@ -9,7 +9,8 @@ field, the in-plane collision model, the 3-D certificate and the drawing take
 footprints and solids; nothing downstream asks which kind of shape it was.
 
 A new kind is one module here deriving from ``ShapeKind`` plus one entry in
-:data:`SHAPE_KINDS` and :data:`Shape`.
+:data:`SHAPE_KINDS` and :data:`Shape`, and its ``ShapeUi`` in ``app.ui.kinds.KINDS`` for
+the browser app.
 
 Coordinates: the working plane is world x-z; y runs along the rail. Polygons are
 ``[x, z]`` in metres; meshes are posed in the world frame (the robot's base frame).
