@@ -247,11 +247,19 @@ def walk(w: Walk, gate: threading.Event) -> None:
     def number_boxes() -> None:
         name = app.scene.obstacles[0].name
         w.close_toasts()
+        # Typed and left at once with Tab: 25 arrives (then it is in force, with a note),
+        # or the browser clamps it to the slider's end (10) before anything is sent, and
+        # the app says so and widens the slider. Never silent.
         w.type_into(name, "25")
-        w.check(w.toast("Beyond the slider"), "typed 25: a notification says it is beyond")
-        w.check(app.scene.obstacles[0].weight == 25.0, "25 is in force (not clamped to 10)")
+        said = w.toast("Beyond the slider", 5) or w.toast("At the slider's end", 5)
+        w.check(said, "typed 25, Tab at once: in force with a note, or clamped and said")
+        w.shot("weight_25_fast", "25 typed and left at once: never clamped without a word")
+        w.close_toasts()
+        w.type_into(name, "25")  # again, into the widened slider
+        wait_for(lambda: app.scene.obstacles[0].weight == 25.0, 10, "the weight 25")
+        w.check(app.scene.obstacles[0].weight == 25.0, "typed again: 25 is in force")
         w.check(w.box_value(name) == "25", f"the box shows 25 ({w.box_value(name)!r})")
-        w.shot("weight_25", "a weight of 25 typed: in force, the slider widened, a note")
+        w.shot("weight_25", "a weight of 25 typed again: in force, the slider widened")
         w.type_into(name, "5")
         w.idle()
         w.close_toasts()
