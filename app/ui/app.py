@@ -49,7 +49,7 @@ from app.ui.scene_view import SceneView, add_robot
 from app.ui.scenes import Scenes
 from app.ui.security import is_loopback
 from app.ui.settings import Settings
-from app.ui.upload import MAX_UPLOAD_BYTES, Upload, upload_hint
+from app.ui.upload import MAX_UPLOAD_BYTES, Upload, part_hint, upload_hint
 from app.ui.weights import Weights
 
 if TYPE_CHECKING:
@@ -102,7 +102,7 @@ class NarrowspaceApp(Panel):
         self.settings = Settings(self)
         self.picking = Picking(self)
         self.results = Results(self)
-        self.carry = Carry(self)
+        self.carry = Carry(self, self.upload.accept_part, part_hint())
         self.playback = Playback(self, autoplay, self.carry.show_at)
         self.export = Export(self)
         self.display = Display(self)

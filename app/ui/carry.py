@@ -9,6 +9,8 @@ replan the whole task (newest request wins) and enter the undo / redo history.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -29,6 +31,9 @@ PART_COLOUR = (46, 160, 67)
 ORDER_PAYLOAD, ORDER_TASK = ORDER_ENDS + 2.0, ORDER_ENDS + 4.0
 DEFAULT_BOX_M = (0.10, 0.10, 0.04)
 THEN = ("-", "pick", "place")
+NO_STEP = "-"
+Accept = Callable[[str, bytes, "viser.ClientHandle | None"], bool]
+"""accept(file name, content, client): the Load part button's upload (app.ui.upload)."""
 
 
 def _num(text: str) -> float | str:
@@ -57,12 +62,28 @@ def steps_markdown(scene: Scene, task: TaskPlan | None) -> str:
     return "\n".join(rows)
 
 
+def step_options(scene: Scene) -> tuple[str, ...]:
+    """The step dropdown's options: "-" and each step's number."""
+    return (NO_STEP, *(str(k + 1) for k in range(len(scene.task))))
+
+
+def part_markdown(p: Payload | None) -> str:
+    """The Payload folder's line on the part: its solid and size."""
+    if p is None:
+        return "No part: the cup is empty."
+    what = "a box" if p.mesh is None else f"the mesh {Path(p.mesh.source).name}"
+    return f"**{p.name}**: {what}, {' × '.join(f'{s:.3f}' for s in p.size_m())} m"
+
+
 class Carry(Room):
     """The Payload and Task folders and the part's drawing. ``build``, ``wire``, then
     ``sync`` and ``show_plan`` / ``show_at`` as the app publishes and plays."""
 
-    def __init__(self, ctx: Context) -> None:
+    def __init__(self, ctx: Context, accept_part: Accept | None = None, hint: str = "") -> None:
+        """``accept_part``: what Load part does with a file (None: no button)."""
         self.ctx = ctx
+        self._accept_part = accept_part
+        self._part_hint = hint
         self.task: TaskPlan | None = None
         """The task being shown (None: a plain move)."""
         self._bounds: np.ndarray | None = None
@@ -89,6 +110,12 @@ class Carry(Room):
                     strict=True,
                 )
             ]
+            self.part = gui.add_markdown(part_markdown(p))
+            self.load_part = (
+                gui.add_upload_button("Load part", icon=viser.Icon.UPLOAD, hint=self._part_hint)
+                if self._accept_part is not None
+                else None
+            )
         with gui.add_folder("Task", order=ORDER_TASK, expand_by_default=bool(scene.task)):
             self.steps = gui.add_markdown(steps_markdown(scene, None))
             self.step_now = gui.add_markdown("")
@@ -98,7 +125,8 @@ class Carry(Room):
             )
             self.then = gui.add_dropdown("then", THEN, initial_value="-")
             self.add = gui.add_button("Add step")
-            self.remove = gui.add_button("Remove last step")
+            self.step = gui.add_dropdown("step", step_options(scene), initial_value=NO_STEP)
+            self.remove = gui.add_button("Remove step", hint="the step chosen above")
         self.wire()
 
     def wire(self) -> None:
@@ -122,7 +150,21 @@ class Carry(Room):
 
         @self.remove.on_click
         def _(event: viser.GuiEvent[Any]) -> None:
-            self.remove_step(event.client)
+            chosen = str(self.step.value)
+            if chosen == NO_STEP:
+                n = len(ctx.scene.task)
+                why = "choose one in 'step'" if n else "the task has no steps"
+                ctx.notify(event.client, "No step removed", why)
+                return
+            self.remove_step(int(chosen) - 1, event.client)
+
+        if self.load_part is not None and self._accept_part is not None:
+            accept = self._accept_part
+
+            @self.load_part.on_upload
+            def _(event: viser.GuiEvent[viser.GuiUploadButtonHandle]) -> None:
+                f = event.target.value
+                accept(str(f.name), bytes(f.content), event.client)
 
         @self.pick_goal.on_click
         def _(event: viser.GuiEvent[Any]) -> None:
@@ -184,7 +226,9 @@ class Carry(Room):
                 pd = {"name": DEFAULT_NAME, "box": list(DEFAULT_BOX_M), "held": False}
             box = list(pd["box"]) if isinstance(pd.get("box"), list) else list(DEFAULT_BOX_M)
             box[k] = _num(text)
-            d["payload"] = {**pd, "box": box}
+            # A size typed makes the part a box (a loaded mesh part is dropped).
+            rest = {k: v for k, v in pd.items() if k not in ("mesh", "scale", "pose")}
+            d["payload"] = {**rest, "box": box}
 
         return self.ctx.edit(mutate, client)
 
@@ -201,9 +245,17 @@ class Carry(Room):
 
         return self.ctx.edit(mutate, client)
 
-    def remove_step(self, client: viser.ClientHandle | None) -> bool:
+    def remove_step(self, k: int, client: viser.ClientHandle | None) -> bool:
+        """Remove step k (0-based) of the task; the last one removed leaves a plain move."""
+
+        n = len(self.ctx.scene.task)
+        if not 0 <= k < n:
+            self.ctx.notify(client, "No step removed", f"task: has steps 1 to {n}, not {k + 1}")
+            return False
+
         def mutate(d: dict[str, Any]) -> None:
-            steps = list(d.get("task") or [])[:-1]
+            steps = list(d.get("task") or [])
+            del steps[k]
             if steps:
                 d["task"] = steps
             else:
@@ -220,7 +272,24 @@ class Carry(Room):
             if p is not None and p.box_m is not None:
                 for h, v in zip(self.size, p.box_m, strict=True):
                     set_value(h, f"{v:g}")
+            self._sync_steps()
+        self.part.content = part_markdown(p)
         self.steps.content = steps_markdown(scene, self.task)
+
+    def after_edit(self, before: Scene) -> None:
+        """The step list and the part's line follow an accepted edit at once (the plan
+        follows later)."""
+        self.part.content = part_markdown(self.ctx.scene.payload)
+        with self.ctx.quiet():
+            self._sync_steps()
+
+    def _sync_steps(self) -> None:
+        """The step dropdown's options: one per step of the scene's task."""
+        options = step_options(self.ctx.scene)
+        if tuple(self.step.options) != options:
+            keep = str(self.step.value)
+            self.step.options = options
+            set_value(self.step, keep if keep in options else NO_STEP)
 
     # -------------------------------------------------------------------- drawing
 
@@ -241,6 +310,9 @@ class Carry(Room):
         scene = self.ctx.scene
         self.steps.content = steps_markdown(scene, self.task)
         self.step_now.content = ""
+        self.part.content = part_markdown(scene.payload)
+        with self.ctx.quiet():
+            self._sync_steps()
         payload = scene.payload
         if payload is None:
             return

@@ -2,7 +2,7 @@
 
 The trajectory file has the format of ``narrowspace plan --json``; the scene file plans
 to the same path when loaded again. A scene with mesh obstacles is a .zip instead: the
-YAML at its top and every mesh file it names in ``meshes/``, named relative to the YAML,
+YAML at its top and every mesh file it names (the held part's too) in ``meshes/``, named relative to the YAML,
 so that it loads and plans the same on another machine.
 """
 
@@ -58,6 +58,21 @@ def scene_zip(scene: Scene, stem: str) -> bytes:
                 ) from None
             names[source] = arc
         entry["mesh"] = names[source]
+    if scene.payload is not None and scene.payload.mesh is not None:
+        source = scene.payload.mesh.source
+        if source not in names:
+            try:
+                data = Path(source).read_bytes()
+            except OSError as e:
+                raise NarrowspaceError(
+                    f"the mesh of the part {scene.payload.name!r} cannot be read any more: "
+                    f"{e.strerror}"
+                ) from None
+            base = re.sub(r"[^A-Za-z0-9_.-]+", "_", Path(source).name).strip("._") or "part"
+            arc = f"{MESH_FOLDER}/part_{base}"
+            files[arc] = data
+            names[source] = arc
+        doc["payload"]["mesh"] = names[source]
     out = io.BytesIO()
     with zipfile.ZipFile(out, "w", compression=zipfile.ZIP_DEFLATED) as z:
         z.writestr(f"{stem}.yaml", yaml.safe_dump(doc, sort_keys=False, default_flow_style=None))
@@ -108,7 +123,8 @@ class Export(Room):
         with ctx.lock:
             if what == "scene":
                 scene = ctx.scene
-                if any(mesh_file(o.shape) for o in scene.obstacles):
+                part_mesh = scene.payload is not None and scene.payload.mesh is not None
+                if part_mesh or any(mesh_file(o.shape) for o in scene.obstacles):
                     name = download_name(ctx.scene_name, "scene", "zip")
                     return name, scene_zip(scene, name.removesuffix(".zip"))
                 return download_name(ctx.scene_name, "scene", "yaml"), dump_scene(scene).encode()

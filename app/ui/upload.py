@@ -39,6 +39,7 @@ import numpy as np
 
 from app.errors import NarrowspaceError, SceneError
 from app.scene import Scene, parse_scene
+from app.scene.payload import DEFAULT_NAME
 from app.scene.shapes import footprint, read_mesh
 from app.ui.context import Room
 from app.ui.kinds import mesh_file
@@ -84,6 +85,15 @@ def obstacle_name(upload_name: str, part: str, parts: int, taken: set[str]) -> s
         name, k = f"{base} ({k})", k + 1
     taken.add(name)
     return name
+
+
+def part_hint() -> str:
+    """The Load part button's hint: the same files and limits as Load mesh."""
+    return (
+        f"the held part as a mesh file ({', '.join(s[1:] for s in MESH_SUFFIXES)}) of at most "
+        f"{MAX_UPLOAD_BYTES / 1e6:g} MB and {MAX_UPLOAD_TRIANGLES:,} triangles, in metres or "
+        "millimetres: held by its top face, centred under the cup"
+    )
 
 
 class Upload(Room):
@@ -169,21 +179,8 @@ class Upload(Room):
         ctx = self.ctx
         title = "Mesh not loaded"
         shown = _shown(filename)
-        suffix = Path(re.split(r"[\\/]", filename)[-1]).suffix.lower()
-        if len(content) > MAX_UPLOAD_BYTES:
-            ctx.notify(
-                client, title, f"{shown} is {len(content):,} bytes, at most {MAX_UPLOAD_BYTES:,}"
-            )
-            return False
-        if suffix not in MESH_SUFFIXES:
-            ctx.notify(client, title, f"{shown} is not a mesh file ({', '.join(MESH_SUFFIXES)})")
-            return False
-        if self._folder_bytes() + len(content) > MAX_FOLDER_BYTES:
-            ctx.notify(
-                client,
-                title,
-                f"the app holds {MAX_FOLDER_BYTES:,} bytes of uploads already; restart it to upload more",
-            )
+        suffix = self._screened(filename, content, client, title)
+        if suffix is None:
             return False
         try:
             new, notes = self._obstacles(filename, content, suffix)
@@ -205,19 +202,31 @@ class Upload(Room):
         )
         return True
 
-    def _obstacles(
-        self, filename: str, content: bytes, suffix: str
-    ) -> tuple[list[dict[str, Any]], list[str]]:
-        """The obstacle entries of an uploaded file's parts that meet the plane and the
-        arm's slab, and notes: the unit read, a placement, the parts left out. A file
-        none of whose parts meets the plane where the file has them (a CAD part at its
-        own origin) is placed in the working area as a whole (the handle moves it from
-        there). Raises NarrowspaceError."""
-        import trimesh
+    def _screened(
+        self, filename: str, content: bytes, client: viser.ClientHandle | None, title: str
+    ) -> str | None:
+        """The file's suffix when its size, type and the folder's room allow it, else
+        None after a notification saying which limit it breaks."""
+        shown = _shown(filename)
+        suffix = Path(re.split(r"[\\/]", filename)[-1]).suffix.lower()
+        why = None
+        if len(content) > MAX_UPLOAD_BYTES:
+            why = f"{shown} is {len(content):,} bytes, at most {MAX_UPLOAD_BYTES:,}"
+        elif suffix not in MESH_SUFFIXES:
+            why = f"{shown} is not a mesh file ({', '.join(MESH_SUFFIXES)})"
+        elif self._folder_bytes() + len(content) > MAX_FOLDER_BYTES:
+            why = f"the app holds {MAX_FOLDER_BYTES:,} bytes of uploads already; restart it to upload more"
+        if why is not None:
+            self.ctx.notify(client, title, why)
+            return None
+        return suffix
 
-        from app.tools.cad_parts import guess_scale, place_front, reach_m, read_parts, units_note
+    def _read(self, filename: str, content: bytes, suffix: str) -> list[Any]:
+        """The parts of an uploaded file, written to the folder under the server's own
+        name first; raises NarrowspaceError (naming it as uploaded) or for too many
+        triangles."""
+        from app.tools.cad_parts import read_parts
 
-        ctx = self.ctx
         path = self._new_path(suffix)
         path.write_bytes(content)
         try:
@@ -228,6 +237,79 @@ class Upload(Room):
         triangles = sum(len(q.faces) for q in parts)
         if triangles > MAX_UPLOAD_TRIANGLES:
             raise NarrowspaceError(f"has {triangles:,} triangles, at most {MAX_UPLOAD_TRIANGLES:,}")
+        return parts
+
+    def accept_part(self, filename: str, content: bytes, client: viser.ClientHandle | None) -> bool:
+        """The Payload folder's *Load part*: the file (its parts joined into one solid,
+        millimetres guessed as for Load mesh) becomes the part the cup holds, or a
+        notification says why not. The edit path refuses a part larger than the plane
+        (``payload.mesh``), one that collides at the start, and so on."""
+        ctx = self.ctx
+        title = "Part not loaded"
+        shown = _shown(filename)
+        suffix = self._screened(filename, content, client, title)
+        if suffix is None:
+            return False
+        try:
+            entry, note = self._part_entry(filename, content, suffix)
+        except NarrowspaceError as e:
+            ctx.notify(client, title, f"{shown}: {e}")
+            return False
+
+        def mutate(d: dict[str, Any]) -> None:
+            old = d.get("payload") if isinstance(d.get("payload"), dict) else {}
+            name = old.get("name", DEFAULT_NAME)
+            d["payload"] = {"name": name, **entry, "held": old.get("held", True)}
+
+        with ctx.lock:
+            if not ctx.edit(mutate, client):
+                return False
+            payload = ctx.scene.payload
+        words = payload.words() if payload is not None else "the part"
+        ctx.notify(client, "Part loaded", f"{shown}: {words}, under the cup; {note}", "blue")
+        return True
+
+    def _part_entry(self, filename: str, content: bytes, suffix: str) -> tuple[dict[str, Any], str]:
+        """The ``payload:`` keys of an uploaded part and a note on its unit. The part is
+        held by its top: turned over (roll 180°, the cup frame's z points down) and moved
+        so that its bounding box's top face lies on the cup face, centred on the axis."""
+        import trimesh
+
+        from app.tools.cad_parts import guess_scale, reach_m, units_note
+
+        parts = self._read(filename, content, suffix)
+        arm = self.ctx.planner.robot
+        scale = guess_scale(parts, reach_m(arm))
+        joined = trimesh.util.concatenate(
+            [trimesh.Trimesh(q.vertices, q.faces, process=False) for q in parts]
+        )
+        part_path = self._part_path(filename, "", 1)
+        joined.export(part_path)
+        self._uploaded_as[str(part_path)] = f"the upload {_shown(filename)}"
+        v = np.asarray(joined.vertices, dtype=float) * scale
+        lo, hi = v.min(axis=0), v.max(axis=0)
+        xyz = [-(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, hi[2]]
+        entry: dict[str, Any] = {
+            "mesh": str(part_path),
+            "scale": scale,
+            "pose": {"xyz": [round(float(c), 9) for c in xyz], "rpy": [float(np.pi), 0.0, 0.0]},
+        }
+        return entry, units_note(parts, scale, reach_m(arm), "payload.scale: {}")
+
+    def _obstacles(
+        self, filename: str, content: bytes, suffix: str
+    ) -> tuple[list[dict[str, Any]], list[str]]:
+        """The obstacle entries of an uploaded file's parts that meet the plane and the
+        arm's slab, and notes: the unit read, a placement, the parts left out. A file
+        none of whose parts meets the plane where the file has them (a CAD part at its
+        own origin) is placed in the working area as a whole (the handle moves it from
+        there). Raises NarrowspaceError."""
+        import trimesh
+
+        from app.tools.cad_parts import guess_scale, place_front, reach_m, units_note
+
+        ctx = self.ctx
+        parts = self._read(filename, content, suffix)
         arm = ctx.planner.robot
         scale = guess_scale(parts, reach_m(arm))
         with ctx.lock:
