@@ -257,7 +257,8 @@ class Upload(Room):
             return False
 
         def mutate(d: dict[str, Any]) -> None:
-            old = d.get("payload") if isinstance(d.get("payload"), dict) else {}
+            pd = d.get("payload")
+            old: dict[str, Any] = pd if isinstance(pd, dict) else {}
             name = old.get("name", DEFAULT_NAME)
             d["payload"] = {"name": name, **entry, "held": old.get("held", True)}
 
@@ -286,7 +287,7 @@ class Upload(Room):
         part_path = self._part_path(filename, "", 1)
         joined.export(part_path)
         self._uploaded_as[str(part_path)] = f"the upload {_shown(filename)}"
-        v = np.asarray(joined.vertices, dtype=float) * scale
+        v = np.concatenate([np.asarray(q.vertices, dtype=np.float64) for q in parts]) * scale
         lo, hi = v.min(axis=0), v.max(axis=0)
         xyz = [-(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, hi[2]]
         entry: dict[str, Any] = {

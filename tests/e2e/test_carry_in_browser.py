@@ -124,10 +124,55 @@ def test_a_step_added_and_removed_in_the_task_folder_replans_the_task(carry_app,
     out = carry_app.outcome
     assert out.error is not None or len(out.plan.task.steps) == 4
     wait_for(lambda: "0.150, 0.450" in _cells(page), 10, "the new step in the browser")
-    page.get_by_role("button", name="Remove last step", exact=True).click()
+    # Any step can go: the old retreat (step 3), chosen in the step dropdown.
+    steps = [dict(s) for s in carry_app.doc["task"]]
+    gui_row(page, "step").locator("input:not([type=hidden])").first.click()
+    page.get_by_role("option", name="3", exact=True).click()
+    wait_for(lambda: carry_app.carry.step.value == "3", 10, "step 3 chosen")
+    page.get_by_role("button", name="Remove step", exact=True).click()
     wait_for(lambda: len(carry_app.scene.task) == 3, 10, "the removed step")
+    assert carry_app.doc["task"] == [*steps[:2], steps[3]]
     assert carry_app.wait_idle(120)
     assert len(carry_app.outcome.plan.task.steps) == 3
+    page.keyboard.press("Escape")
+    box = page.locator("canvas").first.bounding_box()
+    page.mouse.click(box["x"] + 40, box["y"] + box["height"] - 200)  # keys go to the page
+    page.keyboard.press("Control+z")
+    wait_for(lambda: len(carry_app.scene.task) == 4, 10, "Ctrl+Z")
+    page.keyboard.press("Control+z")
+    wait_for(lambda: carry_app.doc["task"] == steps[:3], 10, "Ctrl+Z again")
+    assert carry_app.wait_idle(120)
+
+
+def test_a_part_chosen_in_the_browser_becomes_the_held_part(carry_app, carry_page, tmp_path):
+    """Load part, then the browser's file chooser: a text file is refused by name; an STL
+    box in millimetres becomes the held part (a mesh, the size the toast says) and the
+    task is planned with it."""
+    import trimesh
+
+    page = carry_page
+    bad = tmp_path / "notes.txt"
+    bad.write_text("not a mesh")
+    button = page.get_by_role("button", name="Load part", exact=True)
+    with page.expect_file_chooser() as chooser:
+        button.click()
+    chooser.value.set_files(str(bad))
+    page.get_by_text("Part not loaded").first.wait_for(timeout=10_000)
+    assert carry_app.scene.payload.mesh is None
+    part = tmp_path / "square part.stl"
+    part.write_bytes(trimesh.creation.box(extents=(90.0, 90.0, 40.0)).export(file_type="stl"))
+    wait_for(lambda: button.is_enabled(), 10, "the button to work again")
+    with page.expect_file_chooser() as chooser:
+        button.click()
+    chooser.value.set_files(str(part))
+    wait_for(lambda: carry_app.scene.payload.mesh is not None, 20, "the part on the server")
+    page.get_by_text("Part loaded").first.wait_for(timeout=10_000)
+    page.get_by_text("0.09 × 0.09 × 0.04 m", exact=False).first.wait_for(timeout=10_000)
+    assert carry_app.wait_idle(120)
+    out = carry_app.outcome
+    assert out.plan is not None, out.error
+    assert out.scene.payload is not None and out.scene.payload.mesh is not None
+    assert any(s.held for s in out.plan.task.steps)
 
 
 def test_pick_the_new_step_s_goal_takes_the_clicked_cell_s_centre(carry_app, carry_page):
