@@ -17,6 +17,9 @@ not a mesh, has too many triangles, or of which no part meets the plane; the edi
 itself goes through the app's edit path, which may refuse it too (a part over the
 start, say).
 
+The Payload folder's *Load part* takes a file the same way (:meth:`Upload.accept_part`):
+the same checks, the same folder; its pieces become one solid, the part the cup holds.
+
 The mesh files a scene may name are confined (``parse_scene``'s ``mesh_roots``) to the
 folders of the scene file and of the meshes it named when loaded, and this room's
 folder.
