@@ -560,6 +560,7 @@ def main() -> int:
                 w.only = args.only
                 if args.only:
                     gate.set()  # the held first plan is the first step's subject only
+                    w.idle()  # the steps after it start from the first plan
                 walk(w, gate)
                 failed = w.failed
                 w.note(f"{w.n} screenshots in {out}; {len(failed)} failed checks")
