@@ -2,7 +2,7 @@
 the cup (its collision solid, in its own colour) and where it lies or was placed, and the
 step playing.
 
-Edits go through the app's document (:meth:`NarrowspaceApp.edit`), so they are
+Edits go through the app's document (:meth:`Context.edit`), so they are
 validated like every other control (a refused value is a notification naming the key),
 replan the whole task (newest request wins) and enter the undo / redo history.
 """
