@@ -223,3 +223,39 @@ def test_renders_in_viser_urdf(arm, caplog):
         assert len(vis.get_actuated_joint_names()) == 8
     finally:
         server.stop()
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    group=st.sampled_from(["carry_arm", "weld_arm"]),
+    angle=st.floats(-1.3, 1.3),
+    u=st.lists(st.floats(0.0, 1.0), min_size=4, max_size=4),
+)
+def test_ik_holds_any_tool_angle_against_yourdfpy(group, angle, u):
+    """Either arm's closed-form IK, with its tool held at a random angle, puts the tool
+    frame where it was asked with its +z turned that far from straight down towards +x,
+    as yourdfpy's FK of the whole robot sees it."""
+    from app.motion.arm import arm_of
+
+    base = load_robot()
+    held = arm_of(base.model, group).with_tool_angle(angle)
+    q = held.lower + np.array(u) * (held.upper - held.lower)
+    target = fk(held, q)[held.link_names[4]][:3, 3]
+    sol = ik(held, target[[0, 2]], float(target[1]))
+    model = _urdf_cache(held.urdf_path)
+    for b in range(2):
+        if not sol.valid[b]:
+            continue
+        model.update_cfg(dict(zip(held.urdf_joint_order, held.full_cfg(sol.q[b]), strict=True)))
+        T = model.get_transform(held.link_names[4], "base_link")
+        np.testing.assert_allclose(T[:3, 3], target, atol=1e-9)
+        assert math.isclose(math.atan2(T[0, 2], -T[2, 2]), angle, abs_tol=1e-9)
+
+
+_URDFS: dict[str, yourdfpy.URDF] = {}
+
+
+def _urdf_cache(path: str) -> yourdfpy.URDF:
+    if path not in _URDFS:
+        _URDFS[path] = yourdfpy.URDF.load(path, load_meshes=False)
+    return _URDFS[path]

@@ -94,25 +94,24 @@ def test_an_end_effector_names_the_tool_link(tmp_path):
 
 
 def test_the_weld_arm_is_the_same_kind_of_arm(tmp_path):
-    """arm_of reads any group of that shape: the weld arm (once the carry arm has a park
-    state to wait in) has its own joints and tool, and its FK is the robot's."""
-    with pytest.raises(RobotError, match="no <group_state name='park' group='carry_arm'>"):
-        arm_of(load_robot_model(), "weld_arm")
-    park = (
-        '  <group_state name="park" group="carry_arm">\n'
-        '    <joint name="carry_rail" value="-0.6"/>\n'
-        "  </group_state>\n</robot>"
-    )
-    weld = arm_of(
-        load_robot_model(_copy(tmp_path, lambda s: s.replace("</robot>", park))), "weld_arm"
-    )
+    """arm_of reads any group of that shape: the weld arm has its own joints and tool,
+    the carry arm waits at its park state, and its FK is the robot's. Without a park
+    state for the carry arm the weld arm is refused, naming what is missing."""
+    weld = arm_of(load_robot_model(), "weld_arm")
     assert weld.group == "weld_arm" and weld.link_names[-1] == "weld_tip"
-    assert weld.parked_q == {"carry_rail": -0.6}
+    assert set(weld.parked_q) == {"carry_rail", "carry_shoulder", "carry_elbow", "carry_wrist"}
     rng = np.random.default_rng(7)
     for q in rng.uniform(weld.lower, weld.upper, size=(10, 4)):
         whole = weld.model.link_poses(weld.full_cfg(q))
         for link, T in fk(weld, q).items():
             np.testing.assert_allclose(T, whole[link], atol=1e-12)
+
+    def unpark(s: str) -> str:
+        start = s.index('  <group_state name="park" group="carry_arm">')
+        return s[:start] + s[s.index("</group_state>", start) + len("</group_state>\n") :]
+
+    with pytest.raises(RobotError, match="no <group_state name='park' group='carry_arm'>"):
+        arm_of(load_robot_model(_copy(tmp_path, unpark)), "weld_arm")
 
 
 @pytest.mark.parametrize(

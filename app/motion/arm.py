@@ -17,7 +17,7 @@ world +y turns +x towards -z, i.e. it is a planar rotation by ``-beta``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -81,14 +81,35 @@ class CarryArm:
     forearm_m: float
     """Elbow-to-wrist distance."""
     cup_offset_xz_m: np.ndarray
-    """(2,) wrist-axis-to-cup-face vector in the world plane when the cup is level."""
+    """(2,) wrist-axis-to-tool-origin vector in the world plane with the tool held at
+    ``tool_angle_rad`` (the cup level for the carry arm)."""
     theta_wrist_level_rad: float
-    """Planar angle of the wrist link frame at which the cup faces straight down."""
+    """Planar angle of the wrist link frame at which the tool is held at
+    ``tool_angle_rad`` (for the carry arm at 0: the cup faces straight down)."""
     urdf_joint_order: tuple[str, ...]
     """Actuated joint names in yourdfpy's order (for full-robot configurations)."""
     parked_q: dict[str, float]
     """Joint -> value for the joints of every other planning group while this arm moves:
     each at its SRDF ``park`` state (the weld arm's, for the carry arm)."""
+    theta_wrist_down_rad: float = 0.0
+    """Planar angle of the wrist link frame at which the tool's +z points straight down
+    (world -z): ``theta_wrist_level_rad`` at tool angle 0."""
+    tool_angle_rad: float = 0.0
+    """The angle the tool is held at in the plane: its +z turned counter-clockwise (from
+    straight down towards +x) by this much. IK, the feasibility map and every sweep hold
+    the tool at it; 0 is the carry arm's level cup."""
+
+    def with_tool_angle(self, angle_rad: float) -> CarryArm:
+        """This arm with its tool held at ``angle_rad`` from straight down (see
+        ``tool_angle_rad``): the wrist angle and the tool offset the closed-form IK
+        holds fixed turn with it."""
+        theta = self.theta_wrist_down_rad + float(angle_rad)
+        return replace(
+            self,
+            tool_angle_rad=float(angle_rad),
+            theta_wrist_level_rad=theta,
+            cup_offset_xz_m=_rot(theta) @ self.origin_xz_m[3],
+        )
 
     def full_cfg(self, q_carry: np.ndarray) -> np.ndarray:
         """(len(urdf_joint_order),) whole-robot configuration: this arm's joints from
@@ -219,6 +240,7 @@ def arm_of(model: RobotModel, group: str) -> CarryArm:
         forearm_m=float(np.linalg.norm(origin_xz_a[2])),
         cup_offset_xz_m=cup_offset,
         theta_wrist_level_rad=theta_level,
+        theta_wrist_down_rad=theta_level,
         urdf_joint_order=model.actuated_joint_names,
         parked_q=parked,
     )
