@@ -8,8 +8,10 @@ the edit path and publishing): :mod:`~app.ui.scenes`, :mod:`~app.ui.editor` and 
 handles in 3-D (:mod:`~app.ui.gizmos`), :mod:`~app.ui.weights`, :mod:`~app.ui.settings`
 (the Planner folder), :mod:`~app.ui.picking`, :mod:`~app.ui.results`,
 :mod:`~app.ui.playback`, :mod:`~app.ui.export`, :mod:`~app.ui.display` (the View
-folder), :mod:`~app.ui.labels` and :mod:`~app.ui.upload`. What one room needs of
-another is passed in here (the Editor's upload button is the upload room's ``accept``).
+folder), :mod:`~app.ui.labels`, :mod:`~app.ui.upload`, and the job's :mod:`~app.ui.weld`
+(the Weld folder, the seams) and :mod:`~app.ui.stage` (the plane of the step playing).
+What one room needs of another is passed in here (the Editor's upload button is the
+upload room's ``accept``; Playback's ``on_pose`` tells the rooms that follow it).
 
 A control change edits a copy of the scene document; a :class:`~app.errors.SceneError`
 becomes a notification and the control snaps back to the last good value. A valid
@@ -49,8 +51,10 @@ from app.ui.scene_view import SceneView, add_robot
 from app.ui.scenes import Scenes
 from app.ui.security import is_loopback
 from app.ui.settings import Settings
+from app.ui.stage import Stage
 from app.ui.upload import MAX_UPLOAD_BYTES, Upload, part_hint, upload_hint
 from app.ui.weights import Weights
+from app.ui.weld import Weld
 
 if TYPE_CHECKING:
     import yourdfpy
@@ -103,14 +107,16 @@ class NarrowspaceApp(Panel):
         self.picking = Picking(self)
         self.results = Results(self)
         self.carry = Carry(self, self.upload.accept_part, part_hint())
-        self.playback = Playback(self, autoplay, self.carry.show_at)
+        self.weld = Weld(self)
+        self.stage = Stage(self)
+        self.playback = Playback(self, autoplay, self._posed)
         self.export = Export(self)
         self.display = Display(self)
         self.labels = Labels(self)
         self.rooms = (
             *(self.scenes, self.editor, self.gizmos, self.weights, self.settings),
-            *(self.picking, self.results, self.carry, self.playback, self.export),
-            self.display,
+            *(self.picking, self.results, self.carry, self.weld, self.playback),
+            *(self.export, self.display, self.stage),
             *(self.labels, self.upload),
         )
         self.upload.note_scene(self.scene)
@@ -155,6 +161,13 @@ class NarrowspaceApp(Panel):
             with contextlib.suppress(Exception):  # a robot without geometry: box only
                 return np.asarray(self._urdf.scene.bounds, dtype=np.float64)
         return None
+
+    def _posed(self, t_s: float) -> None:
+        """Playback posed the robot at time t_s of the job: the part, the seams' welded
+        part and the plane of the step playing follow."""
+        self.carry.show_at(t_s)
+        self.weld.show_at(t_s)
+        self.stage.show_at(t_s)
 
     def _obstacle_clicked(self, r: int, client: viser.ClientHandle | None) -> None:
         """An obstacle's solid was clicked in 3-D: select it (not while picking an

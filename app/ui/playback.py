@@ -1,4 +1,7 @@
-"""The Playback room: the carry arm replays the current trajectory at 30 Hz.
+"""The Playback room: the robot replays the current plan's motion at 30 Hz.
+
+The motion is the job's timeline (:mod:`app.ui.job`): each segment poses the whole robot,
+the moving arm from its joints, the other arm held at the segment's ``other_joints``.
 
 A daemon thread advances the time and poses the robot inside ``server.atomic()``;
 the Play/Pause button and the time slider start, stop and scrub it. Every change of the
@@ -25,6 +28,7 @@ import viser
 
 from app.ui.context import Room
 from app.ui.controls import ORDER_PLAYBACK, SPEED_RANGE, set_value, show_number, wire_number
+from app.ui.job import Segment, robot_cfg_at, segments_of
 
 if TYPE_CHECKING:
     from app.motion.certify import Certificate
@@ -130,6 +134,9 @@ class Playback(Room):
         self.handles: PlaybackHandles | None = None
         self.traj: Trajectory | None = None
         """The trajectory being played, or None (no plan, or no arm trajectory)."""
+        self.segments: tuple[Segment, ...] = ()
+        """The plan's timeline: what poses the whole robot at each time (() without a
+        motion)."""
         self.t_s = 0.0
         """Playback time, seconds from the trajectory's start."""
         self.playing = autoplay
@@ -178,17 +185,20 @@ class Playback(Room):
         )
 
     def reset(self) -> None:
+        self.segments = ()
         self.set_trajectory(None, ("planning...", "the scene's first plan is being computed"))
 
     def show(self, outcome: Outcome, refines: Plan | None) -> None:
         p = outcome.plan
         if p is None:
+            self.segments = ()
             self.set_trajectory(None, ("no path", f"no path ({outcome.error})"))
             return
         # A plan served from the caches can bring the trajectory being played: playback
         # then goes on. A refined plan's motion changes only when the 3-D check refused it.
         before = self.traj if refines is None else refines.trajectory
         if p.trajectory is not before or (refines is None and p.trajectory is None):
+            self.segments = segments_of(p, self.ctx.planner.robot) if self.ctx.robot_ok else ()
             self.set_trajectory(p.trajectory, self.still_because(p))
         self.certificate = p.certificate
         self.show_closest()
@@ -396,12 +406,16 @@ class Playback(Room):
         traj, view = self.traj, self.ctx.view
         if traj is None or view is None or view.urdf_vis is None:
             return
-        times = np.asarray(traj.times_s)
-        q = np.array(
-            [np.interp(t_s, times, traj.positions[:, k]) for k in range(len(traj.joint_names))]
-        )
         view.urdf_vis.show_visual = True
-        self._pose(q)
+        if self.segments:  # the whole robot: the moving arm and the other one held
+            names = view.urdf_vis.get_actuated_joint_names()
+            view.set_robot_cfg(robot_cfg_at(self.segments, t_s, names))
+        else:
+            times = np.asarray(traj.times_s)
+            q = np.array(
+                [np.interp(t_s, times, traj.positions[:, k]) for k in range(len(traj.joint_names))]
+            )
+            self._pose(q)
         self._on_pose(t_s)
         if self._note is not None and self._note.visible:
             self._note.visible = False

@@ -16,6 +16,7 @@ import viser.uplot
 
 from app.ui.context import Room
 from app.ui.controls import ORDER_RESULT, on_value, set_value
+from app.ui.job import checks_markdown, segments_of
 from app.ui.palette import MARK_COLOUR, PINNED_COLOUR, hex_colour
 
 if TYPE_CHECKING:
@@ -291,6 +292,9 @@ class Results(Room):
             note += f"\n\n**last change not planned** ({self.failure}): previous plan shown"
         if self.pinned is not None:
             note += costed_apart(self.pinned, p)
+        if p.task is not None and ctx.robot_ok:  # a job: each motion's own 3-D check
+            job = checks_markdown(segments_of(p, ctx.planner.robot))
+            note += f"\n\n**Each motion's 3-D check**\n\n{job}" if job else ""
         self._handles().result.content = head + "\n".join(rows) + note
 
     def show_waiting(self, why: str) -> None:

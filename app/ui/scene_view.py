@@ -153,6 +153,9 @@ class SceneView:
         g = s.grid
         (x0, x1), (z0, z1) = g.x_range, g.z_range
         self.show_obstacles(s.obstacles, self.footprints)
+        # Everything of the plane hangs from this frame, so a job's step in another plane
+        # moves it along the rail as a whole (set_plane_y).
+        self.nodes["plane"] = sc.add_frame("/plane", show_axes=False)
         outline = np.array([[x0, z0], [x1, z0], [x1, z1], [x0, z1], [x0, z0]], dtype=np.float64)
         self.nodes["outline"] = sc.add_line_segments(
             "/plane/outline",
@@ -284,6 +287,15 @@ class SceneView:
             thickness=min(g.dx, g.dz) * 0.04,
             visible=visible and max(g.shape) <= 100,
         )
+
+    def set_plane_y(self, y_m: float) -> None:
+        """Draw the plane (grid, heat map, paths, markers) at world y = ``y_m`` along
+        the rail: the plane of the job's step being played; the scene's by default."""
+        node = self.nodes.get("plane")
+        if node is not None:
+            dy = float(y_m) - self.scene.plane_y_m
+            if abs(float(node.position[1]) - dy) > 1e-9:
+                node.position = (0.0, dy, 0.0)
 
     def set_grid_visible(self, visible: bool) -> None:
         self.nodes["grid"].visible = visible and max(self.scene.shape) <= 100

@@ -1,0 +1,211 @@
+"""The robot's job as the browser plays it: a timeline of segments, one per motion.
+
+A segment is one arm moving (an in-plane move, a slide along the rail, a weld) while the
+other arm holds its pose. Playback poses the whole robot from the segment playing (the
+moving arm's joints interpolated, the other arm's ``other_joints``), the plane is drawn
+at the moving arm's rail position, the seams' welded part grows while a welding segment
+plays, and the Result panel lists each segment's 3-D check. Everything here is pure
+(arrays and frozen dataclasses in, the same out): the rooms draw it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from app.motion.certify import Certificate
+    from app.motion.kinematics import CarryArm
+    from app.planning.result import Plan
+
+
+@dataclass(frozen=True)
+class SeamPass:
+    """The seam a welding segment follows, as the gun sees it."""
+
+    name: str
+    from_xyz_m: tuple[float, float, float]
+    """World start of the seam line, metres."""
+    to_xyz_m: tuple[float, float, float]
+    torch_angle_rad: float
+    """The gun's +z turned from straight down towards +x by this much (planar convention)."""
+    standoff_m: float
+    """The nozzle end (the tool frame) is held this far back from the seam along +z."""
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One motion of the job: one arm moves, every other joint holds."""
+
+    step: int
+    """Index of the task step this motion belongs to (0 for a plain move)."""
+    group: str
+    """The SRDF planning group that moves (``carry_arm``, ``weld_arm``)."""
+    kind: str
+    """What the motion is: "move" (in its plane), "slide" (along the rail) or "weld"."""
+    times_s: np.ndarray
+    """(n,) sample times along the whole job, seconds, increasing."""
+    joint_names: tuple[str, ...]
+    """(k,) the moving arm's joints, the rail first."""
+    positions: np.ndarray
+    """(n, k) the moving arm's joint values per sample (m, rad)."""
+    other_joints: Mapping[str, float]
+    """Every other joint held during the segment (name -> m or rad)."""
+    tool_xyz_m: np.ndarray
+    """(n, 3) world position of the moving arm's tool frame per sample."""
+    plane_offset_m: float
+    """World y of the moving arm's working plane at zero rail travel."""
+    rail_sign: float
+    """World-y direction of positive rail travel (+1 or -1)."""
+    certificate: Certificate | None = None
+    """The segment's 3-D check (None: not checked yet)."""
+    seam: SeamPass | None = None
+    """The seam it welds (only for "weld" segments)."""
+
+    @property
+    def start_s(self) -> float:
+        return float(self.times_s[0])
+
+    @property
+    def end_s(self) -> float:
+        return float(self.times_s[-1])
+
+    @property
+    def arm(self) -> str:
+        """The moving arm as the scene names it (the group without ``_arm``)."""
+        return self.group.removesuffix("_arm")
+
+    def joints_at(self, t_s: float) -> np.ndarray:
+        """(k,) the moving arm's joints at time t_s (linear between samples, held
+        outside the segment)."""
+        return np.array(
+            [np.interp(t_s, self.times_s, self.positions[:, j]) for j in range(len(self.joint_names))]
+        )
+
+    def plane_y_at(self, t_s: float) -> float:
+        """World y of the moving arm's working plane at t_s (it follows the rail)."""
+        return self.plane_offset_m + self.rail_sign * float(self.joints_at(t_s)[0])
+
+
+def segment_at(segments: Sequence[Segment], t_s: float) -> int:
+    """Index of the segment playing at time t_s (the last one that started by then;
+    the first before the job starts)."""
+    starts = np.array([s.start_s for s in segments])
+    return int(np.clip(np.searchsorted(starts, t_s, side="right") - 1, 0, len(segments) - 1))
+
+
+def duration_s(segments: Sequence[Segment]) -> float:
+    return segments[-1].end_s if segments else 0.0
+
+
+def robot_cfg_at(segments: Sequence[Segment], t_s: float, names: Sequence[str]) -> np.ndarray:
+    """(len(names),) the whole robot at time t_s, in the drawing's joint order: the
+    segment playing's moving joints, its held ``other_joints``, any other joint at 0."""
+    seg = segments[segment_at(segments, t_s)]
+    values = dict(seg.other_joints)
+    values.update(zip(seg.joint_names, seg.joints_at(t_s), strict=True))
+    return np.array([float(values.get(n, 0.0)) for n in names])
+
+
+def gun_axis(torch_angle_rad: float) -> np.ndarray:
+    """(3,) the gun's +z in the world: straight down turned towards +x by the angle."""
+    return np.array([math.sin(torch_angle_rad), 0.0, -math.cos(torch_angle_rad)])
+
+
+def seam_fraction(p: SeamPass, tool_xyz_m: np.ndarray) -> float:
+    """How far along the seam (0 at ``from``, 1 at ``to``) the point the gun aims at
+    lies: the tool frame plus the standoff along the gun's axis, projected on the line."""
+    a, b = np.asarray(p.from_xyz_m, dtype=float), np.asarray(p.to_xyz_m, dtype=float)
+    d = b - a
+    length2 = float(d @ d)
+    if length2 <= 0:
+        return 1.0
+    aim = np.asarray(tool_xyz_m, dtype=float) + p.standoff_m * gun_axis(p.torch_angle_rad)
+    return float(np.clip((aim - a) @ d / length2, 0.0, 1.0))
+
+
+def seams_done(segments: Sequence[Segment], t_s: float) -> dict[str, float]:
+    """Seam name -> the fraction welded by time t_s (0 before its welding segment, 1
+    after it, the gun's progress along it while it plays)."""
+    done: dict[str, float] = {}
+    for seg in segments:
+        p = seg.seam
+        if p is None:
+            continue
+        if t_s >= seg.end_s:
+            f = 1.0
+        elif t_s < seg.start_s:
+            f = 0.0
+        else:
+            tool = np.array([np.interp(t_s, seg.times_s, seg.tool_xyz_m[:, k]) for k in range(3)])
+            f = seam_fraction(p, tool)
+        done[p.name] = max(done.get(p.name, 0.0), f)
+    return done
+
+
+def check_cell(c: Certificate | None) -> str:
+    """A segment's 3-D check in a few words: ✓ or ✗, the clearance and the closest pair."""
+    if c is None:
+        return "checking…"
+    d = c.min_clearance_m * 1e3
+    a, b = c.pair
+    return f"{'✓' if c.ok else '✗'} {d:.1f} mm {a} – {b}"
+
+
+def segment_label(seg: Segment) -> str:
+    """What a segment does in a few words ("move", "slide", "weld front edge")."""
+    return f"weld {seg.seam.name}" if seg.seam is not None else seg.kind
+
+
+def checks_markdown(segments: Sequence[Segment]) -> str:
+    """The Result panel's table of the job: each segment's step, arm, motion, time and
+    3-D check (empty for a plain move: the metrics table says it all)."""
+    if len(segments) < 2:
+        return ""
+    rows = ["| # | step | arm | motion | s | 3-D check |", "|---|---|---|---|---|---|"]
+    for k, seg in enumerate(segments):
+        rows.append(
+            f"| {k + 1} | {seg.step + 1} | {seg.arm} | {segment_label(seg)} | "
+            f"{seg.end_s - seg.start_s:.2f} | {check_cell(seg.certificate)} |"
+        )
+    return "\n".join(rows)
+
+
+# ------------------------------------------------------------- a plan as its segments
+
+
+def segments_of(plan: Plan, arm: CarryArm) -> tuple[Segment, ...]:
+    """The timeline of a plan: one segment per step of its task (one for a plain
+    move), each step's motion after the one before; () without an arm motion.
+    ``arm``: the planner's arm (the one that moves; the others hold their park)."""
+    task = plan.task
+    plans = [st.plan for st in task.steps] if task is not None else [plan]
+    steps = [st.index for st in task.steps] if task is not None else [0]
+    if any(p.trajectory is None for p in plans):
+        return ()
+    out: list[Segment] = []
+    t0 = 0.0
+    for k, p in zip(steps, plans, strict=True):
+        traj = p.trajectory
+        assert traj is not None
+        out.append(
+            Segment(
+                step=k,
+                group=arm.group,
+                kind="move",
+                times_s=np.asarray(traj.times_s, dtype=float) + t0,
+                joint_names=tuple(traj.joint_names),
+                positions=np.asarray(traj.positions, dtype=float),
+                other_joints=dict(arm.parked_q),
+                tool_xyz_m=np.asarray(traj.cup_xyz_m, dtype=float),
+                plane_offset_m=arm.plane_y_offset_m,
+                rail_sign=arm.rail_sign,
+                certificate=p.certificate,
+            )
+        )
+        t0 += float(traj.times_s[-1])
+    return tuple(out)

@@ -1,0 +1,225 @@
+"""The job in the browser, what is pure (app.ui.job, app.ui.weld's document edits): the
+whole robot posed from each segment, the segment playing, the seams' welded part, each
+motion's 3-D check, and the Weld folder's edits of the scene document."""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from app.motion.arm import arm_of
+from app.motion.kinematics import load_robot
+from app.scene import builtin_scenes, load_scene
+from app.ui.job import (
+    SeamPass,
+    Segment,
+    check_cell,
+    checks_markdown,
+    gun_axis,
+    robot_cfg_at,
+    seam_fraction,
+    seams_done,
+    segment_at,
+    segments_of,
+)
+from app.ui.weld import ALL_SEAMS, set_speed, set_torch_angle
+
+
+@pytest.fixture(scope="module")
+def carry_task():
+    """The carry task planned (three steps: pick, place, retreat) and its arm."""
+    from app.planning.planner import Planner
+    from app.planning.task import plan_task, whole_plan
+
+    planner = Planner()
+    scene = load_scene(builtin_scenes()["carry_workpiece"])
+    return whole_plan(plan_task(planner, scene)), planner.robot
+
+
+def _segment(times, positions, names, other, *, seam=None, tool=None, step=0, group="weld_arm"):
+    times = np.asarray(times, dtype=float)
+    return Segment(
+        step=step,
+        group=group,
+        kind="weld" if seam is not None else "move",
+        times_s=times,
+        joint_names=tuple(names),
+        positions=np.asarray(positions, dtype=float),
+        other_joints=dict(other),
+        tool_xyz_m=np.zeros((len(times), 3)) if tool is None else np.asarray(tool, dtype=float),
+        plane_offset_m=0.2,
+        rail_sign=1.0,
+        seam=seam,
+    )
+
+
+def test_the_carry_task_s_segments_pose_the_robot_as_the_planner_s_full_cfg(carry_task):
+    """One segment per step, end to start, and at every sample the whole robot is the
+    arm's full_cfg of the step's joints (the other arm at its park)."""
+    plan, arm = carry_task
+    segs = segments_of(plan, arm)
+    assert len(segs) == len(plan.task.steps) == 3
+    for a, b in zip(segs, segs[1:], strict=False):
+        assert a.end_s == pytest.approx(b.start_s)
+    assert segs[-1].end_s == pytest.approx(float(plan.trajectory.duration_s))
+    names = arm.urdf_joint_order
+    for seg, st_ in zip(segs, plan.task.steps, strict=True):
+        traj = st_.plan.trajectory
+        for i in range(0, len(traj.times_s), max(1, len(traj.times_s) // 7)):
+            t = seg.start_s + float(traj.times_s[i])
+            if i and t == seg.start_s:
+                continue
+            cfg = robot_cfg_at(segs, t, names)
+            assert np.allclose(cfg, arm.full_cfg(traj.positions[i]), atol=1e-9)
+        assert seg.plane_y_at(seg.start_s) == pytest.approx(st_.plan.scene.plane_y_m)
+
+
+def test_the_whole_task_played_is_the_whole_plan_s_trajectory(carry_task):
+    """Posed from the segments, the carry arm follows the task's one trajectory."""
+    plan, arm = carry_task
+    segs = segments_of(plan, arm)
+    traj = plan.trajectory
+    idx = [arm.urdf_joint_order.index(n) for n in traj.joint_names]
+    for t in np.linspace(0, float(traj.duration_s), 41):
+        q = [np.interp(t, traj.times_s, traj.positions[:, k]) for k in range(4)]
+        assert np.allclose(robot_cfg_at(segs, float(t), arm.urdf_joint_order)[idx], q, atol=1e-6)
+
+
+def test_both_arms_posed_from_a_weld_segment_after_a_carry_one():
+    """A weld segment after a carry one: each moves its own joints, the other one held
+    at the segment's other_joints, every other joint 0."""
+    arm = load_robot()
+    weld = arm_of(arm.model, "weld_arm")
+    names = arm.urdf_joint_order
+    q_carry = np.array([[0.0, 0.1, 0.2, 0.3], [0.0, 0.4, 0.5, 0.6]])
+    q_weld = np.array([[0.5, -0.1, -0.2, -0.3], [0.3, -0.4, -0.5, -0.6]])
+    held_carry = dict(zip(arm.joint_names, q_carry[-1], strict=True))
+    segs = (
+        _segment([0.0, 1.0], q_carry, arm.joint_names, arm.parked_q, group="carry_arm"),
+        _segment([1.0, 3.0], q_weld, weld.joint_names, held_carry, step=1),
+    )
+    cfg = dict(zip(names, robot_cfg_at(segs, 0.5, names), strict=True))
+    assert [cfg[n] for n in arm.joint_names] == pytest.approx((q_carry[0] + q_carry[1]) / 2)
+    assert [cfg[n] for n in weld.joint_names] == pytest.approx([arm.parked_q[n] for n in weld.joint_names])
+    cfg = dict(zip(names, robot_cfg_at(segs, 2.0, names), strict=True))
+    assert [cfg[n] for n in weld.joint_names] == pytest.approx((q_weld[0] + q_weld[1]) / 2)
+    assert [cfg[n] for n in arm.joint_names] == pytest.approx(q_carry[-1])
+    # the plane follows the moving arm's rail
+    assert segs[1].plane_y_at(2.0) == pytest.approx(0.2 + 0.4)
+    assert segs[1].arm == "weld" and segs[0].arm == "carry"
+
+
+@given(st.lists(st.floats(0.01, 5.0), min_size=1, max_size=6), st.floats(-1.0, 30.0))
+def test_the_segment_playing_is_the_last_one_started(durations, t):
+    """segment_at matches a brute-force scan over the segments' start times."""
+    t0 = np.concatenate([[0.0], np.cumsum(durations)])
+    segs = [_segment([t0[k], t0[k + 1]], np.zeros((2, 4)), "abcd", {}) for k in range(len(durations))]
+    started = [k for k, s in enumerate(segs) if s.start_s <= t]
+    assert segment_at(segs, t) == (started[-1] if started else 0)
+
+
+xyz = st.tuples(*(st.floats(-1.0, 1.0) for _ in range(3)))
+
+
+@given(xyz, xyz, st.floats(0.0, 1.0), st.floats(-1.2, 1.2), st.floats(0.0, 0.05))
+def test_the_welded_fraction_is_where_the_gun_aims_along_the_seam(a, b, f, angle, standoff):
+    """With the tool held ``standoff`` back along the gun's axis from the point f of the
+    way along the seam, the welded fraction is f."""
+    a_, b_ = np.array(a), np.array(b)
+    if np.linalg.norm(b_ - a_) < 1e-3:
+        return
+    seam = SeamPass("s", a, b, angle, standoff)
+    tool = a_ + f * (b_ - a_) - standoff * gun_axis(angle)
+    assert seam_fraction(seam, tool) == pytest.approx(f, abs=1e-9)
+
+
+def test_the_gun_axis_is_straight_down_turned_towards_plus_x():
+    assert np.allclose(gun_axis(0.0), [0, 0, -1])
+    assert np.allclose(gun_axis(math.pi / 2), [1, 0, 0])
+
+
+def test_a_seam_is_welded_while_its_segment_plays_and_stays_welded():
+    """0 before its welding segment, growing monotonically during it, 1 after; a seam of
+    no segment is not listed."""
+    a, b = (0.4, -0.05, 0.2), (0.4, 0.05, 0.2)
+    seam = SeamPass("front edge", a, b, 0.0, 0.015)
+    ys = np.linspace(-0.05, 0.05, 11)
+    tool = np.stack([np.full(11, 0.4), ys, np.full(11, 0.2 + 0.015)], axis=-1)
+    segs = (
+        _segment([0.0, 1.0], np.zeros((2, 4)), "abcd", {}),
+        _segment(np.linspace(1.0, 3.0, 11), np.zeros((11, 4)), "abcd", {}, seam=seam, tool=tool),
+        _segment([3.0, 4.0], np.zeros((2, 4)), "abcd", {}),
+    )
+    ts = np.linspace(0, 4, 81)
+    f = [seams_done(segs, float(t))["front edge"] for t in ts]
+    assert f[0] == 0.0 and f[-1] == 1.0
+    assert all(x <= y + 1e-12 for x, y in zip(f, f[1:], strict=False))
+    assert seams_done(segs, 2.0)["front edge"] == pytest.approx(0.5)
+    assert seams_done(segs, 0.5)["front edge"] == 0.0
+
+
+def test_each_motion_s_check_is_listed_with_its_arm(carry_task):
+    """The Result panel's per-segment table: one row per segment with ✓ / ✗, the
+    clearance and the closest pair of that segment's own certificate."""
+    plan, arm = carry_task
+    segs = segments_of(plan, arm)
+    md = checks_markdown(segs)
+    rows = md.splitlines()[2:]
+    assert len(rows) == len(segs)
+    for row, seg in zip(rows, segs, strict=True):
+        c = seg.certificate
+        assert c is not None and c.ok
+        assert row.startswith(f"| {segs.index(seg) + 1} | {seg.step + 1} | carry | move |")
+        assert f"✓ {c.min_clearance_m * 1e3:.1f} mm {c.pair[0]} – {c.pair[1]}" in row
+    assert checks_markdown(segs[:1]) == ""  # a plain move: the metrics table says it
+
+
+def test_a_refused_check_is_crossed():
+    from dataclasses import replace
+
+    from app.motion.certify import Certificate
+
+    c = Certificate(
+        ok=True, min_clearance_m=0.012, pair=("weld_gun", "'workpiece'"), at_time_s=1.0,
+        margin_m=0.01, samples=1, time_s=np.zeros(1), clearance_m=np.zeros(1),
+        points_m=np.zeros((1, 2, 3)), sample_pair=np.zeros(1, dtype=int), pair_names=(), queries=0,
+    )  # fmt: skip
+    assert check_cell(c) == "✓ 12.0 mm weld_gun – 'workpiece'"
+    assert check_cell(replace(c, ok=False, min_clearance_m=-0.002)).startswith("✗ -2.0 mm")
+    assert check_cell(None) == "checking…"
+
+
+WELD_DOC = {
+    "weld": {
+        "torch_angle_deg": 10,
+        "seams": [
+            {"name": "front edge", "from": [0, 0, 0], "to": [0, 1, 0], "speed_mps": 0.01},
+            {"from": [0, 0, 0], "to": [1, 0, 0], "torch_angle_deg": 5},
+        ],
+    }
+}
+
+
+def test_the_torch_angle_for_every_seam_sets_the_default_and_each_seam_s_own():
+    d = copy.deepcopy(WELD_DOC)
+    set_torch_angle(d, ALL_SEAMS, 30.0)
+    assert d["weld"]["torch_angle_deg"] == 30.0
+    assert "torch_angle_deg" not in d["weld"]["seams"][0]  # it follows the default
+    assert d["weld"]["seams"][1]["torch_angle_deg"] == 30.0
+
+
+def test_the_torch_angle_and_speed_of_one_seam_set_only_its_own():
+    d = copy.deepcopy(WELD_DOC)
+    set_torch_angle(d, "seam 2", -20.0)  # an unnamed seam goes by its default name
+    set_speed(d, "front edge", 0.004)
+    assert d["weld"]["torch_angle_deg"] == 10
+    assert d["weld"]["seams"][1]["torch_angle_deg"] == -20.0
+    assert d["weld"]["seams"][0]["speed_mps"] == 0.004
+    assert "speed_mps" not in d["weld"]["seams"][1]
+    set_speed(d, ALL_SEAMS, 0.02)
+    assert [s["speed_mps"] for s in d["weld"]["seams"]] == [0.02, 0.02]
