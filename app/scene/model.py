@@ -9,15 +9,17 @@ spelling the keys again.
 
 from __future__ import annotations
 
-import dataclasses
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Literal
 
 import numpy as np
 
 from app.scene import checks
+from app.scene.fields import exported as exported  # callers import the key helpers from here
+from app.scene.fields import key
+from app.scene.fields import yaml_fields as yaml_fields
+from app.scene.fields import yaml_keys as yaml_keys
 from app.scene.grid import Grid
 from app.scene.payload import Payload
 from app.scene.shapes import Shape
@@ -35,52 +37,6 @@ MAX_CELLS = 4_000_000
 MAX_SCENE_BYTES = 1_000_000
 DEFAULT_SCENE = "product_box.yaml"
 DEFAULT_RINGS = (8.0, 4.0, 2.0)
-
-
-def _plain(v: Any) -> Any:
-    """A model value as YAML writes it (tuples become lists)."""
-    return [_plain(x) for x in v] if isinstance(v, (tuple, list)) else v
-
-
-def key(
-    yaml: str,
-    check: checks.Check | None = None,
-    *,
-    dump: Callable[[Any], Any] = _plain,
-    export: str | None = None,
-) -> dict[str, Any]:
-    """The metadata of a field: its YAML key, the check that reads a document value
-    into it (None: the section's own rule reads it, as for a key holding several fields),
-    how it is written back, and its name in the trajectory export (None: not shown)."""
-    return {"yaml": yaml, "check": check, "dump": dump, "export": export}
-
-
-def yaml_fields(cls: type) -> list[dataclasses.Field[Any]]:
-    """The fields of a model dataclass that a scene file holds, in declaration order."""
-    return [f for f in dataclasses.fields(cls) if "yaml" in f.metadata]
-
-
-def yaml_keys(cls: type, under: str = "") -> tuple[str, ...]:
-    """The keys a mapping of ``cls`` may have (``under``: inside that key), in order."""
-    out: list[str] = []
-    for f in yaml_fields(cls):
-        parts = f.metadata["yaml"].split(".")
-        if under:
-            if len(parts) < 2 or parts[0] != under:
-                continue
-            parts = parts[1:]
-        if parts[0] and parts[0] not in out:
-            out.append(parts[0])
-    return tuple(out)
-
-
-def exported(obj: object) -> dict[str, Any]:
-    """The fields of ``obj`` the trajectory export shows, by their export names."""
-    return {
-        f.metadata["export"]: _plain(getattr(obj, f.name))
-        for f in yaml_fields(type(obj))
-        if f.metadata["export"] is not None
-    }
 
 
 def base_dir_of(source: str) -> Path:

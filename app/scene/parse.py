@@ -16,6 +16,7 @@ from typing import Any, TypeVar
 
 from app.errors import SceneError
 from app.scene import checks
+from app.scene.fields import read_fields
 from app.scene.grid import Grid
 from app.scene.model import (
     CELL_SUFFIX,
@@ -98,16 +99,6 @@ def parse_scene(
         _section(doc, "trajectory", TrajectorySpec), source,
         payload, parse_task(doc.get("task"), grid, payload is not None),
     )  # fmt: skip
-
-
-def read_fields(cls: type[_T], m: Mapping[str, Any], where: str) -> dict[str, Any]:
-    """The values of ``cls``'s checked fields that ``m`` gives (absent: the default)."""
-    out = {}
-    for f in yaml_fields(cls):
-        name, check = f.metadata["yaml"], f.metadata["check"]
-        if check is not None and name in m:
-            out[f.name] = check(m[name], f"{where}.{name}" if where else name)
-    return out
 
 
 def section_keys(cls: type) -> tuple[str, ...]:
