@@ -30,8 +30,10 @@ from app.scene import (
 from app.scene.model import exported, yaml_fields, yaml_keys
 from app.scene.parse import TOP_KEYS, section_keys
 from app.scene.shapes import PolygonShape, RectShape
+from app.scene.task import TaskStep
+from app.scene.weld import Seam, Weld
 
-MODEL = (Scene, Obstacle, CostSpec, SearchSpec, TrajectorySpec)
+MODEL = (Scene, Obstacle, CostSpec, SearchSpec, TrajectorySpec, Seam, Weld, TaskStep)
 
 
 @pytest.mark.parametrize("cls", MODEL)
@@ -44,7 +46,7 @@ def test_every_field_but_the_source_declares_its_yaml_name(cls):
 def test_the_allowed_keys_are_the_declared_names():
     assert TOP_KEYS == (
         "name", "plane", "grid", "obstacles", "start", "start_cell", "goal", "goal_cell",
-        "cost", "search", "trajectory", "payload", "task",
+        "cost", "search", "trajectory", "payload", "weld", "task",
     )  # fmt: skip
     assert yaml_keys(Scene, "plane") == ("origin", "size", "rail")
     assert section_keys(CostSpec) == ("method", "C", "combine", "weighting", "empirical")

@@ -23,7 +23,7 @@ from app.planning.planner import Planner
 from app.planning.result import Plan, StepPlan, TaskPlan
 from app.scene import Endpoint, Obstacle, Scene
 from app.scene.payload import Payload, placed_shape
-from app.scene.task import TaskStep, initially_held
+from app.scene.task import CARRY, TaskStep, initially_held
 
 JOINT_TOL = 1e-6
 """Two steps join when the first one's last configuration is the next one's first to
@@ -53,7 +53,7 @@ def step_scene(
     """The scene step k is planned in: its endpoints, the cup's load, the part where it
     lies (an obstacle) and whether the cup may touch it."""
     step = plain_steps(scene)[k]
-    goal = Endpoint(xz_m=step.goal_xz_m) if scene.task else scene.goal
+    goal = Endpoint(xz_m=_carry_goal_xz(step, k, scene)) if scene.task else scene.goal
     payload = None if scene.payload is None else dataclasses.replace(scene.payload, held=held)
     obstacles = scene.obstacles + ((lying,) if lying is not None else ())
     return dataclasses.replace(
@@ -64,6 +64,25 @@ def step_scene(
         task=(),
         obstacles=obstacles,
         cup_touches=lying.name if lying is not None and touches else None,
+    )
+
+
+def _carry_goal_xz(step: TaskStep, k: int, scene: Scene) -> tuple[float, float]:
+    """The goal of a step this planner plans: the carry arm to a point of its plane. A
+    step of another arm, to a named state, welding a seam or after a rail move is refused
+    (SceneError naming the step) until the job planner plans it."""
+    at_plane = step.rail_m is None or step.rail_m == scene.plane_y_m
+    if step.arm == CARRY and step.goal_xz_m is not None and at_plane:
+        return step.goal_xz_m
+    what = (
+        f"weld: {step.weld_seam}" if step.weld_seam is not None
+        else f"goal: {step.goal_state}" if step.goal_state is not None
+        else f"rail: {step.rail_m:g}" if step.rail_m is not None and step.arm == CARRY
+        else f"arm: {step.arm}"
+    )  # fmt: skip
+    raise SceneError(
+        f"task[{k}]",
+        f"{what} is not planned yet; a step plans the {CARRY} arm to goal: [x, z] at plane.rail",
     )
 
 
@@ -95,12 +114,16 @@ def plan_task(planner: Planner, scene: Scene, certify: bool = True) -> TaskPlan:
     step's error that cannot be planned, prefixed ``task[k] (then pick): ``."""
     t0 = time.perf_counter()
     steps = plain_steps(scene)
+    for k, s in enumerate(steps):
+        _carry_goal_xz(s, k, scene)
     payload = scene.payload
     held = initially_held(steps, payload.held if payload is not None else False)
     lying: Obstacle | None = None
     first_pick = next((k for k, s in enumerate(steps) if s.then == "pick"), None)
     if payload is not None and first_pick is not None and not held:
-        lying = part_lying_at(planner, scene, payload, steps[first_pick].goal_xz_m)
+        lying = part_lying_at(
+            planner, scene, payload, _carry_goal_xz(steps[first_pick], first_pick, scene)
+        )
     start = scene.start
     out: list[StepPlan] = []
     just_placed = False
@@ -121,7 +144,7 @@ def plan_task(planner: Planner, scene: Scene, certify: bool = True) -> TaskPlan:
             held, lying = True, None
         elif step.then == "place" and payload is not None:
             held, just_placed = False, True
-            lying = part_lying_at(planner, scene, payload, step.goal_xz_m)
+            lying = part_lying_at(planner, scene, payload, _carry_goal_xz(step, k, scene))
     return TaskPlan(scene, tuple(out), time.perf_counter() - t0)
 
 
@@ -132,7 +155,7 @@ def _check_joins(p: Plan, step: TaskStep, prev: Plan | None) -> None:
         raise NoPathError(f"no arm trajectory: {p.trajectory_error}")
     if step.then is not None and p.endpoint_offsets_m[1] > 0:
         raise NoPathError(
-            f"the cup cannot {step.then} exactly at {list(step.goal_xz_m)} (the point itself "
+            f"the cup cannot {step.then} exactly at {list(step.goal_xz_m or ())} (the point itself "
             "is not clear, only its cell's centre)"
         )
     if prev is not None and prev.trajectory is not None:

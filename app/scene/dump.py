@@ -12,6 +12,7 @@ from app.scene.model import CostSpec, Endpoint, Obstacle, Scene, yaml_fields
 from app.scene.payload import Payload, payload_to_dict
 from app.scene.shapes import Shape
 from app.scene.task import task_to_list
+from app.scene.weld import Weld, weld_to_dict
 
 
 def scene_to_dict(scene: Scene, mesh_dir: Path | None = None) -> dict[str, Any]:
@@ -26,7 +27,10 @@ def scene_to_dict(scene: Scene, mesh_dir: Path | None = None) -> dict[str, Any]:
         name, value = f.metadata["yaml"], getattr(scene, f.name)
         if value is None or value == ():  # no payload, no task: the key is left out
             continue
-        if isinstance(value, Payload):
+        if isinstance(value, Weld):
+            if value != Weld():  # no welding: the key is left out
+                doc[name] = weld_to_dict(value)
+        elif isinstance(value, Payload):
             doc[name] = payload_to_dict(value, base)
         elif f.name == "task":
             doc[name] = task_to_list(value)

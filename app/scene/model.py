@@ -24,6 +24,7 @@ from app.scene.grid import Grid
 from app.scene.payload import Payload
 from app.scene.shapes import Shape
 from app.scene.task import TaskStep
+from app.scene.weld import Weld
 
 METHODS = ("paper", "uniform", "empirical")
 """The cost methods a scene may name (app.planning.cost.COST_METHODS implements them)."""
@@ -178,6 +179,9 @@ class Scene:
     """Where the scene came from, for messages only (not in the file)."""
     payload: Payload | None = field(default=None, metadata=key("payload"))
     """The part the suction cup holds (:mod:`app.scene.payload`); None = the empty cup."""
+    weld: Weld = field(default_factory=Weld, metadata=key("weld"))
+    """The seams the weld gun follows and its torch angle (:mod:`app.scene.weld`);
+    ``Weld()`` = no welding."""
     task: tuple[TaskStep, ...] = field(default=(), metadata=key("task"))
     """Steps from ``start`` (:mod:`app.scene.task`); () = the plain start -> goal move."""
     cup_touches: str | None = None

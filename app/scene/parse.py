@@ -34,6 +34,7 @@ from app.scene.model import (
 from app.scene.payload import parse_payload
 from app.scene.shapes import SHAPE_KINDS, Shape, ShapeContext
 from app.scene.task import parse_task
+from app.scene.weld import parse_weld
 
 _T = TypeVar("_T")
 
@@ -93,11 +94,14 @@ def parse_scene(
     payload = parse_payload(doc.get("payload"), grid, ctx.base_dir, mesh_roots)
     if payload is not None and any(o.name == payload.name for o in obstacles):
         raise SceneError("payload.name", f"{payload.name!r} is an obstacle's name already")
+    parts = [o.name for o in obstacles] + ([payload.name] if payload is not None else [])
+    weld = parse_weld(doc.get("weld"), grid, parts)
     return Scene(
         name, origin, size, plane_y, grid.shape, obstacles, start, goal,
         _parse_cost(doc, grid.shape), _section(doc, "search", SearchSpec),
         _section(doc, "trajectory", TrajectorySpec), source,
-        payload, parse_task(doc.get("task"), grid, payload is not None),
+        payload, weld=weld,
+        task=parse_task(doc.get("task"), grid, payload is not None, [s.name for s in weld.seams]),
     )  # fmt: skip
 
 

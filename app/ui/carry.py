@@ -53,8 +53,13 @@ def steps_markdown(scene: Scene, task: TaskPlan | None) -> str:
         sp = task.steps[k] if task is not None and k < len(task.steps) else None
         p = sp.plan if sp is not None else None
         t, c = (p.trajectory, p.certificate) if p is not None else (None, None)
+        goal = (
+            f"{st.goal_xz_m[0]:.3f}, {st.goal_xz_m[1]:.3f}"
+            if st.goal_xz_m is not None
+            else st.goal_state or f"weld {st.weld_seam}"
+        )
         rows.append(
-            f"| {k + 1} | {st.goal_xz_m[0]:.3f}, {st.goal_xz_m[1]:.3f} | {st.then or '-'} | "
+            f"| {k + 1} | {goal} | {st.then or '-'} | "
             f"{len(p.path_cells) if p is not None else ''} | "
             f"{f'{t.duration_s:.2f}' if t is not None else ''} | "
             f"{f'{c.min_clearance_m * 1000:.1f}' if c is not None else ''} |"
