@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import copy
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -105,7 +106,9 @@ def test_both_arms_posed_from_a_weld_segment_after_a_carry_one():
     )
     cfg = dict(zip(names, robot_cfg_at(segs, 0.5, names), strict=True))
     assert [cfg[n] for n in arm.joint_names] == pytest.approx((q_carry[0] + q_carry[1]) / 2)
-    assert [cfg[n] for n in weld.joint_names] == pytest.approx([arm.parked_q[n] for n in weld.joint_names])
+    assert [cfg[n] for n in weld.joint_names] == pytest.approx(
+        [arm.parked_q[n] for n in weld.joint_names]
+    )
     cfg = dict(zip(names, robot_cfg_at(segs, 2.0, names), strict=True))
     assert [cfg[n] for n in weld.joint_names] == pytest.approx((q_weld[0] + q_weld[1]) / 2)
     assert [cfg[n] for n in arm.joint_names] == pytest.approx(q_carry[-1])
@@ -118,7 +121,9 @@ def test_both_arms_posed_from_a_weld_segment_after_a_carry_one():
 def test_the_segment_playing_is_the_last_one_started(durations, t):
     """segment_at matches a brute-force scan over the segments' start times."""
     t0 = np.concatenate([[0.0], np.cumsum(durations)])
-    segs = [_segment([t0[k], t0[k + 1]], np.zeros((2, 4)), "abcd", {}) for k in range(len(durations))]
+    segs = [
+        _segment([t0[k], t0[k + 1]], np.zeros((2, 4)), "abcd", {}) for k in range(len(durations))
+    ]
     started = [k for k, s in enumerate(segs) if s.start_s <= t]
     assert segment_at(segs, t) == (started[-1] if started else 0)
 
@@ -223,3 +228,109 @@ def test_the_torch_angle_and_speed_of_one_seam_set_only_its_own():
     assert "speed_mps" not in d["weld"]["seams"][1]
     set_speed(d, ALL_SEAMS, 0.02)
     assert [s["speed_mps"] for s in d["weld"]["seams"]] == [0.02, 0.02]
+
+
+# ------------------------------------------------------------ the Weld room on a server
+
+SEAMS = {
+    "torch_angle_deg": 20,
+    "seams": [
+        {
+            "name": "front edge",
+            "from": [0.7375, -0.05, 0.206],
+            "to": [0.7375, 0.05, 0.206],
+            "between": ["workpiece", "bottom"],
+        },
+        {
+            "from": [0.70, 0.0, 0.19],
+            "to": [0.74, 0.0, 0.19],
+            "torch_angle_deg": 15,
+            "speed_mps": 0.005,
+            "between": ["workpiece", "bottom"],
+        },
+    ],
+}
+
+
+@pytest.fixture(scope="module")
+def weld_app(free_port, tmp_path_factory):
+    """The carry task with two seams in its file (planned as the carry task: the seams
+    are drawn and edited)."""
+    import yaml
+
+    from app.ui.app import NarrowspaceApp
+
+    doc = yaml.safe_load(Path(builtin_scenes()["carry_workpiece"]).read_text())
+    doc["weld"] = copy.deepcopy(SEAMS)
+    path = tmp_path_factory.mktemp("weld") / "seams.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    a = NarrowspaceApp(str(path), "127.0.0.1", free_port(), autoplay=False).start()
+    try:
+        assert a.wait_idle(120)
+        yield a
+    finally:
+        a.stop()
+
+
+def test_the_seams_are_drawn_where_the_scene_puts_them(weld_app):
+    app = weld_app
+    seams = app.scene.weld.seams
+    for k, s in enumerate(seams):
+        pts = app.weld._nodes[f"seam{k}"].points
+        assert np.allclose(pts[0], [s.from_xyz_m, s.to_xyz_m], atol=1e-6)
+        assert app.weld._nodes[f"label{k}"].text == s.name
+    md = app.weld.handles.seams.content
+    assert "| front edge | rail | 100 | 20 | 10 |" in md
+    assert "| seam 2 | plane | 40 | 15 | 5 |" in md
+
+
+def test_a_torch_angle_for_every_seam_replans_and_undo_redo_take_it_back_and_forth(weld_app):
+    app = weld_app
+    h = app.weld.handles
+    doc0 = copy.deepcopy(app.doc)
+    before = app.outcome.request_id
+    assert h.seam.value == ALL_SEAMS and h.torch.value == 20.0
+    h.torch.value = 30.0
+    assert app.wait_idle(60)
+    assert app.scene.weld.torch_angle_deg == 30.0
+    assert [s.torch_angle_deg for s in app.scene.weld.seams] == [30.0, 30.0]
+    assert app.outcome.request_id > before and app.outcome.scene.weld.torch_angle_deg == 30.0
+    app.editor.undo()
+    assert app.wait_idle(60)
+    assert app.doc == doc0 and h.torch.value == 20.0
+    app.editor.redo()
+    assert app.wait_idle(60)
+    assert app.scene.weld.torch_angle_deg == 30.0 and h.torch.value == 30.0
+    app.editor.undo()
+    assert app.wait_idle(60)
+
+
+def test_one_seam_s_speed_in_mm_per_s_sets_only_its_own(weld_app):
+    app = weld_app
+    h = app.weld.handles
+    h.seam.value = "seam 2"
+    assert h.torch.value == 15.0 and h.speed.value == 5.0  # the boxes show its own
+    h.speed.value = 2.5
+    assert app.wait_idle(60)
+    assert [s.speed_mps for s in app.scene.weld.seams] == [0.01, 0.0025]
+    app.editor.undo()
+    assert app.wait_idle(60)
+    assert h.speed.value == 5.0
+    h.seam.value = ALL_SEAMS
+
+
+@pytest.mark.parametrize(
+    ("box", "value", "key"),
+    [("torch", 120.0, "weld.torch_angle_deg"), ("speed", 0.0, "weld.seams[*].speed_mps")],
+)
+def test_a_bad_weld_value_is_named_in_one_line_and_the_box_shows_the_value_in_force(
+    weld_app, box, value, key
+):
+    app = weld_app
+    handle = getattr(app.weld.handles, box)
+    doc0, good = copy.deepcopy(app.doc), handle.value
+    handle.value = value
+    app.entries.flush()
+    title, body = app.notifications[-1]
+    assert title == "Change refused" and body.startswith(key.split("[")[0]) and "\n" not in body
+    assert app.doc == doc0 and handle.value == good

@@ -18,6 +18,7 @@ import viser
 
 from app.scene import Scene
 from app.scene.payload import DEFAULT_NAME, Payload
+from app.scene.task import TaskStep
 from app.ui.context import Room
 from app.ui.controls import ORDER_ENDS, set_value
 
@@ -44,25 +45,37 @@ def _num(text: str) -> float | str:
         return text
 
 
+def step_goal(st: TaskStep) -> str:
+    """A step's goal in a few words: the point (m), the named state, or the seam welded."""
+    if st.weld_seam is not None:
+        return f"weld {st.weld_seam}"
+    if st.goal_xz_m is not None:
+        return f"{st.goal_xz_m[0]:.3f}, {st.goal_xz_m[1]:.3f}"
+    return st.goal_state or "-"
+
+
 def steps_markdown(scene: Scene, task: TaskPlan | None) -> str:
-    """The Task folder's list: each step's goal and action, and its metrics once planned."""
+    """The Task folder's list: each step's arm, goal, action and rail position, and its
+    metrics once planned (a step of several motions: their cells and times added up,
+    the smallest 3-D clearance)."""
     if not scene.task:
         return "No task: the plan is the plain start → goal move."
-    rows = ["| # | goal (m) | then | cells | s | 3-D mm |", "|---|---|---|---|---|---|"]
+    rows = [
+        "| # | arm | goal (m) | then | rail m | cells | s | 3-D mm |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for k, st in enumerate(scene.task):
-        sp = task.steps[k] if task is not None and k < len(task.steps) else None
-        p = sp.plan if sp is not None else None
-        t, c = (p.trajectory, p.certificate) if p is not None else (None, None)
-        goal = (
-            f"{st.goal_xz_m[0]:.3f}, {st.goal_xz_m[1]:.3f}"
-            if st.goal_xz_m is not None
-            else st.goal_state or f"weld {st.weld_seam}"
-        )
+        plans = [sp.plan for sp in task.steps if sp.index == k] if task is not None else []
+        trajs = [p.trajectory for p in plans if p.trajectory is not None]
+        certs = [p.certificate for p in plans if p.certificate is not None]
+        cells = sum(len(p.path_cells) for p in plans)
+        secs = sum(float(t.duration_s) for t in trajs)
+        clr = min(c.min_clearance_m for c in certs) if certs else None
         rows.append(
-            f"| {k + 1} | {goal} | {st.then or '-'} | "
-            f"{len(p.path_cells) if p is not None else ''} | "
-            f"{f'{t.duration_s:.2f}' if t is not None else ''} | "
-            f"{f'{c.min_clearance_m * 1000:.1f}' if c is not None else ''} |"
+            f"| {k + 1} | {st.arm} | {step_goal(st)} | {st.then or '-'} | "
+            f"{'' if st.rail_m is None else f'{st.rail_m:g}'} | {cells if plans else ''} | "
+            f"{f'{secs:.2f}' if trajs else ''} | "
+            f"{f'{clr * 1000:.1f}' if clr is not None else ''} |"
         )
     return "\n".join(rows)
 
@@ -356,11 +369,18 @@ class Carry(Room):
         if placed and not st.held:
             shown.append("placed")
         self._show(tuple(shown))
-        goal = self.ctx.scene.task[st.index].goal_xz_m if self.ctx.scene.task else None
+        steps = self.ctx.scene.task
+        step = steps[st.index] if st.index < len(steps) else None
         what = f", then {st.then}" if st.then else ""
         load = "holding the part" if st.held else "empty"
-        where = f" → ({goal[0]:.3f}, {goal[1]:.3f})" if goal else ""
-        text = f"**Step {k + 1} of {len(task.steps)}**{where}, {load}{what}"
+        if step is None:
+            where = ""
+        elif step.goal_xz_m is not None:
+            where = f" ({step.arm} arm) → ({step_goal(step)})"
+        else:
+            where = f" ({step.arm} arm) → {step_goal(step)}"
+        n = len(steps) or len(task.steps)
+        text = f"**Step {st.index + 1} of {n}**{where}, cup {load}{what}"
         if self.step_now.content != text:
             self.step_now.content = text
 

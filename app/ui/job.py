@@ -83,7 +83,10 @@ class Segment:
         """(k,) the moving arm's joints at time t_s (linear between samples, held
         outside the segment)."""
         return np.array(
-            [np.interp(t_s, self.times_s, self.positions[:, j]) for j in range(len(self.joint_names))]
+            [
+                np.interp(t_s, self.times_s, self.positions[:, j])
+                for j in range(len(self.joint_names))
+            ]
         )
 
     def plane_y_at(self, t_s: float) -> float:

@@ -263,7 +263,9 @@ class SceneView:
 
     def remove(self) -> None:
         self._drawn.clear()
-        for node in self.nodes.values():
+        # The plane's frame last: removing it removes its children with it.
+        plane = self.nodes.pop("plane", None)
+        for node in (*self.nodes.values(), *(() if plane is None else (plane,))):
             with contextlib.suppress(Exception):  # already gone with its parent
                 node.remove()
         self.nodes.clear()

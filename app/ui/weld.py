@@ -49,15 +49,13 @@ def seam_options(scene: Scene) -> tuple[str, ...]:
 
 
 def shown_values(scene: Scene, chosen: str) -> tuple[float, float | None]:
-    """(torch angle deg, weld speed mm/s) the boxes show for the choice: every seam's
-    default angle and their speed when they all share one (None: they differ), or one
-    seam's own."""
+    """(torch angle deg, weld speed mm/s) the boxes show for the choice: one seam's own,
+    or for every seam the default angle and the first seam's speed (the Weld folder's
+    table shows each seam's); None without seams."""
     w = scene.weld
-    seam = next((s for s in w.seams if s.name == chosen), None)
-    if seam is not None:
-        return seam.torch_angle_deg, seam.speed_mps * 1e3
-    speeds = {s.speed_mps for s in w.seams}
-    return w.torch_angle_deg, (speeds.pop() * 1e3 if len(speeds) == 1 else None)
+    seam = next((s for s in w.seams if s.name == chosen), w.seams[0] if w.seams else None)
+    angle = w.torch_angle_deg if chosen == ALL_SEAMS or seam is None else seam.torch_angle_deg
+    return angle, None if seam is None else seam.speed_mps * 1e3
 
 
 def set_torch_angle(d: dict[str, Any], chosen: str, angle_deg: float) -> None:
@@ -191,7 +189,9 @@ class Weld(Room):
             return None
         chosen = str(self._h().seam.value)
         if chosen == ALL_SEAMS:
-            return "weld.torch_angle_deg" if what == "torch_angle_deg" else "weld.seams[*].speed_mps"
+            return (
+                "weld.torch_angle_deg" if what == "torch_angle_deg" else "weld.seams[*].speed_mps"
+            )
         k = next((k for k, s in enumerate(seams) if s.name == chosen), 0)
         return f"weld.seams[{k}].{what}"
 
@@ -260,7 +260,7 @@ class Weld(Room):
                 visible=False,
             )  # fmt: skip
             self._nodes[f"label{k}"] = sc.add_label(
-                f"/seams/{k}/name", name, position=tuple(float(v) for v in a),
+                f"/seams/{k}/name", name, position=np.asarray(a, dtype=float),
                 font_size_mode="screen", font_screen_scale=0.7,
             )  # fmt: skip
 
