@@ -42,6 +42,12 @@ def carry_task():
     return whole_plan(plan_task(planner, scene)), planner.robot
 
 
+def _tool_at_rail(positions) -> np.ndarray:
+    """A tool in the plane 0.2 m past the rail's value (its y is the arm's plane)."""
+    q = np.asarray(positions, dtype=float)
+    return np.stack([np.full(len(q), 0.5), 0.2 + q[:, 0], np.full(len(q), 0.3)], axis=-1)
+
+
 def _segment(times, positions, names, other, *, seam=None, tool=None, step=0, group="weld_arm"):
     times = np.asarray(times, dtype=float)
     return Segment(
@@ -52,9 +58,7 @@ def _segment(times, positions, names, other, *, seam=None, tool=None, step=0, gr
         joint_names=tuple(names),
         positions=np.asarray(positions, dtype=float),
         other_joints=dict(other),
-        tool_xyz_m=np.zeros((len(times), 3)) if tool is None else np.asarray(tool, dtype=float),
-        plane_offset_m=0.2,
-        rail_sign=1.0,
+        tool_xyz_m=_tool_at_rail(positions) if tool is None else np.asarray(tool, dtype=float),
         seam=seam,
     )
 
@@ -334,3 +338,50 @@ def test_a_bad_weld_value_is_named_in_one_line_and_the_box_shows_the_value_in_fo
     title, body = app.notifications[-1]
     assert title == "Change refused" and body.startswith(key.split("[")[0]) and "\n" not in body
     assert app.doc == doc0 and handle.value == good
+
+
+def _scrub(app, t_s: float) -> None:
+    from app.ui.controls import set_value
+
+    set_value(app.playback.handles.time_s, round(float(t_s), 2))
+
+
+def test_the_plane_shows_the_field_of_the_step_playing(weld_app):
+    """Scrubbed into each step, the heat map is that step's own cost field, masks and
+    feasibility (the part lying, held or placed), and the path is its path."""
+    from app.ui.heat import heat_image, with_alpha
+
+    app = weld_app
+    segs = app.playback.segments
+    assert len(segs) == 3
+    images = []
+    for seg in segs:
+        _scrub(app, (seg.start_s + seg.end_s) / 2)
+        p = seg.plan
+        assert app.stage.shown is p
+        want = with_alpha(heat_image(p.cost_field, p.geometry.masks, p.feasible,
+                                     show_cost=True, show_infeasible=True))  # fmt: skip
+        assert np.array_equal(app.view.nodes["heat"].image, want)
+        assert np.allclose(app.view.nodes["path"].points[0, 0, [0, 2]], p.path_xz_m[0])
+        images.append(want)
+    assert not np.array_equal(images[0], images[1])  # the part lies, then it is held
+
+
+def test_the_plane_follows_the_moving_arm_s_rail(weld_app):
+    """A segment whose tool runs along the rail (a slide) draws the plane where the
+    tool is at each time; back at the scene's plane for the next plan."""
+    from dataclasses import replace
+
+    app = weld_app
+    seg = app.stage.segments[0]
+    tool = seg.tool_xyz_m.copy()
+    tool[:, 1] = np.linspace(0.0, 0.3, len(tool))
+    slide = replace(seg, tool_xyz_m=tool)
+    app.stage.segments = (slide, *app.stage.segments[1:])
+    with app.lock:
+        app.stage.show_at(slide.times_s[len(tool) // 2])
+    dy = tool[len(tool) // 2, 1] - app.scene.plane_y_m
+    assert app.view.nodes["plane"].position[1] == pytest.approx(dy)
+    app.switch_scene(app.scene_name)
+    assert app.wait_idle(60)
+    assert app.view.nodes["plane"].position[1] == pytest.approx(0.0)

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -56,15 +56,15 @@ class Segment:
     other_joints: Mapping[str, float]
     """Every other joint held during the segment (name -> m or rad)."""
     tool_xyz_m: np.ndarray
-    """(n, 3) world position of the moving arm's tool frame per sample."""
-    plane_offset_m: float
-    """World y of the moving arm's working plane at zero rail travel."""
-    rail_sign: float
-    """World-y direction of positive rail travel (+1 or -1)."""
+    """(n, 3) world position of the moving arm's tool frame per sample (its y is the
+    arm's working plane: the tool lies in it)."""
     certificate: Certificate | None = None
     """The segment's 3-D check (None: not checked yet)."""
     seam: SeamPass | None = None
     """The seam it welds (only for "weld" segments)."""
+    plan: Plan | None = None
+    """The in-plane plan of a move (its cost field, masks, feasibility, path); None for
+    a motion without one (a slide, a weld)."""
 
     @property
     def start_s(self) -> float:
@@ -91,7 +91,7 @@ class Segment:
 
     def plane_y_at(self, t_s: float) -> float:
         """World y of the moving arm's working plane at t_s (it follows the rail)."""
-        return self.plane_offset_m + self.rail_sign * float(self.joints_at(t_s)[0])
+        return float(np.interp(t_s, self.times_s, self.tool_xyz_m[:, 1]))
 
 
 def segment_at(segments: Sequence[Segment], t_s: float) -> int:
@@ -182,10 +182,14 @@ def checks_markdown(segments: Sequence[Segment]) -> str:
 
 
 def segments_of(plan: Plan, arm: CarryArm) -> tuple[Segment, ...]:
-    """The timeline of a plan: one segment per step of its task (one for a plain
-    move), each step's motion after the one before; () without an arm motion.
-    ``arm``: the planner's arm (the one that moves; the others hold their park)."""
+    """The timeline of a plan, every motion after the one before: a job's segments, a
+    carry task's steps, or a plain move as one segment; () without an arm motion.
+    ``arm``: the planner's arm (what moves when the plan does not say: the others then
+    hold their park)."""
     task = plan.task
+    motions = getattr(task, "segments", ())  # TODO(jobui): task.segments once job lands
+    if motions:
+        return _job_segments(motions)
     plans = [st.plan for st in task.steps] if task is not None else [plan]
     steps = [st.index for st in task.steps] if task is not None else [0]
     if any(p.trajectory is None for p in plans):
@@ -205,10 +209,55 @@ def segments_of(plan: Plan, arm: CarryArm) -> tuple[Segment, ...]:
                 positions=np.asarray(traj.positions, dtype=float),
                 other_joints=dict(arm.parked_q),
                 tool_xyz_m=np.asarray(traj.cup_xyz_m, dtype=float),
-                plane_offset_m=arm.plane_y_offset_m,
-                rail_sign=arm.rail_sign,
                 certificate=p.certificate,
+                plan=p,
             )
         )
         t0 += float(traj.times_s[-1])
     return tuple(out)
+
+
+def _job_segments(motions: Sequence[Any]) -> tuple[Segment, ...]:
+    """A job's motions (each timed from 0) on one timeline; a weld carries its seam."""
+    out: list[Segment] = []
+    t0 = 0.0
+    for m in motions:
+        seam = m.seam
+        passed = None
+        if m.kind == "weld" and seam is not None:
+            passed = SeamPass(
+                seam.name,
+                tuple(seam.from_xyz_m),
+                tuple(seam.to_xyz_m),
+                math.radians(seam.torch_angle_deg),
+                seam.standoff_m,
+            )
+        out.append(
+            Segment(
+                step=m.step,
+                group=m.group,
+                kind=m.kind,
+                times_s=np.asarray(m.times_s, dtype=float) + t0,
+                joint_names=tuple(m.joint_names),
+                positions=np.asarray(m.positions, dtype=float),
+                other_joints=dict(m.other_joints),
+                tool_xyz_m=np.asarray(m.tool_xyz_m, dtype=float),
+                certificate=m.certificate,
+                seam=passed,
+                plan=m.plan,
+            )
+        )
+        t0 += m.duration_s
+    return tuple(out)
+
+
+def field_plan(segments: Sequence[Segment], k: int) -> Plan | None:
+    """The in-plane plan whose field the plane shows while segment k plays: its own, or
+    else the nearest one of the same step (before it first), None when its step has none."""
+    seg = segments[k]
+    if seg.plan is not None:
+        return seg.plan
+    same = [j for j, s in enumerate(segments) if s.step == seg.step and s.plan is not None]
+    if not same:
+        return None
+    return segments[min(same, key=lambda j: (abs(j - k), j > k))].plan

@@ -13,7 +13,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from app.ui.context import Room
-from app.ui.job import Segment, segment_at, segments_of
+from app.ui.job import Segment, field_plan, segment_at, segments_of
 from app.ui.palette import CUP_PATH_COLOUR, PATH_COLOUR
 
 if TYPE_CHECKING:
@@ -28,58 +28,54 @@ class Stage(Room):
 
     def __init__(self, ctx: Context) -> None:
         self.ctx = ctx
-        self.plan: Plan | None = None
-        """The plan being played, when it is a task of more than one step (else None:
-        the whole plan's field is the step's)."""
         self.segments: tuple[Segment, ...] = ()
-        self.step: int | None = None
-        """The step whose field is drawn now (None: the whole plan's)."""
+        """The timeline being played, when it has more than one segment (else the
+        whole plan's field is the segment's)."""
+        self.shown: Plan | None = None
+        """The in-plane plan whose field and path the plane shows now (None: the whole
+        plan's, as the View room drew it)."""
 
     def show(self, outcome: Outcome, refines: Plan | None) -> None:
         if refines is not None:
             return
         p = outcome.plan
-        self.plan, self.step = None, None
+        self.shown = None
         self.segments = ()
         if p is not None and p.task is not None and self.ctx.robot_ok:
-            self.segments = segments_of(p, self.ctx.planner.robot)
-            if len(p.task.steps) > 1:
-                self.plan = p
+            segments = segments_of(p, self.ctx.planner.robot)
+            self.segments = segments if len(segments) > 1 else ()
         view = self.ctx.view
         if view is not None:
             view.set_plane_y(self.ctx.scene.plane_y_m)
         self.show_at(0.0)
 
     def reset(self) -> None:
-        self.plan, self.step, self.segments = None, None, ()
+        self.segments, self.shown = (), None
         view = self.ctx.view
         if view is not None:
             view.set_plane_y(self.ctx.scene.plane_y_m)
 
     def option_changed(self, option: str) -> None:
-        if option in ("heat", "infeasible") and self.step is not None:
-            k, self.step = self.step, None
-            self._show_step(k)
+        if option in ("heat", "infeasible") and self.shown is not None:
+            p, self.shown = self.shown, None
+            self._show_field(p)
 
     def show_at(self, t_s: float) -> None:
         """The plane of the segment playing at time t_s of the job."""
         view = self.ctx.view
         if view is None or not self.segments:
             return
-        seg = self.segments[segment_at(self.segments, t_s)]
-        view.set_plane_y(seg.plane_y_at(t_s))
-        if self.plan is not None and seg.step != self.step:
-            self._show_step(seg.step)
+        k = segment_at(self.segments, t_s)
+        view.set_plane_y(self.segments[k].plane_y_at(t_s))
+        p = field_plan(self.segments, k)
+        if p is not None and p is not self.shown:
+            self._show_field(p)
 
-    def _show_step(self, k: int) -> None:
-        """Draw step k's field and path in the plane."""
-        view, plan = self.ctx.view, self.plan
-        if view is None or plan is None or plan.task is None:
+    def _show_field(self, p: Plan) -> None:
+        """Draw an in-plane plan's field and path in the plane."""
+        view = self.ctx.view
+        if view is None:
             return
-        sp = next((s for s in plan.task.steps if s.index == k), None)
-        if sp is None:
-            return
-        p = sp.plan
         view.show_heat(
             p.cost_field,
             p.geometry.masks,
@@ -90,4 +86,4 @@ class Stage(Room):
         view.show_path("path", p.path_xz_m, PATH_COLOUR)
         if p.trajectory is not None:
             view.show_path("cup", p.trajectory.cup_xyz_m[:, [0, 2]], CUP_PATH_COLOUR)
-        self.step = k
+        self.shown = p
