@@ -5,8 +5,9 @@
 Starts the app on a free loopback port, drives Debian's /usr/bin/chromium (1400 x 900,
 through playwright; never ``playwright install``) through the scenes, the cost methods
 and weightings, the number boxes (good, refused, clamped and unusual values), picking,
-pinning, the chart, playback, the camera presets, the downloads and two third-party CAD
-files (scripts/walkthrough_cad.py), and saves numbered
+pinning, the chart, playback, the camera presets, the downloads, two third-party CAD
+files (scripts/walkthrough_cad.py) and the robot's whole job (scripts/walkthrough_job.py,
+``--only job``), and saves numbered
 screenshots into OUT_DIR with a line each in OUT_DIR/walkthrough.txt saying what was
 checked. Exits 1 if a check failed. The app is stopped at the end, whatever happened.
 """
@@ -520,6 +521,9 @@ def walk(w: Walk, gate: threading.Event) -> None:
     from walkthrough_cad import cad_files  # two third-party CAD files
 
     w.step("third-party CAD files", lambda: cad_files(w))
+    from walkthrough_job import job  # the robot's whole job, both arms
+
+    w.step("the whole job (both arms, seams, Weld folder)", lambda: job(w))
 
 
 def main() -> int:
