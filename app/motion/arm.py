@@ -4,7 +4,7 @@ An arm is a planning group (:mod:`app.motion.srdf`) whose chain is a prismatic r
 joint (along world y) followed by three revolute joints (shoulder, elbow, wrist) whose
 axes are parallel to the rail, then the tool link fixed to the wrist link; so the arm
 moves in the x-z plane at y = rail position. :func:`arm_of` reads one such group into
-a :class:`CarryArm` (``carry_arm``, the group the planner moves, through
+a :class:`Arm` (``carry_arm``, the group the planner moves, through
 :func:`load_robot`): joint names, link offsets, joint axes, limits and where the other
 groups park all come from the URDF and its SRDF; nothing here repeats a dimension or a
 name of the robot. Its kinematics are :mod:`app.motion.kinematics`.
@@ -34,7 +34,7 @@ AXIS_TOL = 1e-9
 
 
 @dataclass(frozen=True, eq=False)
-class CarryArm:
+class Arm:
     """One arm (a planning group) as read from the robot description; the planner's is
     the carry arm. All lengths in metres, angles in rad."""
 
@@ -99,7 +99,7 @@ class CarryArm:
     straight down towards +x) by this much. IK, the feasibility map and every sweep hold
     the tool at it; 0 is the carry arm's level cup."""
 
-    def with_tool_angle(self, angle_rad: float) -> CarryArm:
+    def with_tool_angle(self, angle_rad: float) -> Arm:
         """This arm with its tool held at ``angle_rad`` from straight down (see
         ``tool_angle_rad``): the wrist angle and the tool offset the closed-form IK
         holds fixed turn with it."""
@@ -135,7 +135,7 @@ def _planar(T: np.ndarray, where: str, path: str) -> tuple[np.ndarray, float]:
     return np.array([x, z]), theta
 
 
-def load_robot(urdf_path: str | None = None) -> CarryArm:
+def load_robot(urdf_path: str | None = None) -> Arm:
     """Read the carry arm from a URDF and its SRDF (None = the built-in one).
 
     Raises RobotError (one line naming the file) if a file is missing or broken, the
@@ -145,12 +145,12 @@ def load_robot(urdf_path: str | None = None) -> CarryArm:
     return carry_arm(load_robot_model(urdf_path))
 
 
-def carry_arm(model: RobotModel) -> CarryArm:
+def carry_arm(model: RobotModel) -> Arm:
     """The carry arm of a robot description (see :func:`load_robot`)."""
     return arm_of(model, CARRY_GROUP)
 
 
-def arm_of(model: RobotModel, group: str) -> CarryArm:
+def arm_of(model: RobotModel, group: str) -> Arm:
     """The arm of planning group ``group`` of a robot description; raises RobotError
     naming what is wrong (see :func:`load_robot`)."""
     path = model.urdf_path
@@ -216,7 +216,7 @@ def arm_of(model: RobotModel, group: str) -> CarryArm:
                     )
                 parked[name] = v
 
-    return CarryArm(
+    return Arm(
         model=model,
         urdf_path=path,
         group=g.name,

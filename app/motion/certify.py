@@ -33,7 +33,7 @@ import numpy as np
 from app.jit import kernel
 from app.motion.collision import densify
 from app.motion.distance import GJK_TOLERANCE, REQUEST, primitive_shape, transform
-from app.motion.kinematics import CarryArm, fk, rail_for_plane
+from app.motion.kinematics import Arm, fk, rail_for_plane
 from app.motion.robot import CollisionPrimitive
 from app.scene.payload import Payload
 from app.scene.shapes import BoxSolid, ConvexSolid, MeshSolid, Shape
@@ -124,7 +124,7 @@ class Certifier:
 
     def __init__(
         self,
-        arm: CarryArm,
+        arm: Arm,
         plane_y_m: float,
         shapes: Sequence[Shape] = (),
         obstacle_names: Sequence[str] = (),
@@ -414,7 +414,7 @@ def _box_cover(size: tuple[float, float, float], most: int = 4) -> np.ndarray:
     return np.column_stack([c, np.full(len(c), r)])
 
 
-def _far_from_wrist(arm: CarryArm, payload: Payload | None) -> float:
+def _far_from_wrist(arm: Arm, payload: Payload | None) -> float:
     """How far the held part's farthest point lies from the wrist axis (0 without one)."""
     if payload is None:
         return 0.0

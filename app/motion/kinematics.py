@@ -1,4 +1,4 @@
-"""Arm kinematics: FK and closed-form IK of an arm (:class:`CarryArm`, read from the
+"""Arm kinematics: FK and closed-form IK of an arm (:class:`Arm`, read from the
 robot description by :mod:`app.motion.arm`), vectorized and compiled.
 
 Planar convention used internally: a pose in the working plane is (x, z, theta) with
@@ -19,7 +19,7 @@ from app.jit import kernel
 # The arm description is read in app.motion.arm; its names stay importable from here,
 # where the planner, the collision model and the UI have always found them.
 from app.motion.arm import AXIS_TOL as AXIS_TOL
-from app.motion.arm import CarryArm
+from app.motion.arm import Arm
 from app.motion.arm import arm_of as arm_of
 from app.motion.arm import carry_arm as carry_arm
 from app.motion.arm import load_robot as load_robot
@@ -81,7 +81,7 @@ def _axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     return T
 
 
-def fk(arm: CarryArm, q: np.ndarray) -> dict[str, np.ndarray]:
+def fk(arm: Arm, q: np.ndarray) -> dict[str, np.ndarray]:
     """World (= base) poses of the carry-arm links.
 
     q: (..., 4) rail m, shoulder, elbow, wrist rad.
@@ -101,7 +101,7 @@ def fk(arm: CarryArm, q: np.ndarray) -> dict[str, np.ndarray]:
     return out
 
 
-def fk_planar(arm: CarryArm, q: np.ndarray) -> np.ndarray:
+def fk_planar(arm: Arm, q: np.ndarray) -> np.ndarray:
     """Planar poses (x, z, theta) of shoulder, elbow, wrist and cup frames.
 
     q: (..., 4). Returns (..., 4, 3): rows = upper-arm, forearm, wrist-link, cup frames.
@@ -122,7 +122,7 @@ def fk_planar(arm: CarryArm, q: np.ndarray) -> np.ndarray:
     return np.stack(poses, axis=-2)
 
 
-def cup_xyz(arm: CarryArm, q: np.ndarray) -> np.ndarray:
+def cup_xyz(arm: Arm, q: np.ndarray) -> np.ndarray:
     """(..., 3) world cup-face position for q (..., 4)."""
     q = np.asarray(q, dtype=float)
     if q.shape[-1] != 4:
@@ -153,12 +153,12 @@ def _cup_kernel(q, shoulder, oxz, oth, sign, y0, rail_sign):
     return out
 
 
-def rail_for_plane(arm: CarryArm, plane_y_m: float) -> float:
+def rail_for_plane(arm: Arm, plane_y_m: float) -> float:
     """Rail joint value that puts the working plane at world y = ``plane_y_m``."""
     return (plane_y_m - arm.plane_y_offset_m) * arm.rail_sign
 
 
-def ik_params(arm: CarryArm, plane_y_m: float) -> np.ndarray:
+def ik_params(arm: Arm, plane_y_m: float) -> np.ndarray:
     """(14,) flat parameters of the closed-form IK kernel (see ``_ik_cell``)."""
     a1 = math.atan2(arm.origin_xz_m[1][1], arm.origin_xz_m[1][0])
     a2 = math.atan2(arm.origin_xz_m[2][1], arm.origin_xz_m[2][0])
@@ -182,7 +182,7 @@ def ik_params(arm: CarryArm, plane_y_m: float) -> np.ndarray:
     )
 
 
-def ik(arm: CarryArm, xz_m: np.ndarray, plane_y_m: float) -> IkSolution:
+def ik(arm: Arm, xz_m: np.ndarray, plane_y_m: float) -> IkSolution:
     """Closed-form IK with the cup level, both elbow branches, vectorized.
 
     xz_m: (*S, 2) world cup-face positions in the plane y = ``plane_y_m``.
@@ -306,7 +306,7 @@ def _ik_kernel(
 
 
 def ik_one(
-    arm: CarryArm, xz_m: tuple[float, float] | np.ndarray, plane_y_m: float, branch: str = "up"
+    arm: Arm, xz_m: tuple[float, float] | np.ndarray, plane_y_m: float, branch: str = "up"
 ) -> np.ndarray:
     """(4,) joint values for one cup position on one branch; raises IkError with why."""
     if branch not in BRANCHES:

@@ -34,7 +34,7 @@ from app.motion.collision import (
     segment_sweep,
     swept_clearance,
 )
-from app.motion.kinematics import BRANCHES, IK_REASONS, CarryArm, cup_xyz, ik, ik_params
+from app.motion.kinematics import BRANCHES, IK_REASONS, Arm, cup_xyz, ik, ik_params
 from app.motion.topp import time_parameterize
 from app.scene import TrajectorySpec
 
@@ -110,7 +110,7 @@ def _densify_polyline_kernel(p, max_step_m):
     return out
 
 
-def _ik_branch(arm: CarryArm, xz: np.ndarray, plane_y_m: float, b: int) -> np.ndarray | None:
+def _ik_branch(arm: Arm, xz: np.ndarray, plane_y_m: float, b: int) -> np.ndarray | None:
     sol = ik(arm, xz, plane_y_m)
     return sol.q[b] if bool(np.all(sol.valid[b])) else None
 

@@ -20,7 +20,7 @@ from app.motion.robot import default_urdf_path
 
 if TYPE_CHECKING:
     from app.motion.certify import Certificate
-    from app.motion.kinematics import CarryArm
+    from app.motion.kinematics import Arm
     from app.motion.trajectory import Trajectory
     from app.planning.planner import Plan
     from app.planning.result import TaskPlan
@@ -85,7 +85,7 @@ def _part_lies(plan: Plan, n_scene: int) -> dict[str, Any] | None:
     return out
 
 
-def task_document(task: TaskPlan, arm: CarryArm) -> dict[str, Any]:
+def task_document(task: TaskPlan, arm: Arm) -> dict[str, Any]:
     """The trajectory document of a planned task: ``points`` is the whole motion (each
     step's first sample, the previous step's last, dropped: times strictly increase),
     ``segments`` every step on its own with what the cup holds and does at its end."""
@@ -136,7 +136,7 @@ def trajectory_to_dict(
     *,
     plan_info: dict[str, Any],
     scene_name: str,
-    arm: CarryArm,
+    arm: Arm,
     certificate: Certificate,
 ) -> dict[str, Any]:
     """JSON-ready document: ROS 2 trajectory_msgs/JointTrajectory core plus what a
@@ -174,7 +174,7 @@ def trajectory_to_dict(
     }
 
 
-def plan_document(plan: Plan, arm: CarryArm) -> dict[str, Any]:
+def plan_document(plan: Plan, arm: Arm) -> dict[str, Any]:
     """The trajectory document of a certified plan (what ``plan --json`` and the app's
     Export write). Raises ExportError when there is no trajectory or no certificate."""
     if plan.trajectory is None:

@@ -21,6 +21,7 @@ import numpy as np
 from app.errors import NoPathError, SceneError
 from app.planning import cost as costmod
 from app.planning import parts
+from app.planning.arms import arm_words, moving_arm
 from app.planning.keys import (
     _cost_to_go_key,
     _feasibility_key,
@@ -34,6 +35,7 @@ from app.planning.result import Geometry, Plan
 from app.planning.search import CostToGo, SearchResult, astar, cost_to_go, descend, path_cost
 from app.scene import Scene
 from app.scene.grid import Grid
+from app.scene.moving import MovingArm
 from app.scene.payload import held_part, touch_copy
 from app.scene.shapes import Shape, rasterize
 
@@ -42,7 +44,7 @@ from app.scene.shapes import Shape, rasterize
 if TYPE_CHECKING:
     from app.motion.certify import Certificate, Certifier
     from app.motion.collision import CollisionModel, FeasibilityMap
-    from app.motion.kinematics import CarryArm
+    from app.motion.kinematics import Arm
     from app.motion.trajectory import Trajectory
 
 _T = TypeVar("_T")
@@ -106,7 +108,8 @@ class Planner:
 
     def __init__(self, urdf_path: str | None = None, cache_size: int = 8) -> None:
         self.urdf_path = urdf_path
-        self._robot: CarryArm | None = None
+        self._robot: Arm | None = None
+        self._arms: dict[MovingArm, Arm] = {}
         self._lock = threading.Lock()
         self._geoms: OrderedDict[Scene, Geometry] = OrderedDict()
         self._feas: OrderedDict[Scene, FeasibilityMap] = OrderedDict()
@@ -126,7 +129,7 @@ class Planner:
         self._size = cache_size
 
     @property
-    def robot(self) -> CarryArm:
+    def robot(self) -> Arm:
         """The carry arm read from the URDF (loaded on first use)."""
         with self._lock:
             if self._robot is None:
@@ -134,6 +137,20 @@ class Planner:
 
                 self._robot = load_robot(self.urdf_path)
             return self._robot
+
+    def arm(self, scene: Scene) -> Arm:
+        """The arm a scene moves (``scene.moving``): its planning group with its tool at
+        the angle asked and the other arm held where asked. One object per request, so
+        the caches keyed by the arm (collision elements, sweep levers) stay warm.
+        Raises RobotError naming the valid groups or joints."""
+        m = scene.moving
+        with self._lock:
+            hit = self._arms.get(m)
+        if hit is not None:
+            return hit
+        made = moving_arm(self.robot, m)
+        with self._lock:
+            return self._arms.setdefault(m, made)
 
     def _cached(
         self,
@@ -154,10 +171,10 @@ class Planner:
         return value
 
     def slab(self, scene: Scene) -> tuple[float, float]:
-        """The y range the carry arm occupies at the scene's plane (see carry_slab)."""
+        """The y range the moving arm occupies at the scene's plane (see carry_slab)."""
         from app.motion.collision import carry_slab
 
-        return carry_slab(self.robot, scene.plane_y_m, held_part(scene.payload))
+        return carry_slab(self.arm(scene), scene.plane_y_m, held_part(scene.payload))
 
     def geometry(self, scene: Scene) -> Geometry:
         """The scene's :class:`Geometry` (cached; :func:`build_geometry`'s result, its
@@ -195,7 +212,8 @@ class Planner:
             if o.shape.must_meet_slab and fp.empty:
                 raise SceneError(
                     f"obstacles[{r}].{o.shape.kind}",
-                    f"misses the carry arm's slab y [{lo:.3f}, {hi:.3f}] m at plane.rail = "
+                    f"misses the {arm_words(self.arm(scene))}'s slab y [{lo:.3f}, {hi:.3f}] m "
+                    f"at plane.rail = "
                     f"{scene.plane_y_m:g}: nothing of it is where the arm works",
                 )
         for kind, ep in (("start", scene.start), ("goal", scene.goal)):
@@ -219,7 +237,7 @@ class Planner:
             self._models,
             _feasibility_key(scene) if touch is not None else _geometry_key(scene),
             lambda: collision_model(
-                self.robot,
+                self.arm(scene),
                 scene.plane_y_m,
                 geom.footprints,
                 [o.name for o in scene.obstacles],
@@ -237,7 +255,7 @@ class Planner:
             self._certifiers,
             _feasibility_key(scene) if touch is not None else _geometry_key(scene),
             lambda: Certifier(
-                self.robot,
+                self.arm(scene),
                 scene.plane_y_m,
                 [o.shape for o in scene.obstacles],
                 [o.name for o in scene.obstacles],
@@ -316,7 +334,8 @@ class Planner:
                 if not feasible[cell]:
                     raise SceneError(
                         key,
-                        f"cell {cell} is not reachable by the carry arm without collision "
+                        f"cell {cell} is not reachable by the {arm_words(self.arm(scene))} "
+                        "without collision "
                         f"({fm.explain(cell)}); pick another cell or set "
                         "search.arm_constraints: false",
                     )

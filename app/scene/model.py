@@ -19,6 +19,7 @@ import numpy as np
 
 from app.scene import checks
 from app.scene.grid import Grid
+from app.scene.moving import MovingArm
 from app.scene.payload import Payload
 from app.scene.shapes import Shape
 from app.scene.task import TaskStep
@@ -227,6 +228,9 @@ class Scene:
     cup_touches: str | None = None
     """Set by a task's step, not by a file: the obstacle (the part it picks or has just
     placed) the cup link alone may touch, as MoveIt's touch links."""
+    moving: MovingArm = MovingArm()
+    """Set by a job's step, not by a file: the arm that moves, its tool angle and the
+    pose the other arm holds (:mod:`app.scene.moving`); the default moves the carry arm."""
 
     @property
     def grid(self) -> Grid:

@@ -29,7 +29,7 @@ from app.scene.meshfile import format_problem
 from app.scene.shapes import rpy_matrix
 
 if TYPE_CHECKING:
-    from app.motion.kinematics import CarryArm
+    from app.motion.kinematics import Arm
 
 WORK_FRONT = 0.175
 """Where placed parts begin in front of the shoulder, as a fraction of the arm's reach
@@ -126,7 +126,7 @@ def span_units(parts: list[Part]) -> float:
     return max(float(np.ptp(allv, axis=0).max()), 1e-12)
 
 
-def reach_m(arm: CarryArm) -> float:
+def reach_m(arm: Arm) -> float:
     """Shoulder to wrist at full stretch, metres."""
     return float(arm.upper_arm_m + arm.forearm_m)
 
@@ -154,7 +154,7 @@ def units_note(parts: list[Part], scale: float, reach: float, override: str) -> 
     return f"read at {override.format(f'{scale:g}')}: the parts span {size}"
 
 
-def in_working_area(vertices_m: np.ndarray, arm: CarryArm) -> bool:
+def in_working_area(vertices_m: np.ndarray, arm: Arm) -> bool:
     """True when posed parts (n, 3) metres lie where the carry arm works: in front of
     the shoulder, within reach, at a rail position the rail can travel to."""
     from app.motion.kinematics import rail_for_plane
@@ -168,7 +168,7 @@ def in_working_area(vertices_m: np.ndarray, arm: CarryArm) -> bool:
 
 
 def place_front(
-    vertices_m: np.ndarray, arm: CarryArm, rail_y_m: float, rpy_rad=(0.0, 0.0, 0.0)
+    vertices_m: np.ndarray, arm: Arm, rail_y_m: float, rpy_rad=(0.0, 0.0, 0.0)
 ) -> tuple[Placement, list[str]]:
     """The placement that puts parts (n, 3) metres in the file's frame where the arm
     works: their near side :data:`WORK_FRONT` reaches in front of the shoulder, their

@@ -29,7 +29,7 @@ from app.ui.controls import ORDER_PLAYBACK, SPEED_RANGE, set_value, show_number,
 if TYPE_CHECKING:
     from app.motion.certify import Certificate
     from app.motion.collision import CollisionModel
-    from app.motion.kinematics import CarryArm
+    from app.motion.kinematics import Arm
     from app.motion.trajectory import Trajectory
     from app.planning.planner import Plan
     from app.ui.context import Context
@@ -380,7 +380,7 @@ class Playback(Room):
         view = self.ctx.view
         assert view is not None and view.urdf_vis is not None
         names = view.urdf_vis.get_actuated_joint_names()
-        robot: CarryArm = self.ctx.planner.robot
+        robot: Arm = self.ctx.planner.robot
         if tuple(robot.urdf_joint_order) == tuple(names):
             cfg = robot.full_cfg(q)  # weld arm parked
         else:

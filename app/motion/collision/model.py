@@ -41,7 +41,7 @@ from app.errors import RobotError, SceneError
 from app.motion.collision.kernels import _many_serial, _place, _poly_sd
 from app.motion.kinematics import (
     AXIS_TOL,
-    CarryArm,
+    Arm,
     fk,
     planar_pose,
     rail_for_plane,
@@ -72,7 +72,7 @@ class CollisionModel:
     (x, z); static ones in the world's.
     """
 
-    arm: CarryArm
+    arm: Arm
     plane_y_m: float
     owner: tuple[str, ...]
     """(E,) link name, or obstacle name, of each element."""
@@ -155,7 +155,7 @@ class _Element:
 
 
 def collision_model(
-    arm: CarryArm,
+    arm: Arm,
     plane_y_m: float,
     footprints: Sequence[Footprint] = (),
     obstacle_names: Sequence[str] = (),
@@ -228,7 +228,7 @@ def collision_model(
     )
 
 
-def _payload_elements(arm: CarryArm, plane_y_m: float, payload: Payload) -> list[_Element]:
+def _payload_elements(arm: Arm, plane_y_m: float, payload: Payload) -> list[_Element]:
     """The held part as elements of the wrist frame (the cup's): a box exactly (its
     edges lie along the cup's axes, one along y), a mesh as its shadow's convex hull."""
     q0 = np.array([rail_for_plane(arm, plane_y_m), 0.0, 0.0, 0.0])
@@ -251,7 +251,7 @@ def _payload_elements(arm: CarryArm, plane_y_m: float, payload: Payload) -> list
 
 
 def _pack(
-    arm: CarryArm,
+    arm: Arm,
     plane_y_m: float,
     elements: list[_Element],
     pairs: list[tuple[int, int]],
@@ -288,7 +288,7 @@ def _pack(
     )
 
 
-def _robot_elements(arm: CarryArm, plane_y_m: float) -> tuple[list[_Element], list[_Element]]:
+def _robot_elements(arm: Arm, plane_y_m: float) -> tuple[list[_Element], list[_Element]]:
     """(moving carry-arm elements, static robot elements) at the plane y."""
     model = arm.model
     q0 = np.array([rail_for_plane(arm, plane_y_m), 0.0, 0.0, 0.0])
@@ -425,7 +425,7 @@ def _ccw(core: np.ndarray) -> np.ndarray:
     return core if area2 >= 0 else core[::-1].copy()
 
 
-def _check_rigid_pair(arm: CarryArm, a: _Element, b: _Element, attached: str | None) -> None:
+def _check_rigid_pair(arm: Arm, a: _Element, b: _Element, attached: str | None) -> None:
     """Two links moving as one (the wrist and the cup): their distance never changes,
     so an overlap the SRDF does not exempt is a broken robot description (or, for the
     held part, a part that does not fit under the cup)."""
@@ -453,7 +453,7 @@ def _sd_elements(
     return s if gap == 0.0 else math.sqrt(max(s, 0.0) ** 2 + gap * gap)
 
 
-def _chain_params(arm: CarryArm) -> np.ndarray:
+def _chain_params(arm: Arm) -> np.ndarray:
     """(16,) flat planar-chain parameters for the compiled kernels."""
     cx, cz, cth = planar_pose(arm.T_base_rail0)
     return np.array(
@@ -517,9 +517,7 @@ def elements_world(model: CollisionModel, q: np.ndarray) -> tuple[np.ndarray, np
 # ----------------------------------------------------------------------------- slab
 
 
-def carry_slab(
-    arm: CarryArm, plane_y_m: float, payload: Payload | None = None
-) -> tuple[float, float]:
+def carry_slab(arm: Arm, plane_y_m: float, payload: Payload | None = None) -> tuple[float, float]:
     """(ymin, ymax) of the world y the carry arm's collision geometry (and the part it
     holds) occupies when its working plane is at ``plane_y_m``: the slab an obstacle
     must meet to matter.
@@ -533,7 +531,5 @@ def carry_slab(
 
 
 @functools.lru_cache(maxsize=16)
-def _robot_elements_cached(
-    arm: CarryArm, plane_y_m: float
-) -> tuple[list[_Element], list[_Element]]:
+def _robot_elements_cached(arm: Arm, plane_y_m: float) -> tuple[list[_Element], list[_Element]]:
     return _robot_elements(arm, plane_y_m)

@@ -20,7 +20,7 @@ from app.motion.collision.model import (
 from app.motion.kinematics import (
     BRANCHES,
     IK_OK,
-    CarryArm,
+    Arm,
     _ik_branch_point,
     ik_params,
 )
@@ -43,7 +43,7 @@ class SweptClearance:
 
 
 @functools.lru_cache(maxsize=16)
-def _lever_arms(arm: CarryArm, attached_far_m: float = 0.0) -> np.ndarray:
+def _lever_arms(arm: Arm, attached_far_m: float = 0.0) -> np.ndarray:
     """(3,) for the shoulder, elbow and wrist axes: an upper bound, over every
     configuration, of the distance from that axis of any point of the carry arm's
     collision geometry (tool and cup included) and of the part it holds (no point of it
@@ -68,7 +68,7 @@ def _lever_arms(arm: CarryArm, attached_far_m: float = 0.0) -> np.ndarray:
 
 
 def densify(
-    arm: CarryArm, q_path: np.ndarray, attached_far_m: float = 0.0
+    arm: Arm, q_path: np.ndarray, attached_far_m: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray]:
     """Linear joint-space densification of a path.
 
