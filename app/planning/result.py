@@ -156,3 +156,51 @@ class TaskPlan:
     scene: Scene
     steps: tuple[StepPlan, ...]
     plan_time_s: float
+    segments: tuple[Segment, ...] = ()
+    """A job's every motion in order, both arms (:mod:`app.planning.job`); () for a
+    task of the carry arm alone, whose steps are its motions."""
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One motion of a job: an arm's in-plane move (the paper's A*), a joint move (a
+    slide along the rail, to or from a named state) or a line of the tool (a weld's
+    approach, the weld, its retreat). Certified in 3-D."""
+
+    step: int
+    """The task step it belongs to (index into ``scene.task``)."""
+    kind: str
+    """``move`` (A* in the plane), ``slide`` (a joint move that changes the rail),
+    ``joint`` (one that does not), ``approach`` / ``weld`` / ``retreat``."""
+    group: str
+    """The SRDF planning group that moves."""
+    joint_names: tuple[str, ...]
+    """(4,) its joints."""
+    times_s: np.ndarray
+    """(n,) from 0."""
+    positions: np.ndarray
+    """(n, 4)."""
+    velocities: np.ndarray
+    """(n, 4)."""
+    accelerations: np.ndarray
+    """(n, 4)."""
+    tool_xyz_m: np.ndarray
+    """(n, 3) world position of the moving arm's tool frame."""
+    other_joints: tuple[tuple[str, float], ...]
+    """Every other actuated joint, held at this value throughout."""
+    held: bool
+    """The part is in the carry arm's cup during this motion."""
+    certificate: Certificate
+    """The 3-D check it passed."""
+    tool_angle_rad: float = 0.0
+    """The angle the tool was held at (see :class:`app.scene.moving.MovingArm`)."""
+    plan: Plan | None = None
+    """The in-plane plan of a ``move`` (its cost field, path, scene)."""
+    seam: Any = None
+    """The scene's seam a weld step works on (its approach, weld and retreat)."""
+    then: str | None = None
+    """``pick`` / ``place`` at the end of this motion, or None."""
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.times_s[-1])
