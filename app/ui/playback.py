@@ -33,7 +33,7 @@ from app.ui.job import Segment, robot_cfg_at, segments_of
 if TYPE_CHECKING:
     from app.motion.certify import Certificate
     from app.motion.collision import CollisionModel
-    from app.motion.kinematics import CarryArm
+    from app.motion.kinematics import Arm
     from app.motion.trajectory import Trajectory
     from app.planning.planner import Plan
     from app.ui.context import Context
@@ -390,7 +390,7 @@ class Playback(Room):
         view = self.ctx.view
         assert view is not None and view.urdf_vis is not None
         names = view.urdf_vis.get_actuated_joint_names()
-        robot: CarryArm = self.ctx.planner.robot
+        robot: Arm = self.ctx.planner.robot
         if tuple(robot.urdf_joint_order) == tuple(names):
             cfg = robot.full_cfg(q)  # weld arm parked
         else:
