@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -24,6 +25,9 @@ from app.planning.result import Plan, StepPlan, TaskPlan
 from app.scene import Endpoint, Obstacle, Scene
 from app.scene.payload import Payload, placed_shape
 from app.scene.task import CARRY, TaskStep, initially_held
+
+if TYPE_CHECKING:
+    from app.motion.certify import Certificate
 
 JOINT_TOL = 1e-6
 """Two steps join when the first one's last configuration is the next one's first to
@@ -199,62 +203,40 @@ def step_at(task: TaskPlan, t_s: float) -> int:
 def whole_plan(task: TaskPlan) -> Plan:
     """The task as one Plan to show and play: the first held step's cost field and
     maps (the carry; the first step without a part), every step's cells, its motion
-    and its certificate one after the other, times running on."""
-    from app.motion.certify import Certificate
+    and its certificate one after the other, times running on. A job's motion is its
+    segments' (both arms: every joint any of them moves or holds, the held ones
+    constant), so its timing includes the slides and welds between the A* moves."""
     from app.motion.trajectory import Trajectory
     from app.planning.search import SearchResult
 
     plans = [st.plan for st in task.steps]
     base = next((st.plan for st in task.steps if st.held), plans[0])
-    trajs = [p.trajectory for p in plans]
-    certs = [p.certificate for p in plans]
-    assert all(t is not None for t in trajs)
-    b = step_bounds_s(task)
-    tt = [t for t in trajs if t is not None]
+    tt = [p.trajectory for p in plans if p.trajectory is not None]
+    assert len(tt) == len(plans)
+    names, motions, certs = _motions(task)
+    b = np.concatenate([[0.0], np.cumsum([float(m[0][-1]) for m in motions])])
     worst_sweep = min((t.sweep for t in tt), key=lambda s: s.min_clearance_m)
+
+    # Each motion starts where the one before ended: its first sample is dropped.
+    def joined(i: int) -> np.ndarray:
+        return np.concatenate(
+            [m[i][1 if k else 0 :] + (b[k] if i == 0 else 0.0) for k, m in enumerate(motions)]
+        )
+
     traj = Trajectory(
-        tt[0].joint_names,
-        np.concatenate([t.times_s[1 if k else 0 :] + b[k] for k, t in enumerate(tt)]),
-        np.concatenate([t.positions[1 if k else 0 :] for k, t in enumerate(tt)]),
-        np.concatenate([t.velocities[1 if k else 0 :] for k, t in enumerate(tt)]),
-        np.concatenate([t.accelerations[1 if k else 0 :] for k, t in enumerate(tt)]),
-        np.concatenate([t.cup_xyz_m[1 if k else 0 :] for k, t in enumerate(tt)]),
+        names,
+        joined(0),
+        joined(1),
+        joined(2),
+        joined(3),
+        joined(4),
         tt[0].branch,
         worst_sweep,
         float(b[-1]),
         any(t.smoothed for t in tt),
         np.concatenate([t.waypoints_xz_m for t in tt]),
     )
-    cert = None
-    if all(c is not None for c in certs):
-        cs = [c for c in certs if c is not None]
-        names: list[tuple[str, str]] = []
-        index: dict[tuple[str, str], int] = {}
-        remap = []
-        for c in cs:
-            m = []
-            for n in c.pair_names:
-                if n not in index:
-                    index[n] = len(names)
-                    names.append(n)
-                m.append(index[n])
-            remap.append(np.array(m + [-1], dtype=np.int64))
-        k_min = int(np.argmin([c.min_clearance_m for c in cs]))
-        w = cs[k_min]
-        cert = Certificate(
-            ok=all(c.ok for c in cs),
-            min_clearance_m=w.min_clearance_m,
-            pair=w.pair,
-            at_time_s=w.at_time_s + float(b[k_min]),
-            margin_m=w.margin_m,
-            samples=sum(c.samples for c in cs),
-            time_s=np.concatenate([c.time_s + b[k] for k, c in enumerate(cs)]),
-            clearance_m=np.concatenate([c.clearance_m for c in cs]),
-            points_m=np.concatenate([c.points_m for c in cs]),
-            sample_pair=np.concatenate([r[c.sample_pair] for r, c in zip(remap, cs, strict=True)]),
-            pair_names=tuple(names),
-            queries=sum(c.queries for c in cs),
-        )
+    cert = _joined_certificate(certs, b) if all(c is not None for c in certs) else None
     search = SearchResult(
         np.concatenate([p.search.path[1 if k else 0 :] for k, p in enumerate(plans)]),
         float(sum(p.search.cost for p in plans)),
@@ -275,4 +257,73 @@ def whole_plan(task: TaskPlan) -> Plan:
         endpoint_offsets_m=(plans[0].endpoint_offsets_m[0], plans[-1].endpoint_offsets_m[1]),
         repaired_cells=tuple(c for p in plans for c in p.repaired_cells),
         task=task,
+    )
+
+
+Motion = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+"""(times_s (n,) from 0, positions (n, k), velocities, accelerations, tool_xyz_m (n, 3))."""
+
+
+def _motions(task: TaskPlan) -> tuple[tuple[str, ...], list[Motion], list[Certificate | None]]:
+    """The joint names and each motion of a task in order, with its certificate: its
+    steps' trajectories (one arm), or a job's segments over every joint they move or
+    hold (the held ones at their value, at rest)."""
+    if not task.segments:
+        tt = [st.plan.trajectory for st in task.steps if st.plan.trajectory is not None]
+        motions = [(t.times_s, t.positions, t.velocities, t.accelerations, t.cup_xyz_m) for t in tt]
+        return tt[0].joint_names, motions, [st.plan.certificate for st in task.steps]
+    names: list[str] = []
+    for seg in task.segments:
+        for n in (*seg.joint_names, *(n for n, _ in seg.other_joints)):
+            if n not in names:
+                names.append(n)
+    out = []
+    for seg in task.segments:
+        held = dict(seg.other_joints)
+        cols = {j: k for k, j in enumerate(seg.joint_names)}
+        pos, vel, acc = (np.zeros((len(seg.times_s), len(names))) for _ in range(3))
+        for i, name in enumerate(names):
+            if name in cols:
+                pos[:, i] = seg.positions[:, cols[name]]
+                vel[:, i] = seg.velocities[:, cols[name]]
+                acc[:, i] = seg.accelerations[:, cols[name]]
+            else:
+                pos[:, i] = held.get(name, 0.0)
+        out.append((np.asarray(seg.times_s, dtype=float), pos, vel, acc, seg.tool_xyz_m))
+    return tuple(names), out, [seg.certificate for seg in task.segments]
+
+
+def _joined_certificate(certs: list[Certificate | None], starts_s: np.ndarray) -> Certificate:
+    """The certificates of motions one after the other as one (motion k starts at
+    ``starts_s[k]``): every sample, the pairs named once, the worst motion's minimum."""
+    from app.motion.certify import Certificate
+
+    cs = [c for c in certs if c is not None]
+    b = starts_s
+    names: list[tuple[str, str]] = []
+    index: dict[tuple[str, str], int] = {}
+    remap = []
+    for c in cs:
+        m = []
+        for n in c.pair_names:
+            if n not in index:
+                index[n] = len(names)
+                names.append(n)
+            m.append(index[n])
+        remap.append(np.array(m + [-1], dtype=np.int64))
+    k_min = int(np.argmin([c.min_clearance_m for c in cs]))
+    w = cs[k_min]
+    return Certificate(
+        ok=all(c.ok for c in cs),
+        min_clearance_m=w.min_clearance_m,
+        pair=w.pair,
+        at_time_s=w.at_time_s + float(b[k_min]),
+        margin_m=w.margin_m,
+        samples=sum(c.samples for c in cs),
+        time_s=np.concatenate([c.time_s + b[k] for k, c in enumerate(cs)]),
+        clearance_m=np.concatenate([c.clearance_m for c in cs]),
+        points_m=np.concatenate([c.points_m for c in cs]),
+        sample_pair=np.concatenate([r[c.sample_pair] for r, c in zip(remap, cs, strict=True)]),
+        pair_names=tuple(names),
+        queries=sum(c.queries for c in cs),
     )

@@ -21,6 +21,7 @@ from app.scene.payload import DEFAULT_NAME, Payload
 from app.scene.task import TaskStep
 from app.ui.context import Room
 from app.ui.controls import ORDER_ENDS, set_value
+from app.ui.job import Segment, segment_at, segment_label, segments_of, step_bounds
 
 if TYPE_CHECKING:
     from app.planning.result import Plan, TaskPlan
@@ -105,6 +106,9 @@ class Carry(Room):
         self.task: TaskPlan | None = None
         """The task being shown (None: a plain move)."""
         self._bounds: np.ndarray | None = None
+        """(steps + 1,) when each step starts along the whole task, then its end."""
+        self.segments: tuple[Segment, ...] = ()
+        """The task's timeline: what the cup holds and which step plays when."""
         self._nodes: dict[str, Any] = {}
         self._shown: tuple[str, ...] = ()
 
@@ -321,6 +325,7 @@ class Carry(Room):
         server = self.ctx.server
         self.task = None if plan is None else plan.task
         self._bounds = None
+        self.segments = ()
         for node in self._nodes.values():
             node.remove()
         self._nodes = {}
@@ -331,16 +336,17 @@ class Carry(Room):
         self.part.content = part_markdown(scene.payload)
         with self.ctx.quiet():
             self._sync_steps()
+        if self.task is not None and plan is not None and self.ctx.robot_ok:
+            self.segments = segments_of(plan, self.ctx.planner.robot)
+            self._bounds = step_bounds(self.segments)
         payload = scene.payload
         if payload is None:
+            self.show_at(0.0)
             return
         cup = self._cup_node()
         if cup is not None:
             self._nodes["held"] = _add_part(server, f"{cup}/payload", payload)
         if self.task is not None:
-            from app.planning.task import step_bounds_s
-
-            self._bounds = step_bounds_s(self.task)
             first, last = self.task.steps[0], self.task.steps[-1]
             for key, st in (("lying", first), ("placed", last)):
                 extra = st.plan.scene.obstacles[len(scene.obstacles) :]
@@ -350,37 +356,35 @@ class Carry(Room):
 
     def show_at(self, t_s: float) -> None:
         """The part where it is at time t_s of the motion, and the step playing."""
-        task = self.task
-        if task is None or self._bounds is None:
+        segs = self.segments
+        if self.task is None or not segs:
             held = self.ctx.scene.payload is not None and self.ctx.scene.payload.held
             self._show(("held",) if held else ())
             return
-        from app.planning.task import step_at
-
-        k = step_at(task, t_s)
-        st = task.steps[k]
+        k = segment_at(segs, t_s)
+        seg = segs[k]
         shown = []
-        if st.held:
+        if seg.held:
             shown.append("held")
-        picked = any(s.then == "pick" for s in task.steps[:k])
-        placed = any(s.then == "place" for s in task.steps[:k])
-        if not picked and not st.held and not placed:
+        picked = any(s.then == "pick" for s in segs[:k])
+        placed = any(s.then == "place" for s in segs[:k])
+        if not picked and not seg.held and not placed:
             shown.append("lying")
-        if placed and not st.held:
+        if placed and not seg.held:
             shown.append("placed")
         self._show(tuple(shown))
         steps = self.ctx.scene.task
-        step = steps[st.index] if st.index < len(steps) else None
-        what = f", then {st.then}" if st.then else ""
-        load = "holding the part" if st.held else "empty"
+        step = steps[seg.step] if seg.step < len(steps) else None
+        what = f", then {seg.then}" if seg.then else ""
+        load = "holding the part" if seg.held else "empty"
         if step is None:
             where = ""
         elif step.goal_xz_m is not None:
             where = f" ({step.arm} arm) → ({step_goal(step)})"
         else:
             where = f" ({step.arm} arm) → {step_goal(step)}"
-        n = len(steps) or len(task.steps)
-        text = f"**Step {st.index + 1} of {n}**{where}, cup {load}{what}"
+        n = len(steps) or len(self.task.steps)
+        text = f"**Step {seg.step + 1} of {n}**{where}, {segment_label(seg)}, cup {load}{what}"
         if self.step_now.content != text:
             self.step_now.content = text
 

@@ -13,14 +13,17 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from app.planning.result import StepPlan
+
 if TYPE_CHECKING:
     from app.motion.certify import Certificate
-    from app.motion.kinematics import CarryArm
+    from app.motion.kinematics import Arm
     from app.planning.result import Plan
+    from app.planning.result import Segment as JobSegment
 
 
 @dataclass(frozen=True)
@@ -65,6 +68,10 @@ class Segment:
     plan: Plan | None = None
     """The in-plane plan of a move (its cost field, masks, feasibility, path); None for
     a motion without one (a slide, a weld)."""
+    held: bool = False
+    """The part is in the carry arm's cup during this motion."""
+    then: str | None = None
+    """``pick`` / ``place`` at the end of this motion, or None."""
 
     @property
     def start_s(self) -> float:
@@ -103,6 +110,16 @@ def segment_at(segments: Sequence[Segment], t_s: float) -> int:
 
 def duration_s(segments: Sequence[Segment]) -> float:
     return segments[-1].end_s if segments else 0.0
+
+
+def step_bounds(segments: Sequence[Segment]) -> np.ndarray:
+    """(steps + 1,) when each step's first motion starts along the whole job, then the
+    job's end (steps: the largest step index + 1)."""
+    n = max((s.step for s in segments), default=-1) + 1
+    out = np.full(n + 1, duration_s(segments))
+    for s in reversed(segments):
+        out[s.step] = s.start_s
+    return out
 
 
 def robot_cfg_at(segments: Sequence[Segment], t_s: float, names: Sequence[str]) -> np.ndarray:
@@ -181,27 +198,26 @@ def checks_markdown(segments: Sequence[Segment]) -> str:
 # ------------------------------------------------------------- a plan as its segments
 
 
-def segments_of(plan: Plan, arm: CarryArm) -> tuple[Segment, ...]:
+def segments_of(plan: Plan, arm: Arm) -> tuple[Segment, ...]:
     """The timeline of a plan, every motion after the one before: a job's segments, a
     carry task's steps, or a plain move as one segment; () without an arm motion.
     ``arm``: the planner's arm (what moves when the plan does not say: the others then
     hold their park)."""
     task = plan.task
-    motions = getattr(task, "segments", ())  # TODO(jobui): task.segments once job lands
-    if motions:
-        return _job_segments(motions)
-    plans = [st.plan for st in task.steps] if task is not None else [plan]
-    steps = [st.index for st in task.steps] if task is not None else [0]
-    if any(p.trajectory is None for p in plans):
+    if task is not None and task.segments:
+        return _job_segments(task.segments)
+    steps = list(task.steps) if task is not None else [StepPlan(0, None, False, plan)]
+    if any(st.plan.trajectory is None for st in steps):
         return ()
     out: list[Segment] = []
     t0 = 0.0
-    for k, p in zip(steps, plans, strict=True):
+    for st in steps:
+        p = st.plan
         traj = p.trajectory
         assert traj is not None
         out.append(
             Segment(
-                step=k,
+                step=st.index,
                 group=arm.group,
                 kind="move",
                 times_s=np.asarray(traj.times_s, dtype=float) + t0,
@@ -211,13 +227,15 @@ def segments_of(plan: Plan, arm: CarryArm) -> tuple[Segment, ...]:
                 tool_xyz_m=np.asarray(traj.cup_xyz_m, dtype=float),
                 certificate=p.certificate,
                 plan=p,
+                held=st.held,
+                then=st.then,
             )
         )
         t0 += float(traj.times_s[-1])
     return tuple(out)
 
 
-def _job_segments(motions: Sequence[Any]) -> tuple[Segment, ...]:
+def _job_segments(motions: Sequence[JobSegment]) -> tuple[Segment, ...]:
     """A job's motions (each timed from 0) on one timeline; a weld carries its seam."""
     out: list[Segment] = []
     t0 = 0.0
@@ -245,6 +263,8 @@ def _job_segments(motions: Sequence[Any]) -> tuple[Segment, ...]:
                 certificate=m.certificate,
                 seam=passed,
                 plan=m.plan,
+                held=m.held,
+                then=m.then,
             )
         )
         t0 += m.duration_s

@@ -138,10 +138,13 @@ class Panel:
             scene = replace(scene, search=replace(scene.search, arm_constraints=False))
             return self.planner.plan(scene, with_trajectory=False, reuse=True)
         if scene.task:
+            from app.planning.job import is_job, plan_job
             from app.planning.task import plan_task, whole_plan
 
-            # every step certified as it is planned: a step's failure names the step
-            return whole_plan(plan_task(self.planner, scene))
+            # every step certified as it is planned: a step's failure names the step; a
+            # job (either arm, rail moves, states, seams) is every motion of both arms
+            plan = plan_job if is_job(scene) else plan_task
+            return whole_plan(plan(self.planner, scene))
         # reuse: a start-only change follows the cached cost-to-go; the worker then
         # publishes at once and fills in the A* metrics (Planner.complete) afterwards.
         return self.planner.plan(scene, reuse=True, certify=False)
