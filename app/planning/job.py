@@ -82,8 +82,8 @@ def job_steps(scene: Scene) -> tuple[JobStep, ...]:
                 k,
                 getattr(s, "arm", None) or "carry",
                 s.goal_xz_m,
-                getattr(s, "state", None),
-                getattr(s, "weld", None),
+                getattr(s, "goal_state", None),
+                getattr(s, "weld_seam", None),
                 getattr(s, "rail_m", None),
                 s.then,
             )
@@ -345,7 +345,7 @@ class _Job:
         elif seam is not None:
             from app.motion.kinematics import rail_for_plane
 
-            rail = rail_for_plane(arm, float(seam.from_m[1]))
+            rail = rail_for_plane(arm, float(seam.from_xyz_m[1]))
         else:
             rail = rail_now
         transfer = _start_xz(self.scene)
@@ -379,13 +379,13 @@ class _Job:
     def weld(self, st: JobStep, sc: Scene, arm: Arm, seam: Any) -> None:
         d = np.array([math.sin(arm.tool_angle_rad), -math.cos(arm.tool_angle_rad)])
         standoff = float(getattr(seam, "standoff_m", 0.015))
-        a = np.array([seam.from_m[0], seam.from_m[2]]) - standoff * d
-        b = np.array([seam.to_m[0], seam.to_m[2]]) - standoff * d
+        a = np.array([seam.from_xyz_m[0], seam.from_xyz_m[2]]) - standoff * d
+        b = np.array([seam.to_xyz_m[0], seam.to_xyz_m[2]]) - standoff * d
         pre = a - APPROACH_M * d
         speed = float(getattr(seam, "speed_mps", 0.01))
         self.move(st, sc, (float(pre[0]), float(pre[1])), None)
         self.line(st, sc, (float(a[0]), float(a[1])), "approach", math.inf, seam)
-        along_rail = abs(seam.from_m[1] - seam.to_m[1]) > SAME_M
+        along_rail = abs(seam.from_xyz_m[1] - seam.to_xyz_m[1]) > SAME_M
         if along_rail:
             from app.motion.kinematics import rail_for_plane
             from app.planning.moves import joint_move
@@ -393,7 +393,7 @@ class _Job:
             q_now = self.q[arm.group]
             assert q_now is not None
             q_to = q_now.copy()
-            q_to[0] = rail_for_plane(arm, float(seam.to_m[1]))
+            q_to[0] = rail_for_plane(arm, float(seam.to_xyz_m[1]))
             m = joint_move(
                 self.planner.certifier(sc), q_now, q_to, sc.trajectory.max_acceleration,
                 sc.search.arm_margin_m, f"weld of seam {seam.name!r}", rail_speed_mps=speed,
