@@ -385,3 +385,135 @@ def test_the_plane_follows_the_moving_arm_s_rail(weld_app):
     app.switch_scene(app.scene_name)
     assert app.wait_idle(60)
     assert app.view.nodes["plane"].position[1] == pytest.approx(0.0)
+
+
+# ------------------------------------------------------------ a whole job on a server
+
+JOB = Path(__file__).resolve().parent / "data" / "bracket_job.yaml"
+
+
+@pytest.fixture(scope="module")
+def job_app(free_port):
+    """Both arms' job (tests/data/bracket_job.yaml), planned."""
+    from app.ui.app import NarrowspaceApp
+
+    a = NarrowspaceApp(str(JOB), "127.0.0.1", free_port(), autoplay=False).start()
+    try:
+        assert a.wait_idle(300)
+        yield a
+    finally:
+        a.stop()
+
+
+def _drawn(app, names) -> np.ndarray:
+    order = app.view.urdf_vis.get_actuated_joint_names()
+    return np.array([app.view.robot_cfg[order.index(n)] for n in names])
+
+
+def test_the_job_plays_both_arms_each_holding_while_the_other_moves(job_app):
+    """Every segment poses the drawn robot: its arm at its joints, the other arm where
+    its own last motion left it; the time runs over every motion of the job."""
+    app = job_app
+    plan = app.outcome.plan
+    assert plan is not None, app.outcome.error
+    segs = app.playback.segments
+    assert [s.group for s in segs] == [s.group for s in plan.task.segments]
+    assert {s.group for s in segs} == {"carry_arm", "weld_arm"}
+    assert app.playback.traj.duration_s == pytest.approx(segs[-1].end_s)
+    last: dict[str, np.ndarray] = {}
+    for seg in segs:
+        for f in (0.3, 0.7):
+            t = seg.start_s + f * (seg.end_s - seg.start_s)
+            _scrub(app, t)
+            t = app.playback.t_s
+            assert np.allclose(_drawn(app, seg.joint_names), seg.joints_at(t), atol=1e-9)
+            for other, q in last.items():
+                if other != seg.group:  # held where its own last motion ended
+                    names = next(s.joint_names for s in segs if s.group == other)
+                    assert np.allclose(_drawn(app, names), q, atol=1e-9)
+        last[seg.group] = seg.positions[-1]
+
+
+def test_a_seam_is_welded_as_its_segment_plays(job_app):
+    """Mid-weld the seam's welded line runs from its start to where the gun aims; before
+    it nothing is welded, after it the whole seam."""
+    app = job_app
+    segs = app.playback.segments
+    for seg in (s for s in segs if s.kind == "weld"):
+        seam = seg.seam
+        k = [s.name for s in app.scene.weld.seams].index(seam.name)
+        _scrub(app, seg.start_s - 0.05)
+        assert app.weld._done.get(seam.name, 0.0) == 0.0
+        assert not app.weld._nodes[f"done{k}"].visible
+        _scrub(app, (seg.start_s + seg.end_s) / 2)
+        f = app.weld._done[seam.name]
+        assert 0.2 < f < 0.8
+        a, b = np.array(seam.from_xyz_m), np.array(seam.to_xyz_m)
+        pts = app.weld._nodes[f"done{k}"].points[0]
+        assert np.allclose(pts, [a, a + f * (b - a)], atol=1e-6)
+        _scrub(app, seg.end_s + 0.05)
+        assert app.weld._done[seam.name] == 1.0
+
+
+def test_the_plane_is_at_the_moving_arm_s_rail_and_shows_its_step(job_app):
+    app = job_app
+    for seg in app.playback.segments:
+        t = (seg.start_s + seg.end_s) / 2
+        _scrub(app, t)
+        t = app.playback.t_s
+        dy = app.view.nodes["plane"].position[1]
+        assert dy == pytest.approx(seg.plane_y_at(t) - app.scene.plane_y_m, abs=1e-9)
+        if seg.plan is not None:
+            assert app.stage.shown is seg.plan
+
+
+def test_the_task_and_result_folders_list_the_job(job_app):
+    """The Task folder: every step with its arm and goal (point, state or seam); the
+    Result folder: every motion with its own 3-D check."""
+    app = job_app
+    md = app.carry.steps.content
+    for k, (arm, goal) in enumerate(
+        [("carry", "0.188, 0.291"), ("carry", "0.787, 0.246"), ("carry", "park"),
+         ("weld", "weld bracket edge"), ("weld", "weld bracket top"), ("weld", "park")]
+    ):  # fmt: skip
+        assert f"| {k + 1} | {arm} | {goal} |" in md
+    res = app.results.handles.result.content
+    rows = [r for r in res.splitlines() if r.startswith("| ") and "| ✓" in r and "coal" not in r]
+    segs = app.playback.segments
+    assert len(rows) == len(segs)
+    for row, seg in zip(rows, segs, strict=True):
+        c = seg.certificate
+        assert f"| {seg.arm} | {segment_label_of(seg)} |" in row
+        assert f"✓ {c.min_clearance_m * 1e3:.1f} mm {c.pair[0]} – {c.pair[1]}" in row
+    _scrub(app, next(s for s in segs if s.kind == "weld").start_s + 0.5)
+    assert "(weld arm) → weld bracket edge, weld bracket edge" in app.carry.step_now.content
+
+
+def segment_label_of(seg) -> str:
+    from app.ui.job import segment_label
+
+    return segment_label(seg)
+
+
+def test_a_torch_angle_typed_replans_the_job_at_that_angle(job_app):
+    """The weld arm's motions are replanned with the gun at the new angle (its tool's
+    +z turned from straight down towards +x), and undo brings the old job back."""
+    from app.motion.kinematics import fk
+
+    app = job_app
+    before = app.outcome.plan
+    app.weld.handles.torch.value = 10.0
+    assert app.wait_idle(300)
+    out = app.outcome
+    assert out.plan is not None, out.error
+    weld = [s for s in out.plan.task.segments if s.kind == "weld"]
+    assert weld and all(s.tool_angle_rad == pytest.approx(math.radians(10.0)) for s in weld)
+    arm = arm_of(app.planner.robot.model, "weld_arm")
+    T = fk(arm, weld[0].positions[[0, -1]])[arm.link_names[4]]
+    assert np.allclose(T[:, :3, 2], gun_axis(math.radians(10.0)), atol=1e-6)
+    app.editor.undo()
+    assert app.wait_idle(300)
+    assert app.scene.weld.torch_angle_deg == 0.0
+    assert [s.duration_s for s in app.outcome.plan.task.segments] == pytest.approx(
+        [s.duration_s for s in before.task.segments]
+    )
