@@ -97,6 +97,7 @@ def _seam_doc(seams: list[Any], name: str) -> dict[str, Any]:
 class WeldHandles:
     """The Weld folder."""
 
+    folder: viser.GuiFolderHandle
     seams: viser.GuiMarkdownHandle
     """Each seam: its kind, length, torch angle and speed."""
     seam: viser.GuiDropdownHandle[str]
@@ -141,7 +142,8 @@ class Weld(Room):
         ctx = self.ctx
         scene = ctx.scene
         angle, speed = shown_values(scene, ALL_SEAMS)
-        with gui.add_folder("Weld", order=ORDER_WELD, expand_by_default=bool(scene.weld.seams)):
+        folder = gui.add_folder("Weld", order=ORDER_WELD, expand_by_default=bool(scene.weld.seams))
+        with folder:
             md = gui.add_markdown(seams_markdown(scene))
             seam = gui.add_dropdown(
                 "seam", seam_options(scene), initial_value=ALL_SEAMS,
@@ -157,7 +159,7 @@ class Weld(Room):
                 initial_value=float(speed if speed is not None else 10.0),
                 hint="the nozzle's speed along the seam, millimetres per second",
             )  # fmt: skip
-        self.handles = WeldHandles(md, seam, torch, speed_box)
+        self.handles = WeldHandles(folder, md, seam, torch, speed_box)
         disabled = not scene.weld.seams
         torch.disabled = speed_box.disabled = seam.disabled = disabled
         on_value(ctx, seam, lambda v, c: self._show_values())
@@ -227,7 +229,13 @@ class Weld(Room):
         self.draw_seams()
 
     def reset(self) -> None:
+        """Another scene: the folder is built again, open when the scene has seams
+        (viser 1.1.1 cannot open a folder once it is built)."""
         self.segments = ()
+        if self.handles is not None:
+            self.ctx.entries.flush()  # reviews of the old boxes run while those exist
+            self.handles.folder.remove()
+            self.build(self.ctx.server.gui)
 
     # -------------------------------------------------------------------- drawing
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterator
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -17,16 +18,17 @@ from app.scene import builtin_scenes
 
 pytestmark = pytest.mark.e2e
 
-SCENE = "weld_job"
+SCENE = builtin_scenes().get(
+    "weld_job", str(Path(__file__).resolve().parents[1] / "data" / "bracket_job.yaml")
+)
+"""The shipped job, or the tests' own until it ships."""
 
 
 @pytest.fixture(scope="module")
 def job_app(free_port: Callable[[], int]) -> Iterator[Any]:
     from app.ui.app import NarrowspaceApp
 
-    if SCENE not in builtin_scenes():
-        pytest.skip(f"scenes/{SCENE}.yaml is not shipped")
-    a = NarrowspaceApp(builtin_scenes()[SCENE], "127.0.0.1", free_port(), autoplay=False).start()
+    a = NarrowspaceApp(SCENE, "127.0.0.1", free_port(), autoplay=False).start()
     try:
         assert a.wait_idle(300)
         yield a
