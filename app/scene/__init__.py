@@ -2,10 +2,12 @@
 
 The wing's modules, lowest first: :mod:`~app.scene.grid` (metres <-> cells),
 :mod:`~app.scene.shapes` (obstacle kinds and their footprints),
-:mod:`~app.scene.checks` (value checks), :mod:`~app.scene.model` (the dataclasses, each
-field declaring its scene-file key), :mod:`~app.scene.parse` (mapping -> Scene),
+:mod:`~app.scene.checks` (value checks), :mod:`~app.scene.fields` (a field declares its
+scene-file key), the sections :mod:`~app.scene.payload`, :mod:`~app.scene.weld` (seams)
+and :mod:`~app.scene.task` (steps), :mod:`~app.scene.model` (the Scene and its plain
+sections), :mod:`~app.scene.parse` (mapping -> Scene),
 :mod:`~app.scene.files` (files, built-in scenes, overrides) and :mod:`~app.scene.dump`
-(Scene -> YAML). Callers import from here. The schema is documented in the README.
+(Scene -> YAML). Callers import from here. The schema is documented in docs/scene-format.md.
 """
 
 from __future__ import annotations
@@ -40,6 +42,8 @@ from app.scene.model import (
     base_dir_of,
 )
 from app.scene.parse import parse_scene
+from app.scene.task import TaskStep
+from app.scene.weld import Seam, Weld
 
 __all__ = [
     "COMBINES",
@@ -55,7 +59,10 @@ __all__ = [
     "Obstacle",
     "Scene",
     "SearchSpec",
+    "Seam",
+    "TaskStep",
     "TrajectorySpec",
+    "Weld",
     "apply_overrides",
     "base_dir_of",
     "builtin_scene_path",
