@@ -18,7 +18,8 @@ ACTIONS = ("pick", "place")
 CARRY = "carry"
 """The arm a step moves unless it says otherwise: the one with the cup (pick, place)."""
 WELD = "weld"
-"""The arm with the gun: the only one a ``weld:`` step may name."""
+"""The arm with the gun, as messages name it. A ``weld:`` step may move any arm but the
+carry arm: which groups carry a gun is the robot description's to say, when planned."""
 GROUP_SUFFIX = "_arm"
 """``arm: carry_arm`` is ``arm: carry``: the planning group's name, without this suffix."""
 

@@ -41,7 +41,8 @@ def _names(v: object, where: str) -> tuple[str, str]:
     if not isinstance(v, list) or len(v) != 2:
         raise SceneError(
             where,
-            f"must be a list of 2 names [part, part] (obstacles or the payload), got {checks.show(v)}",
+            "must be a list of 2 names [part, part] (obstacles or the payload), "
+            f"got {checks.show(v)}",
         )
     a, b = (checks.text(n, f"{where}[{k}]").strip() for k, n in enumerate(v))
     if a == b:
