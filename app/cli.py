@@ -58,7 +58,9 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     _ = planner.robot  # a broken --urdf is one line before anything is compiled
     _kernels_for(scene.shape[0] * scene.shape[1])
     if scene.task:
-        return _plan_task(args, scene, planner)
+        from app.cli_job import plan_task_or_job
+
+        return plan_task_or_job(args, scene, planner, _write_all, _plan_task)
     # The 3-D certificate is what an export needs; the summary's in-plane clearance is a
     # lower bound of the 3-D one already (and its check costs an import of coal).
     p = planner.plan(scene, certify=bool(args.json or args.csv or args.bag))
