@@ -33,7 +33,7 @@ import dataclasses
 import math
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -44,7 +44,8 @@ from app.planning.result import Segment, StepPlan, TaskPlan
 from app.planning.task import part_lying_at
 from app.scene import Endpoint, Obstacle, Scene
 from app.scene.moving import MovingArm
-from app.scene.task import initially_held
+from app.scene.task import CARRY, initially_held
+from app.scene.weld import Seam
 
 if TYPE_CHECKING:
     from app.motion.kinematics import Arm
@@ -53,6 +54,9 @@ if TYPE_CHECKING:
 APPROACH_M = 0.03
 """How far before a weld's start the gun stops (backed off along its axis), and how far
 it retreats after the weld: the short lines where it comes near the part."""
+MAX_APPROACH_M = 0.15
+"""... at most this far, when the cells nearer are blocked or out of the arm's reach."""
+APPROACH_STEP_M = 0.005
 SAME_M = 1e-6
 """Two tool points or rail positions this close are the same."""
 
@@ -75,43 +79,26 @@ class JobStep:
 
 def job_steps(scene: Scene) -> tuple[JobStep, ...]:
     """The scene's task steps read as job steps."""
-    out = []
-    for k, s in enumerate(scene.task):
-        out.append(
-            JobStep(
-                k,
-                getattr(s, "arm", None) or "carry",
-                s.goal_xz_m,
-                getattr(s, "state", None),
-                getattr(s, "weld", None),
-                getattr(s, "rail_m", None),
-                s.then,
-            )
-        )
-    return tuple(out)
+    return tuple(
+        JobStep(k, s.arm, s.goal_xz_m, s.goal_state, s.weld_seam, s.rail_m, s.then)
+        for k, s in enumerate(scene.task)
+    )
 
 
 def is_job(scene: Scene) -> bool:
     """A task that needs the job planner: another arm, a rail move, a state or a weld."""
     return any(
-        st.arm not in ("carry", "carry_arm") or st.state or st.weld or st.rail_m is not None
-        for st in job_steps(scene)
+        st.arm != CARRY or st.state or st.weld or st.rail_m is not None for st in job_steps(scene)
     )
 
 
-def seam_named(scene: Scene, name: str) -> Any:
-    weld = getattr(scene, "weld", None)
-    seams = getattr(weld, "seams", ()) if weld is not None else ()
-    for s in seams:
-        if s.name == name:
-            return s
-    valid = ", ".join(s.name for s in seams) or "none"
-    raise SceneError("weld", f"no seam named {name!r}; seams: {valid}")
-
-
-def torch_angle_rad(scene: Scene) -> float:
-    weld = getattr(scene, "weld", None)
-    return math.radians(float(getattr(weld, "torch_angle_deg", 0.0) or 0.0))
+def seam_named(scene: Scene, k: int, name: str) -> Seam:
+    """The scene's seam of that name (parsing checked it exists)."""
+    try:
+        return scene.weld.seam(name)
+    except KeyError:
+        valid = ", ".join(s.name for s in scene.weld.seams) or "none"
+        raise SceneError(f"task[{k}].weld", f"no seam named {name!r}; seams: {valid}") from None
 
 
 class _Job:
@@ -178,7 +165,7 @@ class _Job:
 
     # -- motions ------------------------------------------------------------------------
 
-    def add(self, st: JobStep, kind: str, sc: Scene, m: Motion, seam: Any = None) -> None:
+    def add(self, st: JobStep, kind: str, sc: Scene, m: Motion, seam: Seam | None = None) -> None:
         arm = self.planner.arm(sc)
         full = arm.full_cfg(m.positions[0])
         others = tuple(
@@ -247,7 +234,13 @@ class _Job:
         self.joint(st, sc, to, "slide along the rail")
 
     def line(
-        self, st: JobStep, sc: Scene, to_xz: tuple[float, float], kind: str, speed: float, seam: Any
+        self,
+        st: JobStep,
+        sc: Scene,
+        to_xz: tuple[float, float],
+        kind: str,
+        speed: float,
+        seam: Seam,
     ) -> None:
         from app.planning.moves import tool_line
 
@@ -319,15 +312,15 @@ class _Job:
 
     def step(self, st: JobStep) -> None:
         group = group_named(self.carry.model, st.arm)
-        seam = seam_named(self.scene, st.weld) if st.weld else None
+        seam = seam_named(self.scene, st.index, st.weld) if st.weld else None
         if seam is not None and group == self.carry.group:
             raise SceneError(f"task[{st.index}].weld", "the carry arm has no gun; use arm: weld")
         if group == self.carry.group:
             angle = 0.0
-        elif seam is not None and getattr(seam, "torch_angle_deg", None) is not None:
-            angle = math.radians(float(seam.torch_angle_deg))
+        elif seam is not None:
+            angle = math.radians(seam.torch_angle_deg)
         else:
-            angle = torch_angle_rad(self.scene)
+            angle = math.radians(self.scene.weld.torch_angle_deg)
         req = self.request(group, angle)
         arm = self.planner.arm(dataclasses.replace(self.scene, moving=req))
         state_q = None
@@ -345,7 +338,7 @@ class _Job:
         elif seam is not None:
             from app.motion.kinematics import rail_for_plane
 
-            rail = rail_for_plane(arm, float(seam.from_m[1]))
+            rail = rail_for_plane(arm, float(seam.from_xyz_m[1]))
         else:
             rail = rail_now
         transfer = _start_xz(self.scene)
@@ -376,24 +369,23 @@ class _Job:
             return
         self.weld(st, sc, arm, seam)
 
-    def weld(self, st: JobStep, sc: Scene, arm: Arm, seam: Any) -> None:
+    def weld(self, st: JobStep, sc: Scene, arm: Arm, seam: Seam) -> None:
         d = np.array([math.sin(arm.tool_angle_rad), -math.cos(arm.tool_angle_rad)])
-        standoff = float(getattr(seam, "standoff_m", 0.015))
-        a = np.array([seam.from_m[0], seam.from_m[2]]) - standoff * d
-        b = np.array([seam.to_m[0], seam.to_m[2]]) - standoff * d
-        pre = a - APPROACH_M * d
-        speed = float(getattr(seam, "speed_mps", 0.01))
+        a = np.array([seam.from_xyz_m[0], seam.from_xyz_m[2]]) - seam.standoff_m * d
+        b = np.array([seam.to_xyz_m[0], seam.to_xyz_m[2]]) - seam.standoff_m * d
+        back = self.back_off(sc, a, d)
+        pre = a - back * d
+        speed = seam.speed_mps
         self.move(st, sc, (float(pre[0]), float(pre[1])), None)
         self.line(st, sc, (float(a[0]), float(a[1])), "approach", math.inf, seam)
-        along_rail = abs(seam.from_m[1] - seam.to_m[1]) > SAME_M
-        if along_rail:
+        if seam.kind == "rail":
             from app.motion.kinematics import rail_for_plane
             from app.planning.moves import joint_move
 
             q_now = self.q[arm.group]
             assert q_now is not None
             q_to = q_now.copy()
-            q_to[0] = rail_for_plane(arm, float(seam.to_m[1]))
+            q_to[0] = rail_for_plane(arm, float(seam.to_xyz_m[1]))
             m = joint_move(
                 self.planner.certifier(sc), q_now, q_to, sc.trajectory.max_acceleration,
                 sc.search.arm_margin_m, f"weld of seam {seam.name!r}", rail_speed_mps=speed,
@@ -401,11 +393,33 @@ class _Job:
             self.add(st, "weld", sc, m, seam)
             rail_end = float(q_to[0])
             sc = self.scene_for(sc.moving, rail_end, sc.start, False)
-            back = a - APPROACH_M * d
+            out = a - back * d
         else:
             self.line(st, sc, (float(b[0]), float(b[1])), "weld", speed, seam)
-            back = b - APPROACH_M * d
-        self.line(st, sc, (float(back[0]), float(back[1])), "retreat", math.inf, seam)
+            out = b - back * d
+        self.line(st, sc, (float(out[0]), float(out[1])), "retreat", math.inf, seam)
+
+    def back_off(self, sc: Scene, a: np.ndarray, d: np.ndarray) -> float:
+        """How far before the weld's start (along the gun) A* brings the tool: the first
+        of APPROACH_M, APPROACH_M + 5 mm, ... whose cell is free and where the arm fits
+        (the search's cells are coarser than the seam)."""
+        fm = self.planner.feasibility(sc)
+        occupied = self.planner.geometry(sc).occupied
+        grid = sc.grid
+        back = APPROACH_M
+        while back <= MAX_APPROACH_M + 1e-12:
+            p = a - back * d
+            try:
+                cell = grid.cell_of((float(p[0]), float(p[1])))
+            except ValueError:
+                break
+            if fm.feasible[cell] and not occupied[cell]:
+                return back
+            back += APPROACH_STEP_M
+        raise NoPathError(
+            f"no free cell where the gun can stop before the seam (backed off along it "
+            f"{APPROACH_M * 1000:g}-{MAX_APPROACH_M * 1000:g} mm)"
+        )
 
     def after(self, st: JobStep) -> None:
         payload = self.scene.payload

@@ -26,14 +26,15 @@ from app.planning.export import (
 if TYPE_CHECKING:
     from app.motion.kinematics import Arm
     from app.planning.result import Segment, TaskPlan
+    from app.scene.weld import Seam
 
 
-def seam_to_export(seam: Any) -> dict[str, Any]:
+def seam_to_export(seam: Seam) -> dict[str, Any]:
     """The ``seam`` block of a welding segment, as the scene gave it."""
     return {
         "name": seam.name,
-        "from": [float(v) for v in seam.from_m],
-        "to": [float(v) for v in seam.to_m],
+        "from": [float(v) for v in seam.from_xyz_m],
+        "to": [float(v) for v in seam.to_xyz_m],
         "torch_angle_deg": float(seam.torch_angle_deg),
         "speed_mps": float(seam.speed_mps),
         "standoff_m": float(seam.standoff_m),
