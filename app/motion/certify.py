@@ -6,7 +6,10 @@ MoveIt uses; coal is what Pinocchio uses), on the URDF's collision primitives as
 written (spheres, cylinders, boxes), posed by forward
 kinematics of the whole robot (the carry arm moving, the weld arm parked), against the
 obstacle solids (``rect`` x ``depth`` boxes, polygon prisms, the meshes themselves) and
-against the robot itself (every link pair the SRDF does not disable). The motion is
+against the robot itself (every link pair the SRDF does not disable). A tool link may be
+allowed near an obstacle (:class:`Allowed`, MoveIt's allowed-collision entries): the cup
+checked against a lowered copy of the part it rests on, the weld gun closer than the
+margin to the two parts of its seam but never touching them. The motion is
 sampled as densely as the swept checks: linear in joint space between its samples, at
 most 5 mm of cup travel and 1 degree of any joint apart.
 
@@ -24,7 +27,7 @@ from __future__ import annotations
 import math
 import threading
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import coal
@@ -50,14 +53,32 @@ MESH_NO_DEPTH_M = 1e3
 
 
 @dataclass(frozen=True)
+class Allowed:
+    """An obstacle one tool link may come closer to than the margin (MoveIt's
+    allowed-collision entry for a touch link or a torch). Every other link keeps the
+    margin from the obstacle."""
+
+    link: str
+    """The robot link (the tool of a planning group) the entry is for."""
+    obstacle: str
+    """The obstacle's name."""
+    stand_in: Shape | None = None
+    """Checked against ``link`` instead of the obstacle, with the margin: the lowered
+    copy of the part the cup picks or has just placed (so it may rest on it). None: the
+    obstacle itself, which ``link`` may come closer to than the margin but never touch
+    (distance > 0), reported apart (``Certificate.near_min_m``): the gun on its seam."""
+
+
+@dataclass(frozen=True)
 class Certificate:
     """What FCL found along a motion."""
 
     ok: bool
-    """True when every sample clears every pair by the margin (see GJK_TOL_M)."""
+    """True when every sample clears every pair by the margin (see GJK_TOL_M) and no
+    allowed-near pair touches."""
     min_clearance_m: float
-    """Smallest 3-D signed distance over all samples and pairs (0 for a mesh contact,
-    whose depth FCL does not give), metres."""
+    """Smallest 3-D signed distance over all samples and the pairs held to the margin
+    (0 for a mesh contact, whose depth FCL does not give), metres."""
     pair: tuple[str, str]
     """The closest pair: (carry-arm or robot link, link or 'obstacle name')."""
     at_time_s: float
@@ -77,10 +98,33 @@ class Certificate:
     """Every checked pair as (link, link or 'obstacle name')."""
     queries: int
     """Narrow-phase distance queries made (for the benchmark)."""
+    near_min_m: float = math.inf
+    """Smallest distance of an allowed-near pair (:class:`Allowed` without a stand-in),
+    which must only stay above 0; inf without such a pair. Not in ``min_clearance_m``."""
+    near_pair: tuple[str, str] = ("", "")
+    """That pair (tool link, 'obstacle name')."""
+    near_at_time_s: float = 0.0
+    """When along the motion it occurs."""
+    near_clearance_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """(n,) the smallest allowed-near distance at each sample (inf without one); empty
+    when no pair is allowed near."""
+
+    @property
+    def near_ok(self) -> bool:
+        """No allowed-near pair touches (all stay farther than 0)."""
+        return self.near_min_m > 0.0
 
     @property
     def reason(self) -> str:
         """One line: which pair, when, how close (what a refusal says)."""
+        if not self.near_ok and (self.min_clearance_m >= self.margin_m - GJK_TOL_M):
+            a, b = self.near_pair
+            d = self.near_min_m
+            how = f"overlap by {-d * 1000:.1f} mm" if d < 0 else "touch"
+            return (
+                f"3-D check (coal): {a} and {b} {how} at t = {self.near_at_time_s:.2f} s "
+                "(allowed near, never touching)"
+            )
         a, b = self.pair
         d = self.min_clearance_m
         how = (
@@ -114,9 +158,10 @@ class _Part:
     """(2, 3) world bounding box (obstacles and static robot parts)."""
     attached: bool = False
     """The held part: fixed to carry_cup, checked against everything but carry_cup."""
-    cup_only: bool | None = None
-    """For the obstacle the cup may touch: True for its lowered copy (checked against
-    carry_cup only), False for the obstacle itself (checked against all but carry_cup)."""
+    only_link: str | None = None
+    """An obstacle's stand-in (:attr:`Allowed.stand_in`): checked against this link only."""
+    not_link: str | None = None
+    """An obstacle with a stand-in: checked against every link but this one."""
 
 
 class Certifier:
@@ -129,11 +174,11 @@ class Certifier:
         shapes: Sequence[Shape] = (),
         obstacle_names: Sequence[str] = (),
         payload: Payload | None = None,
-        touch: tuple[str, Shape] | None = None,
+        allowed: Sequence[Allowed] = (),
     ) -> None:
         """``payload``: the held part, attached to carry_cup (its touch link: the pair
-        is not checked). ``touch``: (obstacle name, a copy of it lowered by the margin):
-        carry_cup is checked against the copy, everything else against the obstacle."""
+        is not checked). ``allowed``: the obstacles a tool link may come closer to than
+        the margin (:class:`Allowed`): against a stand-in, or near but never touching."""
         self.arm = arm
         self.plane_y_m = float(plane_y_m)
         self._lock = threading.Lock()  # one query at a time (coal's results are reused)
@@ -150,14 +195,26 @@ class Certifier:
         if payload is not None:
             parts.append(_payload_part(payload, self.tool, world[self.tool]))
         self.n_robot = len(parts)
-        for r, shape in enumerate(shapes):
-            name = obstacle_names[r] if r < len(obstacle_names) else f"obstacle {r + 1}"
-            own = [replace(p, cup_only=False) for p in _obstacle_parts(name, shape)]
+        names = [
+            obstacle_names[r] if r < len(obstacle_names) else f"obstacle {r + 1}"
+            for r in range(len(shapes))
+        ]
+        for a in allowed:
+            if a.obstacle not in names:
+                raise ValueError(f"allowed near: no obstacle {a.obstacle!r} among {names}")
+        stand_in = {a.obstacle: a for a in allowed if a.stand_in is not None}
+        for name, shape in zip(names, shapes, strict=True):
+            a = stand_in.get(name)
             parts.extend(
-                own if touch is not None and name == touch[0] else _obstacle_parts(name, shape)
+                replace(p, not_link=None if a is None else a.link)
+                for p in _obstacle_parts(name, shape)
             )
-        if touch is not None:
-            parts.extend(replace(p, cup_only=True) for p in _obstacle_parts(*touch))
+        for a in stand_in.values():
+            assert a.stand_in is not None
+            parts.extend(
+                replace(p, only_link=a.link) for p in _obstacle_parts(a.obstacle, a.stand_in)
+            )
+        near_of = {(a.link, repr(a.obstacle)) for a in allowed if a.stand_in is None}
         self.parts = parts
         self.attached_far_m = _far_from_wrist(arm, payload)
         moving = set(self.moving_links)
@@ -171,6 +228,14 @@ class Certifier:
             if b != a and (b not in self.moving or b > a) and self._checked(a, b)
         ]
         self.pair_names = tuple((parts[a].owner, parts[b].owner) for a, b in self.pairs)
+        self.near = np.array(
+            [
+                not parts[a].attached and (parts[a].link, parts[b].owner) in near_of
+                for a, b in self.pairs
+            ],
+            dtype=bool,
+        )
+        """(P,) the pair is allowed near (kept above 0, not the margin)."""
         # World poses of the parts that do not move with the carry arm (an obstacle's
         # pose is its T_link: obstacles are posed in the world).
         self._static_pose = {
@@ -186,7 +251,10 @@ class Certifier:
     def _checked(self, a: int, b: int) -> bool:
         pa, pb = self.parts[a], self.parts[b]
         if pb.link is None:
-            return pb.cup_only is None or (pa.link == self.tool and not pa.attached) == pb.cup_only
+            tool = pa.link if not pa.attached else None  # a held part is no tool
+            if pb.only_link is not None:
+                return tool == pb.only_link
+            return pb.not_link is None or tool != pb.not_link
         if pa.attached or pb.attached:
             return pa.link != self.tool or pb.link != self.tool  # its touch link, or itself
         return pa.link != pb.link and self.arm.model.collision_checked(pa.link, pb.link)  # type: ignore[arg-type]
@@ -248,37 +316,60 @@ class Certifier:
         }
         lb = self._bounds(pose, len(qd))
         order = np.argsort(lb, axis=1)
+        near = self.near
         per = np.full(len(qd), math.inf)
+        per_near = np.full(len(qd), math.inf)
         where = np.zeros((len(qd), 2, 3))
         who = np.full(len(qd), -1)
+        who_near = np.full(len(qd), -1)
         calls = 0
         with self._lock:
             for s in range(len(qd)):
-                best = math.inf
+                # the margin pairs and the allowed-near ones have a minimum each
+                best = near_best = math.inf
                 for k in order[s]:
-                    if lb[s, k] >= best:
+                    if lb[s, k] >= max(best, near_best):
                         break
+                    if lb[s, k] >= (near_best if near[k] else best):
+                        continue
                     a, b = self.pairs[k]
                     d, pts = self._distance(a, pose[a][s], b, pose[b][s] if b in pose else None)
                     calls += 1
-                    if d < best:
+                    if near[k]:
+                        if d < near_best:
+                            near_best, per_near[s], who_near[s] = d, d, k
+                    elif d < best:
                         best, per[s], where[s], who[s] = d, d, pts, k
-        s_min = int(np.argmin(per)) if len(per) else 0
-        d_min = float(per[s_min]) if len(per) else math.inf
-        pair = ("", "")
-        if len(per) and who[s_min] >= 0:
-            a, b = self.pairs[int(who[s_min])]
-            pair = (self.parts[a].owner, self.parts[b].owner)
-        t_min = float(td[s_min]) if len(td) else 0.0
+        d_min, pair, t_min = self._minimum(per, who, td)
         sd, spair, _ = self.static_min
         if sd < d_min:
             d_min, pair, t_min = sd, spair, 0.0
-        ok = d_min > 0.0 and (d_min >= margin_m - GJK_TOL_M if margin_m > 0 else True)
+        near_min, near_pair, near_t = self._minimum(per_near, who_near, td)
+        ok = (
+            d_min > 0.0
+            and (d_min >= margin_m - GJK_TOL_M if margin_m > 0 else True)
+            and near_min > 0.0
+        )
         return Certificate(
             ok=bool(ok), min_clearance_m=d_min, pair=pair, at_time_s=t_min,
             margin_m=float(margin_m), samples=len(qd), time_s=td, clearance_m=per,
             points_m=where, sample_pair=who, pair_names=self.pair_names, queries=calls,
+            near_min_m=near_min, near_pair=near_pair, near_at_time_s=near_t,
+            near_clearance_m=per_near if bool(near.any()) else np.zeros(0),
         )  # fmt: skip
+
+    def _minimum(
+        self, per: np.ndarray, who: np.ndarray, td: np.ndarray
+    ) -> tuple[float, tuple[str, str], float]:
+        """(distance, pair, time) of the smallest of per-sample minima ``per`` (n,)."""
+        if not len(per):
+            return math.inf, ("", ""), 0.0
+        s = int(np.argmin(per))
+        pair = ("", "")
+        if who[s] >= 0:
+            a, b = self.pairs[int(who[s])]
+            pair = (self.parts[a].owner, self.parts[b].owner)
+        return float(per[s]), pair, float(td[s])
 
     def all_pairs_count(self, q: np.ndarray) -> int:
         """How many narrow-phase queries checking every pair at every sample would be

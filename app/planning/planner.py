@@ -230,9 +230,10 @@ class Planner:
 
     def certifier(self, scene: Scene) -> Certifier:
         """The FCL models of the robot and the scene's obstacle solids (cached)."""
-        from app.motion.certify import Certifier
+        from app.motion.certify import Allowed, Certifier
 
         touch = self.touch(scene)
+        cup = self.robot.link_names[4]
         return self._cached(
             self._certifiers,
             _feasibility_key(scene) if touch is not None else _geometry_key(scene),
@@ -242,7 +243,7 @@ class Planner:
                 [o.shape for o in scene.obstacles],
                 [o.name for o in scene.obstacles],
                 held_part(scene.payload),
-                touch,
+                () if touch is None else (Allowed(cup, touch[0], touch[1]),),
             ),
         )
 
