@@ -47,6 +47,12 @@ class TrajectoryError(NarrowspaceError):
     """A path has no motion that respects the joint velocity and acceleration limits."""
 
 
+class SeamError(NarrowspaceError):
+    """A weld seam the gun cannot follow: the message names the seam, the sample (its
+    index and where the nozzle is) and why (reach, a joint limit, a joint velocity, a
+    collision with what)."""
+
+
 class RobotError(NarrowspaceError):
     """The URDF is missing, unreadable, or lacks the joints the planner needs."""
 

@@ -1,0 +1,347 @@
+"""A weld seam's path: the gun's nozzle end held back from the seam along the gun axis,
+moved at the weld speed.
+
+The weld arm holds its gun at the seam's torch angle (``CarryArm.with_tool_angle``: the
+gun's +z turned that far from straight down towards +x, in the arm's plane). The
+nozzle's end (the tool frame, ``weld_tip``) is aimed at the seam: it lies ``standoff``
+back from the seam point along the gun's +z. Two kinds of seam:
+
+- along the rail (from and to differ in y only): the nozzle stays at one x, z and the
+  rail joint alone moves, at the weld speed;
+- in an x-z plane (the same y): the nozzle follows the straight line from -> to, with IK
+  at every sample (at most :data:`SAMPLE_STEP_M` apart) on one elbow branch.
+
+Around the weld the gun moves straight along its own axis: in by :data:`APPROACH_M` to
+the seam's start (the approach) and back out from its end (the retreat), so the pose
+the planner reaches first keeps the full margin. Each of the three phases starts and
+ends at rest; the tip's speed follows a trapezoid along its path (a ramp of constant
+tip acceleration at each end, constant speed between), and every joint's velocity and
+acceleration is checked against the limits the trajectories use. Anything the gun
+cannot follow is a :class:`SeamError` naming the seam, the sample and why.
+
+Samples are the exported configurations: linear in joint space between them, the
+nozzle leaves the straight line by far less than a micrometre over 1 mm.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from app.errors import SeamError
+from app.motion.kinematics import (
+    BRANCHES,
+    IK_OK,
+    IK_RAIL_LIMIT,
+    IK_REASONS,
+    CarryArm,
+    ik,
+)
+
+SAMPLE_STEP_M = 0.001
+"""IK samples along the nozzle's path are at most this far apart (metres)."""
+APPROACH_M = 0.03
+"""How far the gun moves along its axis into the seam's start and out of its end."""
+APPROACH_SPEED_MPS = 0.05
+"""Nozzle speed of the approach and the retreat (lower where a joint limit needs it)."""
+RAMP_ACCEL_MPS2 = 0.05
+"""Nozzle acceleration of the ramps that start and stop each phase (m/s^2): at the
+default weld speed a 0.2 s ramp over 1 mm, lowered where a joint would exceed its
+acceleration limit."""
+MAX_JOINT_JUMP_RAD = math.radians(3.0)
+"""A joint turning more than this between two samples <= 1 mm apart is a jump: with the
+gun's angle held, 1 mm of nozzle travel turns a joint by ~0.1-0.2 degrees away from the
+arm's stretched-out pose; 3 degrees means the line passes through it (the elbow
+branches meet) or the IK wrapped a turn."""
+SAME_M = 1e-9
+"""Two seam coordinates this close count as equal (the kind of a seam)."""
+PHASES = ("approach", "weld", "retreat")
+"""The phases of a weld motion, in order (``WeldPath.phase`` indexes this)."""
+
+
+@dataclass(frozen=True)
+class SeamLine:
+    """One weld seam as the planner needs it (the scene's ``weld.seams[k]``)."""
+
+    name: str
+    """Named in every refusal."""
+    from_xyz_m: tuple[float, float, float]
+    """World start of the seam, metres."""
+    to_xyz_m: tuple[float, float, float]
+    """World end of the seam, metres."""
+    torch_angle_rad: float = 0.0
+    """The gun's +z from straight down, turned towards +x (rad)."""
+    speed_mps: float = 0.01
+    """Nozzle speed while welding (m/s)."""
+    standoff_m: float = 0.015
+    """The nozzle's end is held this far back from the seam along the gun's +z."""
+    between: tuple[str, ...] = ()
+    """The two parts the seam joins (obstacle names): the gun may come closer to them
+    than the margin, never touching."""
+
+    @property
+    def kind(self) -> str:
+        """ "rail" (from and to differ in y only) or "plane" (the same y)."""
+        d = np.subtract(self.to_xyz_m, self.from_xyz_m)
+        if abs(d[1]) <= SAME_M:
+            return "plane"
+        if abs(d[0]) <= SAME_M and abs(d[2]) <= SAME_M:
+            return "rail"
+        raise SeamError(
+            f"seam {self.name!r}: from {_xyz(self.from_xyz_m)} to {_xyz(self.to_xyz_m)} m runs "
+            "neither along the rail (same x and z) nor in an x-z plane (same y)"
+        )
+
+    @property
+    def length_m(self) -> float:
+        return float(np.linalg.norm(np.subtract(self.to_xyz_m, self.from_xyz_m)))
+
+    def gun_axis(self) -> np.ndarray:
+        """(3,) the gun's +z in the world: (sin a, 0, -cos a)."""
+        a = self.torch_angle_rad
+        return np.array([math.sin(a), 0.0, -math.cos(a)])
+
+
+@dataclass(frozen=True)
+class WeldPath:
+    """The timed motion of one seam: approach, weld, retreat (n samples)."""
+
+    seam: SeamLine
+    arm: CarryArm
+    """The weld arm with its gun at the seam's torch angle (the other arm parked where
+    its ``parked_q`` says)."""
+    times_s: np.ndarray
+    """(n,) from 0, strictly increasing."""
+    positions: np.ndarray
+    """(n, 4) joint positions (rail m, shoulder, elbow, wrist rad)."""
+    velocities: np.ndarray
+    """(n, 4) joint velocities (m/s, rad/s); zero at each phase's ends."""
+    accelerations: np.ndarray
+    """(n, 4) joint accelerations (m/s^2, rad/s^2)."""
+    tip_xyz_m: np.ndarray
+    """(n, 3) where the nozzle's end is asked to be (the IK targets)."""
+    spans: tuple[tuple[int, int], ...]
+    """(first, last) sample of each phase (PHASES); one phase's last is the next one's
+    first. The weld's are the nozzle at the seam's start and at its end."""
+    branch: str
+    """Elbow branch held throughout ("up" or "down")."""
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return self.arm.joint_names
+
+    @property
+    def weld_span(self) -> tuple[int, int]:
+        """(first, last) sample of the weld itself."""
+        return self.spans[1]
+
+    @property
+    def phase(self) -> np.ndarray:
+        """(n,) int8 index into PHASES of each sample (the weld's ends are the weld's)."""
+        out = np.empty(len(self.tip_xyz_m), dtype=np.int8)
+        for ph in (0, 2, 1):
+            out[self.spans[ph][0] : self.spans[ph][1] + 1] = ph
+        return out
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.times_s[-1])
+
+    @property
+    def plane_y_m(self) -> tuple[float, float]:
+        """World y of the arm's plane at the start and at the end."""
+        return float(self.tip_xyz_m[0, 1]), float(self.tip_xyz_m[-1, 1])
+
+    def describe(self, k: int) -> str:
+        """ "seam 'x': weld sample 37 of 101, nozzle at (x, y, z) m" for sample k."""
+        ph = int(self.phase[k])
+        lo, hi = self.spans[ph]
+        return (
+            f"seam {self.seam.name!r}: {PHASES[ph]} sample {k - lo + 1} of {hi - lo + 1}, "
+            f"nozzle at {_xyz(self.tip_xyz_m[k])} m"
+        )
+
+
+def weld_path(
+    arm: CarryArm,
+    seam: SeamLine,
+    max_acceleration: float | np.ndarray,
+    branch: str | None = None,
+    approach_m: float = APPROACH_M,
+) -> WeldPath:
+    """The approach, weld and retreat of ``seam`` by ``arm`` (the weld arm; its gun is
+    turned to the seam's torch angle here), timed within the arm's velocity limits and
+    ``max_acceleration`` (a float or (4,) per joint). ``branch``: the elbow branch to
+    hold (None: "up" if the whole motion has IK on it, else "down").
+
+    Raises SeamError naming the seam, the sample and why: out of reach, a joint limit, a
+    joint jump between samples, a joint velocity the weld speed would exceed."""
+    if not approach_m > 0:
+        raise ValueError(f"approach_m must be > 0, got {approach_m}")
+    gun = arm.with_tool_angle(seam.torch_angle_rad)
+    alim = np.broadcast_to(np.asarray(max_acceleration, dtype=float), (4,)).copy()
+    if seam.length_m <= SAME_M:
+        raise SeamError(f"seam {seam.name!r}: from and to are the same point")
+    if not seam.speed_mps > 0:
+        raise SeamError(f"seam {seam.name!r}: the weld speed must be > 0 m/s")
+    kind = seam.kind  # refuses a seam neither along the rail nor in one plane
+    axis = seam.gun_axis()
+    tip0 = np.asarray(seam.from_xyz_m, dtype=float) - seam.standoff_m * axis
+    tip1 = np.asarray(seam.to_xyz_m, dtype=float) - seam.standoff_m * axis
+    tips = [
+        _line(tip0 - approach_m * axis, tip0),
+        _line(tip0, tip1),
+        _line(tip1, tip1 - approach_m * axis),
+    ]
+    tip = np.concatenate([tips[0][:-1], tips[1][:-1], tips[2]])
+    n0, n1 = len(tips[0]) - 1, len(tips[0]) + len(tips[1]) - 2
+    spans = ((0, n0), (n0, n1), (n1, len(tip) - 1))
+    assert kind == "rail" or bool(np.all(tip[:, 1] == tip[0, 1]))
+    tries = BRANCHES if branch is None else (branch,)
+    fail: SeamError | None = None
+    for b in tries:
+        try:
+            q = _joints(gun, seam, tip, spans, BRANCHES.index(b))
+            break
+        except SeamError as e:
+            fail = fail or e
+    else:
+        assert fail is not None
+        raise fail
+    draft = WeldPath(seam, gun, np.zeros(len(q)), q, q, q, tip, spans, b)
+    _jumps(draft)
+    t, qd, qdd = _timing(draft, alim)
+    return WeldPath(seam, gun, t, q, qd, qdd, tip, spans, b)
+
+
+def _line(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(m, 3) evenly spaced points from a to b, at most SAMPLE_STEP_M apart (both ends)."""
+    n = max(1, math.ceil(float(np.linalg.norm(b - a)) / SAMPLE_STEP_M * (1 - 1e-12)))
+    return a + np.linspace(0.0, 1.0, n + 1)[:, None] * (b - a)
+
+
+def _joints(
+    arm: CarryArm, seam: SeamLine, tip: np.ndarray, spans: tuple[tuple[int, int], ...], b: int
+) -> np.ndarray:
+    """(n, 4) joints of the nozzle positions ``tip`` (n, 3) on branch b, each in its own
+    plane y (the rail joint). Raises SeamError at the first sample without IK."""
+    q = np.empty((len(tip), 4))
+    reason = np.empty(len(tip), dtype=np.int8)
+    for y in np.unique(tip[:, 1]):
+        at = np.flatnonzero(tip[:, 1] == y)
+        sol = ik(arm, tip[at][:, [0, 2]], float(y))
+        q[at], reason[at] = sol.q[b], sol.reason[b]
+    bad = np.flatnonzero(reason != IK_OK)
+    if len(bad):
+        k = int(bad[0])
+        code = int(reason[k])
+        why = IK_REASONS[code]
+        if code >= IK_RAIL_LIMIT:
+            j = code - IK_RAIL_LIMIT
+            why = (
+                f"{arm.joint_names[j]} would be {q[k, j]:.3f}, outside its limits "
+                f"[{arm.lower[j]:.3f}, {arm.upper[j]:.3f}]"
+            )
+        path = WeldPath(seam, arm, q, q, q, q, tip, spans, BRANCHES[b])
+        raise SeamError(f"{path.describe(k)}, elbow {BRANCHES[b]}: {why}")
+    return q
+
+
+def _jumps(path: WeldPath) -> None:
+    """Refuse a joint that turns more than MAX_JOINT_JUMP_RAD between two samples."""
+    dq = np.abs(np.diff(path.positions[:, 1:], axis=0))
+    k, j = np.unravel_index(int(np.argmax(dq)), dq.shape)
+    if dq[k, j] > MAX_JOINT_JUMP_RAD:
+        name = path.arm.joint_names[j + 1]
+        raise SeamError(
+            f"{path.describe(int(k) + 1)}: {name} jumps by {math.degrees(dq[k, j]):.1f} degrees "
+            f"from the sample before (more than {math.degrees(MAX_JOINT_JUMP_RAD):g}: the line "
+            "passes through the arm's stretched-out pose)"
+        )
+
+
+def _timing(path: WeldPath, alim: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(t, qd, qdd) of the whole motion, each phase a trapezoid of nozzle speed along its
+    path: the weld at the seam's speed (refused naming the joint where a joint would
+    exceed its velocity limit), approach and retreat at APPROACH_SPEED_MPS or slower.
+    The ramps' acceleration is halved until every joint is within ``alim``."""
+    arm, q = path.arm, path.positions
+    vlim = np.asarray(arm.velocity, dtype=float)
+    n = len(q)
+    t, qd, qdd = np.zeros(n), np.zeros((n, 4)), np.zeros((n, 4))
+    for ph, (lo, hi) in enumerate(path.spans):
+        seg = slice(lo, hi + 1)
+        step = np.linalg.norm(np.diff(path.tip_xyz_m[seg], axis=0), axis=1)
+        s = np.concatenate([[0.0], np.cumsum(step)])
+        if len(s) > 2:
+            dq_ds = np.gradient(q[seg], s, axis=0, edge_order=2)
+        else:  # one straight step
+            dq_ds = np.diff(q[seg], axis=0).repeat(2, axis=0) / s[-1]
+        # The fastest rate any stretch of the path needs per metre of nozzle travel.
+        rate = np.abs(np.diff(q[seg], axis=0)) / np.diff(s)[:, None]
+        need = np.max(np.maximum(rate.max(axis=0), np.abs(dq_ds).max(axis=0)) / vlim)
+        if ph == 1:
+            v = path.seam.speed_mps
+            if v * need > 1.0:
+                _too_fast(path, lo, rate, dq_ds, v, vlim)
+        else:
+            v = min(APPROACH_SPEED_MPS, 1.0 / need if need > 0 else math.inf)
+        d2q = np.gradient(dq_ds, s, axis=0, edge_order=1) if len(s) > 2 else np.zeros_like(dq_ds)
+        a = RAMP_ACCEL_MPS2
+        for _ in range(60):
+            ts, sd, sdd = _trapezoid(s, v, a)
+            acc = d2q * sd[:, None] ** 2 + dq_ds * sdd[:, None]
+            if np.all(np.abs(acc) <= alim):
+                break
+            a /= 2
+        else:
+            k = lo + int(np.argmax(np.abs(acc).max(axis=1)))
+            j = int(np.argmax(np.abs(acc).max(axis=0) / alim))
+            raise SeamError(
+                f"{path.describe(k)}: {arm.joint_names[j]} would exceed its acceleration "
+                f"limit {alim[j]:g} at {v:g} m/s"
+            )
+        t[seg] = t[lo] + ts
+        qd[seg] = dq_ds * sd[:, None]
+        qdd[seg] = acc
+        qd[lo] = qd[hi] = 0.0
+    return t, qd, qdd
+
+
+def _too_fast(
+    path: WeldPath, lo: int, rate: np.ndarray, dq_ds: np.ndarray, v: float, vlim: np.ndarray
+) -> None:
+    """Refuse the weld speed, naming the joint and the sample where it is exceeded most."""
+    r = np.maximum(rate, np.abs(dq_ds[1:])) * v / vlim
+    k, j = np.unravel_index(int(np.argmax(r)), r.shape)
+    name = path.arm.joint_names[j]
+    unit = "m/s" if j == 0 else "rad/s"
+    raise SeamError(
+        f"{path.describe(lo + int(k))}: at the weld speed {v:g} m/s {name} would move at "
+        f"{r[k, j] * vlim[j]:.3g} {unit}, over its limit {vlim[j]:g} {unit}"
+    )
+
+
+def _trapezoid(s: np.ndarray, v: float, a: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(t, speed, acceleration) at arc lengths s (m,) from 0 to L of a rest-to-rest
+    motion: acceleration a up to speed v, then v, then deceleration a (a triangle when
+    L < v^2 / a). At a ramp's end the acceleration is the ramp's."""
+    L = float(s[-1])
+    v = min(v, math.sqrt(a * L))
+    sr = v * v / (2 * a)  # each ramp's length
+    tr = v / a
+    T = 2 * tr + (L - 2 * sr) / v
+    t = np.where(
+        s <= sr,
+        np.sqrt(2 * np.maximum(s, 0.0) / a),
+        np.where(s >= L - sr, T - np.sqrt(2 * np.maximum(L - s, 0.0) / a), tr + (s - sr) / v),
+    )
+    speed = np.where(s <= sr, a * t, np.where(s >= L - sr, a * (T - t), v))
+    acc = np.where(s <= sr, a, np.where(s >= L - sr, -a, 0.0))
+    return t, speed, acc
+
+
+def _xyz(p: np.ndarray | tuple[float, ...]) -> str:
+    return "(" + ", ".join(f"{float(c):.3f}" for c in p) + ")"
