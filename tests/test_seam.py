@@ -295,3 +295,40 @@ def test_a_certified_weld_replays_clear_from_its_samples_brute_force(weld, make)
     assert near < MARGIN_M  # the allowance is what lets this seam be welded
     assert plan.certificate.near_min_m <= near + 1e-9
     assert plan.certificate.min_clearance_m <= other + 1e-9
+
+
+@settings(max_examples=20, deadline=None)
+@given(
+    u=st.lists(st.floats(0.0, 1.0), min_size=4, max_size=4),
+    step=st.lists(st.floats(-0.05, 0.05), min_size=4, max_size=4),
+    angle=st.floats(-1.0, 1.0),
+)
+def test_no_point_of_the_gun_travels_farther_between_two_samples_than_the_bound(
+    weld, urdf, u, step, angle
+):
+    """Linear in joint space between two configurations, every corner of the gun's
+    primitives (yourdfpy's FK, 50 points along the step) stays within the certificate's
+    travel bound of where it started: the bound that keeps the gun off the seam's parts
+    between samples."""
+    from app.motion.certify import Certifier
+
+    arm = weld.with_tool_angle(angle)
+    q0 = arm.lower + np.array(u) * (arm.upper - arm.lower)
+    q1 = np.clip(q0 + np.array(step), arm.lower, arm.upper)
+    bound = Certifier(arm, 0.0)._tool_travel(np.stack([q0, q1]))[0]
+    gun = urdf.link_map["weld_tip"].collisions
+    corners = []
+    for c in gun:
+        g = c.geometry.cylinder
+        T0 = c.origin if c.origin is not None else np.eye(4)
+        for a in np.linspace(0, 2 * math.pi, 8, endpoint=False):
+            for z in (-g.length / 2, g.length / 2):
+                corners.append(T0 @ [g.radius * math.cos(a), g.radius * math.sin(a), z, 1.0])
+    P = np.array(corners).T
+    start = None
+    for lam in np.linspace(0.0, 1.0, 50):
+        q = q0 + lam * (q1 - q0)
+        urdf.update_cfg(dict(zip(arm.urdf_joint_order, arm.full_cfg(q), strict=True)))
+        pts = (urdf.get_transform("weld_tip", "base_link") @ P)[:3]
+        start = pts if start is None else start
+        assert np.linalg.norm(pts - start, axis=0).max() <= bound + 1e-12

@@ -36,7 +36,7 @@ import numpy as np
 from app.jit import kernel
 from app.motion.collision import densify
 from app.motion.distance import GJK_TOLERANCE, REQUEST, primitive_shape, transform
-from app.motion.kinematics import CarryArm, fk, rail_for_plane
+from app.motion.kinematics import CarryArm, fk, fk_planar, rail_for_plane
 from app.motion.robot import CollisionPrimitive
 from app.scene.payload import Payload
 from app.scene.shapes import BoxSolid, ConvexSolid, MeshSolid, Shape
@@ -108,11 +108,16 @@ class Certificate:
     near_clearance_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
     """(n,) the smallest allowed-near distance at each sample (inf without one); empty
     when no pair is allowed near."""
+    near_bound_m: float = math.inf
+    """A lower bound of the allowed-near distance all along the motion, between the
+    samples too: with no margin to spend there, two samples d1 and d2 apart from the
+    parts, between which no point of the tool travels farther than D, keep the tool at
+    least (d1 + d2 - D) / 2 away. At most ``near_min_m``."""
 
     @property
     def near_ok(self) -> bool:
-        """No allowed-near pair touches (all stay farther than 0)."""
-        return self.near_min_m > 0.0
+        """No allowed-near pair touches, at a sample or between two."""
+        return self.near_bound_m > 0.0
 
     @property
     def reason(self) -> str:
@@ -120,7 +125,10 @@ class Certificate:
         if not self.near_ok and (self.min_clearance_m >= self.margin_m - GJK_TOL_M):
             a, b = self.near_pair
             d = self.near_min_m
-            how = f"overlap by {-d * 1000:.1f} mm" if d < 0 else "touch"
+            how = (
+                f"overlap by {-d * 1000:.1f} mm" if d < 0 else
+                ("touch" if d == 0 else "may touch between two samples")
+            )  # fmt: skip
             return (
                 f"3-D check (coal): {a} and {b} {how} at t = {self.near_at_time_s:.2f} s "
                 "(allowed near, never touching)"
@@ -202,6 +210,9 @@ class Certifier:
         for a in allowed:
             if a.obstacle not in names:
                 raise ValueError(f"allowed near: no obstacle {a.obstacle!r} among {names}")
+            if a.stand_in is None and a.link != self.tool:
+                # the bound between samples (_tool_travel) is the tool's
+                raise ValueError(f"allowed near: only the tool {self.tool} may be, not {a.link}")
         stand_in = {a.obstacle: a for a in allowed if a.stand_in is not None}
         for name, shape in zip(names, shapes, strict=True):
             a = stand_in.get(name)
@@ -217,6 +228,8 @@ class Certifier:
         near_of = {(a.link, repr(a.obstacle)) for a in allowed if a.stand_in is None}
         self.parts = parts
         self.attached_far_m = _far_from_wrist(arm, payload)
+        self.tool_reach_m = _reach_from_wrist(arm, model.collision.get(self.tool, ()))
+        """How far the tool's collision geometry reaches from the wrist axis."""
         moving = set(self.moving_links)
         self.moving = [i for i, p in enumerate(parts[: self.n_robot]) if p.link in moving]
         static = [i for i in range(len(parts)) if i not in set(self.moving)]
@@ -345,10 +358,18 @@ class Certifier:
         if sd < d_min:
             d_min, pair, t_min = sd, spair, 0.0
         near_min, near_pair, near_t = self._minimum(per_near, who_near, td)
+        near_bound = near_min
+        if len(qd) > 1 and bool(near.any()):
+            gap = (per_near[:-1] + per_near[1:] - self._tool_travel(qd)) / 2
+            k = int(np.argmin(gap))
+            if gap[k] < near_bound:
+                near_bound = float(gap[k])
+                if near_min > 0.0:  # where it may touch: the step's closer end
+                    near_t = float(td[k + int(per_near[k + 1] < per_near[k])])
         ok = (
             d_min > 0.0
             and (d_min >= margin_m - GJK_TOL_M if margin_m > 0 else True)
-            and near_min > 0.0
+            and near_bound > 0.0
         )
         return Certificate(
             ok=bool(ok), min_clearance_m=d_min, pair=pair, at_time_s=t_min,
@@ -356,7 +377,20 @@ class Certifier:
             points_m=where, sample_pair=who, pair_names=self.pair_names, queries=calls,
             near_min_m=near_min, near_pair=near_pair, near_at_time_s=near_t,
             near_clearance_m=per_near if bool(near.any()) else np.zeros(0),
+            near_bound_m=near_bound,
         )  # fmt: skip
+
+    def _tool_travel(self, qd: np.ndarray) -> np.ndarray:
+        """(n - 1,) how far any point of the tool link can travel between neighbouring
+        samples of ``qd`` (n, 4), linear in joint space: the upper arm and forearm turn
+        at constant rates, so a point's path is at most each link's length times its
+        turn, plus the wrist link's turn times the tool's reach from the wrist axis,
+        plus the rail's travel (the wrist link's turn is 0 while the tool's angle is
+        held)."""
+        th = fk_planar(self.arm, qd)[:, :3, 2]  # upper arm, forearm, wrist link angles
+        arm = self.arm
+        lever = np.array([arm.upper_arm_m, arm.forearm_m, self.tool_reach_m])
+        return np.abs(np.diff(qd[:, 0])) + np.abs(np.diff(th, axis=0)) @ lever
 
     def _minimum(
         self, per: np.ndarray, who: np.ndarray, td: np.ndarray
@@ -512,6 +546,22 @@ def _far_from_wrist(arm: CarryArm, payload: Payload | None) -> float:
     T = np.asarray(arm.T_joint_origins[3], dtype=float)
     v = payload.vertices_cup_m() @ T[:3, :3].T + T[:3, 3]
     return float(np.hypot(v[:, 0], v[:, 2]).max())
+
+
+def _reach_from_wrist(arm: CarryArm, prims: Sequence[CollisionPrimitive]) -> float:
+    """The farthest any point of the tool's primitives lies from the wrist axis: their
+    bounding boxes' corners, in the wrist frame."""
+    T_wrist_tool = np.asarray(arm.T_joint_origins[3], dtype=float)
+    far = 0.0
+    for p in prims:
+        half = {
+            "box": np.asarray(p.size, dtype=float) / 2,
+            "cylinder": np.array([p.size[0], p.size[0], p.size[1] / 2]),
+        }.get(p.kind, np.full(3, p.size[0]))
+        c = np.array([[a, b, d, 1.0] for a in (-1, 1) for b in (-1, 1) for d in (-1, 1)])
+        v = (T_wrist_tool @ np.asarray(p.T_link_shape, dtype=float) @ (c * [*half, 1.0]).T).T
+        far = max(far, float(np.hypot(v[:, 0], v[:, 2]).max()))
+    return far
 
 
 def _box_part(owner: str, piece: str, solid: BoxSolid) -> _Part:

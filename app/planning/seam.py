@@ -91,7 +91,11 @@ def refusal(path: WeldPath, cert: Certificate) -> str:
     )
     if margin_ok:
         d, (a, b), t = cert.near_min_m, cert.near_pair, cert.near_at_time_s
-        how = "touches" if d >= 0 else f"cuts {-d * 1000:.1f} mm into"
+        how = (
+            f"cuts {-d * 1000:.1f} mm into" if d < 0 else
+            "touches" if d == 0 else
+            f"may touch (between two samples {d * 1000:.2f} mm away from)"
+        )  # fmt: skip
         why = f"{a} {how} {b} (it may come near the seam's parts, never touch them)"
     else:
         d, (a, b), t = cert.min_clearance_m, cert.pair, cert.at_time_s
