@@ -332,3 +332,19 @@ def test_no_point_of_the_gun_travels_farther_between_two_samples_than_the_bound(
         pts = (urdf.get_transform("weld_tip", "base_link") @ P)[:3]
         start = pts if start is None else start
         assert np.linalg.norm(pts - start, axis=0).max() <= bound + 1e-12
+
+
+def test_the_approach_starts_and_the_retreat_ends_with_the_margin_kept(weld):
+    """Where the planner's moves before and after meet the weld motion, the gun keeps
+    the margin from the seam's parts too: a 1 mm approach is refused, 30 mm pass."""
+    shapes, names = _scene()
+    with pytest.raises(SeamError) as e:
+        plan_seam(weld, _rail_seam(), shapes, names, 0.01, ACCEL, approach_m=0.001)
+    assert re.match(
+        r"seam 'front edge': approach sample 1 of 2, nozzle at .* m: the gun is [\d.]+ mm "
+        r"from '(workpiece|bottom)' here, within the margin \(10 mm\)",
+        str(e.value),
+    ), str(e.value)
+    plan = plan_seam(weld, _rail_seam(), shapes, names, 0.01, ACCEL)
+    assert plan.certificate.near_clearance_m[[0, -1]].min() >= 0.01
+    assert plan.certificate.near_min_m < 0.01

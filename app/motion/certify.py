@@ -108,6 +108,9 @@ class Certificate:
     near_clearance_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
     """(n,) the smallest allowed-near distance at each sample (inf without one); empty
     when no pair is allowed near."""
+    near_sample_pair: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    """(n,) int: each sample's closest allowed-near pair, an index into ``pair_names``
+    (-1: none); empty when no pair is allowed near."""
     near_bound_m: float = math.inf
     """A lower bound of the allowed-near distance all along the motion, between the
     samples too: with no margin to spend there, two samples d1 and d2 apart from the
@@ -377,6 +380,7 @@ class Certifier:
             points_m=where, sample_pair=who, pair_names=self.pair_names, queries=calls,
             near_min_m=near_min, near_pair=near_pair, near_at_time_s=near_t,
             near_clearance_m=per_near if bool(near.any()) else np.zeros(0),
+            near_sample_pair=who_near if bool(near.any()) else np.zeros(0, dtype=np.int64),
             near_bound_m=near_bound,
         )  # fmt: skip
 

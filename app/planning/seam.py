@@ -80,6 +80,18 @@ def plan_seam(
     cert = cert_model.certify(path.positions, path.times_s, margin_m)
     if not cert.ok:
         raise SeamError(refusal(path, cert))
+    for k, s in ((0, 0), (len(path.times_s) - 1, -1)):
+        if not len(cert.near_clearance_m):
+            break
+        d = float(cert.near_clearance_m[s])
+        # the planner's moves to and from here keep the margin from everything
+        if d < margin_m - GJK_TOL_M:
+            other = cert.pair_names[int(cert.near_sample_pair[s])][1]
+            raise SeamError(
+                f"{path.describe(k)}: the gun is {d * 1000:.2f} mm from {other} "
+                f"here, within the margin ({margin_m * 1000:g} mm) the moves before and "
+                f"after keep; a longer approach ({approach_m:g} m now) or a larger standoff"
+            )
     return SeamPlan(path, cert)
 
 
