@@ -218,15 +218,16 @@ class Certifier:
                 raise ValueError(f"allowed near: only the tool {self.tool} may be, not {a.link}")
         stand_in = {a.obstacle: a for a in allowed if a.stand_in is not None}
         for name, shape in zip(names, shapes, strict=True):
-            a = stand_in.get(name)
+            entry = stand_in.get(name)
             parts.extend(
-                replace(p, not_link=None if a is None else a.link)
+                replace(p, not_link=None if entry is None else entry.link)
                 for p in _obstacle_parts(name, shape)
             )
-        for a in stand_in.values():
-            assert a.stand_in is not None
+        for entry in stand_in.values():
+            assert entry.stand_in is not None
             parts.extend(
-                replace(p, only_link=a.link) for p in _obstacle_parts(a.obstacle, a.stand_in)
+                replace(p, only_link=entry.link)
+                for p in _obstacle_parts(entry.obstacle, entry.stand_in)
             )
         near_of = {(a.link, repr(a.obstacle)) for a in allowed if a.stand_in is None}
         self.parts = parts
