@@ -348,3 +348,21 @@ def test_the_approach_starts_and_the_retreat_ends_with_the_margin_kept(weld):
     plan = plan_seam(weld, _rail_seam(), shapes, names, 0.01, ACCEL)
     assert plan.certificate.near_clearance_m[[0, -1]].min() >= 0.01
     assert plan.certificate.near_min_m < 0.01
+
+
+def test_a_weld_certificate_exports_the_allowed_near_distance_apart(weld):
+    """The exported certificate of a weld motion carries the gun's distance to the
+    seam's parts in its own block; the margin figure is the other pairs'."""
+    import json
+
+    from app.motion.weld import approach_start, retreat_end
+    from app.planning.export import certificate_to_dict
+
+    shapes, names = _scene()
+    plan = plan_seam(weld, _plane_seam(), shapes, names, MARGIN_M, ACCEL)
+    doc = json.loads(json.dumps(certificate_to_dict(plan.certificate)))
+    near = doc["allowed_near"]
+    assert near["closest"]["link"] == "weld_tip" and near["closest"]["other"] in BETWEEN
+    assert 0.0 < near["bound_m"] <= near["min_distance_m"] < MARGIN_M <= doc["min_clearance_m"]
+    np.testing.assert_allclose(plan.path.tip_xyz_m[0], approach_start(plan.path.seam), atol=1e-12)
+    np.testing.assert_allclose(plan.path.tip_xyz_m[-1], retreat_end(plan.path.seam), atol=1e-12)

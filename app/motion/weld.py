@@ -191,9 +191,9 @@ def weld_path(
     tip0 = np.asarray(seam.from_xyz_m, dtype=float) - seam.standoff_m * axis
     tip1 = np.asarray(seam.to_xyz_m, dtype=float) - seam.standoff_m * axis
     tips = [
-        _line(tip0 - approach_m * axis, tip0),
+        _line(approach_start(seam, approach_m), tip0),
         _line(tip0, tip1),
-        _line(tip1, tip1 - approach_m * axis),
+        _line(tip1, retreat_end(seam, approach_m)),
     ]
     tip = np.concatenate([tips[0][:-1], tips[1][:-1], tips[2]])
     n0, n1 = len(tips[0]) - 1, len(tips[0]) + len(tips[1]) - 2
@@ -214,6 +214,21 @@ def weld_path(
     _jumps(draft)
     t, qd, qdd = _timing(draft, alim)
     return WeldPath(seam, gun, t, q, qd, qdd, tip, spans, b)
+
+
+def approach_start(seam: SeamLine, approach_m: float = APPROACH_M) -> np.ndarray:
+    """(3,) where the nozzle's end is when the approach starts: the standoff plus
+    ``approach_m`` back from the seam's start along the gun (the pose the planner's move
+    before the weld ends at, in the plane y of the seam's start)."""
+    return (
+        np.asarray(seam.from_xyz_m, dtype=float) - (seam.standoff_m + approach_m) * seam.gun_axis()
+    )
+
+
+def retreat_end(seam: SeamLine, approach_m: float = APPROACH_M) -> np.ndarray:
+    """(3,) where the nozzle's end is when the retreat ends (the same back from the
+    seam's end): where the planner's move after the weld starts."""
+    return np.asarray(seam.to_xyz_m, dtype=float) - (seam.standoff_m + approach_m) * seam.gun_axis()
 
 
 def _line(a: np.ndarray, b: np.ndarray) -> np.ndarray:

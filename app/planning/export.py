@@ -221,6 +221,19 @@ def certificate_to_dict(cert: Certificate) -> dict[str, Any]:
         "samples": int(cert.samples),
         "max_cup_step_m": MAX_CUP_STEP_M,
         "max_joint_step_rad": MAX_JOINT_STEP_RAD,
+        **({"allowed_near": _near_of(cert)} if len(cert.near_clearance_m) else {}),
+    }
+
+
+def _near_of(cert: Certificate) -> dict[str, Any]:
+    """The ``allowed_near`` block of a weld motion's certificate: the gun against the
+    seam's two parts, held above 0 rather than to the margin (at the samples and, as a
+    bound, between them), apart from ``min_clearance_m``."""
+    return {
+        "min_distance_m": float(cert.near_min_m),
+        "bound_m": float(cert.near_bound_m),
+        "closest": _closest_of(cert.near_pair),
+        "at_time_s": float(cert.near_at_time_s),
     }
 
 
