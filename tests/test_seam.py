@@ -33,13 +33,13 @@ BETWEEN = ("workpiece", "bottom")
 
 def _rail_seam(**kw) -> SeamLine:
     """Along the rail, in the corner of the part's front face and the bottom."""
-    args = dict(torch_angle_rad=math.radians(45), between=BETWEEN) | kw
+    args = dict(torch_angle_deg=45.0, between=BETWEEN) | kw
     return SeamLine("front edge", (0.70, -0.05, 0.19), (0.70, 0.05, 0.19), **args)
 
 
 def _plane_seam(**kw) -> SeamLine:
     """In the plane y = 0, along the bottom up to the part's front face."""
-    args = dict(torch_angle_rad=math.radians(30), between=BETWEEN) | kw
+    args = dict(torch_angle_deg=30.0, between=BETWEEN) | kw
     return SeamLine("foot", (0.60, 0.0, 0.19), (0.70, 0.0, 0.19), **args)
 
 
@@ -86,7 +86,7 @@ def _check_on_seam(urdf, path) -> None:
     # the gun's +z: in the plane (no y), turned by the torch angle from straight down
     np.testing.assert_allclose(T[:, 1, 2], 0.0, atol=1e-9)
     angle = np.arctan2(T[:, 0, 2], -T[:, 2, 2])
-    np.testing.assert_allclose(angle, seam.torch_angle_rad, atol=1e-9)
+    np.testing.assert_allclose(angle, math.radians(seam.torch_angle_deg), atol=1e-9)
     steps = np.linalg.norm(np.diff(T[:, :3, 3], axis=0), axis=1)
     assert steps.max() <= SAMPLE_STEP_M + 1e-9
     # approach and retreat: straight along the gun's axis
@@ -115,7 +115,7 @@ def test_the_nozzle_follows_the_seam_at_the_standoff_and_the_torch_angle(weld, u
     z0=st.floats(0.15, 0.45),
     dx=st.floats(-0.1, 0.1),
     dz=st.floats(-0.1, 0.1),
-    angle=st.floats(-0.8, 0.8),
+    angle=st.floats(-45.0, 45.0),
     standoff=st.floats(0.0, 0.03),
 )
 def test_any_plane_seam_is_followed_or_refused_naming_it(
@@ -312,7 +312,7 @@ def test_no_point_of_the_gun_travels_farther_between_two_samples_than_the_bound(
     between samples."""
     from app.motion.certify import Certifier
 
-    arm = weld.with_tool_angle(angle)
+    arm = weld.with_tool_angle(angle)  # rad
     q0 = arm.lower + np.array(u) * (arm.upper - arm.lower)
     q1 = np.clip(q0 + np.array(step), arm.lower, arm.upper)
     bound = Certifier(arm, 0.0)._tool_travel(np.stack([q0, q1]))[0]

@@ -63,7 +63,7 @@ PHASES = ("approach", "weld", "retreat")
 
 @dataclass(frozen=True)
 class SeamLine:
-    """One weld seam as the planner needs it (the scene's ``weld.seams[k]``)."""
+    """One weld seam as the planner needs it (the fields of the scene's seam)."""
 
     name: str
     """Named in every refusal."""
@@ -71,8 +71,8 @@ class SeamLine:
     """World start of the seam, metres."""
     to_xyz_m: tuple[float, float, float]
     """World end of the seam, metres."""
-    torch_angle_rad: float = 0.0
-    """The gun's +z from straight down, turned towards +x (rad)."""
+    torch_angle_deg: float = 0.0
+    """The gun's +z from straight down, turned towards +x (degrees)."""
     speed_mps: float = 0.01
     """Nozzle speed while welding (m/s)."""
     standoff_m: float = 0.015
@@ -82,26 +82,28 @@ class SeamLine:
     than the margin, never touching."""
 
     @property
-    def kind(self) -> str:
-        """ "rail" (from and to differ in y only) or "plane" (the same y)."""
-        d = np.subtract(self.to_xyz_m, self.from_xyz_m)
-        if abs(d[1]) <= SAME_M:
-            return "plane"
-        if abs(d[0]) <= SAME_M and abs(d[2]) <= SAME_M:
-            return "rail"
-        raise SeamError(
-            f"seam {self.name!r}: from {_xyz(self.from_xyz_m)} to {_xyz(self.to_xyz_m)} m runs "
-            "neither along the rail (same x and z) nor in an x-z plane (same y)"
-        )
-
-    @property
     def length_m(self) -> float:
-        return float(np.linalg.norm(np.subtract(self.to_xyz_m, self.from_xyz_m)))
+        return math.dist(self.from_xyz_m, self.to_xyz_m)
 
-    def gun_axis(self) -> np.ndarray:
-        """(3,) the gun's +z in the world: (sin a, 0, -cos a)."""
-        a = self.torch_angle_rad
-        return np.array([math.sin(a), 0.0, -math.cos(a)])
+
+def seam_kind(seam: SeamLine) -> str:
+    """ "rail" (from and to differ in y only) or "plane" (the same y); SeamError for a
+    seam that is neither."""
+    d = np.subtract(seam.to_xyz_m, seam.from_xyz_m)
+    if abs(d[1]) <= SAME_M:
+        return "plane"
+    if abs(d[0]) <= SAME_M and abs(d[2]) <= SAME_M:
+        return "rail"
+    raise SeamError(
+        f"seam {seam.name!r}: from {_xyz(seam.from_xyz_m)} to {_xyz(seam.to_xyz_m)} m runs "
+        "neither along the rail (same x and z) nor in an x-z plane (same y)"
+    )
+
+
+def gun_axis(seam: SeamLine) -> np.ndarray:
+    """(3,) the gun's +z in the world at the seam's torch angle a: (sin a, 0, -cos a)."""
+    a = math.radians(seam.torch_angle_deg)
+    return np.array([math.sin(a), 0.0, -math.cos(a)])
 
 
 @dataclass(frozen=True)
@@ -180,14 +182,14 @@ def weld_path(
     joint jump between samples, a joint velocity the weld speed would exceed."""
     if not approach_m > 0:
         raise ValueError(f"approach_m must be > 0, got {approach_m}")
-    gun = arm.with_tool_angle(seam.torch_angle_rad)
+    gun = arm.with_tool_angle(math.radians(seam.torch_angle_deg))
     alim = np.broadcast_to(np.asarray(max_acceleration, dtype=float), (4,)).copy()
     if seam.length_m <= SAME_M:
         raise SeamError(f"seam {seam.name!r}: from and to are the same point")
     if not seam.speed_mps > 0:
         raise SeamError(f"seam {seam.name!r}: the weld speed must be > 0 m/s")
-    kind = seam.kind  # refuses a seam neither along the rail nor in one plane
-    axis = seam.gun_axis()
+    kind = seam_kind(seam)  # refuses a seam neither along the rail nor in one plane
+    axis = gun_axis(seam)
     tip0 = np.asarray(seam.from_xyz_m, dtype=float) - seam.standoff_m * axis
     tip1 = np.asarray(seam.to_xyz_m, dtype=float) - seam.standoff_m * axis
     tips = [
@@ -220,15 +222,15 @@ def approach_start(seam: SeamLine, approach_m: float = APPROACH_M) -> np.ndarray
     """(3,) where the nozzle's end is when the approach starts: the standoff plus
     ``approach_m`` back from the seam's start along the gun (the pose the planner's move
     before the weld ends at, in the plane y of the seam's start)."""
-    return (
-        np.asarray(seam.from_xyz_m, dtype=float) - (seam.standoff_m + approach_m) * seam.gun_axis()
+    return np.asarray(seam.from_xyz_m, dtype=float) - (seam.standoff_m + approach_m) * gun_axis(
+        seam
     )
 
 
 def retreat_end(seam: SeamLine, approach_m: float = APPROACH_M) -> np.ndarray:
     """(3,) where the nozzle's end is when the retreat ends (the same back from the
     seam's end): where the planner's move after the weld starts."""
-    return np.asarray(seam.to_xyz_m, dtype=float) - (seam.standoff_m + approach_m) * seam.gun_axis()
+    return np.asarray(seam.to_xyz_m, dtype=float) - (seam.standoff_m + approach_m) * gun_axis(seam)
 
 
 def _line(a: np.ndarray, b: np.ndarray) -> np.ndarray:
