@@ -27,6 +27,24 @@ class NoPathError(NarrowspaceError):
     """The search exhausted every reachable cell without reaching the goal."""
 
 
+class RailError(NoPathError):
+    """A move along the rail is refused: the rail position is outside the joint's
+    limits, the carriages would come too close, no transfer pose is clear of what the
+    slide passes, or the slide would come too close to something in 3-D.
+
+    The message names the arm, the rail position and what it would meet, e.g.
+    ``rail move of weld_arm from 0.80 to 0.00 m: weld_forearm would be 3 mm inside
+    'back side' at rail 0.31 m``.
+    """
+
+    def __init__(self, group: str, message: str, rail_m: float | None = None) -> None:
+        self.group = group
+        self.reason = message
+        self.rail_m = rail_m
+        """Where along the rail the refusal happens (None: not one position)."""
+        super().__init__(message)
+
+
 class UsageError(NarrowspaceError, ValueError):
     """A command-line flag has a value the command cannot use.
 
