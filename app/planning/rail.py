@@ -50,6 +50,7 @@ from app.scene.shapes import rasterize
 
 if TYPE_CHECKING:
     from app.motion.certify import Certificate
+    from app.motion.collision import FeasibilityMap
     from app.motion.kinematics import CarryArm
     from app.motion.slide import RailProfile
     from app.motion.trajectory import Trajectory
@@ -139,7 +140,9 @@ def transfer_poses(
     )
 
 
-def _slide_map(arm: CarryArm, scene: Scene, rail_from_m: float, rail_to_m: float):  # type: ignore[no-untyped-def]
+def _slide_map(
+    arm: CarryArm, scene: Scene, rail_from_m: float, rail_to_m: float
+) -> tuple[FeasibilityMap, np.ndarray]:
     """(feasibility map of the slide model on the scene's grid, obstacle cells)."""
     from app.motion.collision import feasibility_map
     from app.motion.slide import slide_model
@@ -148,7 +151,9 @@ def _slide_map(arm: CarryArm, scene: Scene, rail_from_m: float, rail_to_m: float
     names = [o.name for o in scene.obstacles]
     model = slide_model(arm, rail_from_m, rail_to_m, fps, names, held_part(scene.payload))
     grid = scene.grid
-    occupied = rasterize(grid, tuple(fps)).any(axis=0) if fps else np.zeros(grid.shape, dtype=bool)
+    occupied: np.ndarray = np.zeros(grid.shape, dtype=bool)
+    if fps:
+        occupied = np.asarray(rasterize(grid, tuple(fps)).any(axis=0), dtype=bool)
     fm = feasibility_map(model, grid.centres(), scene.search.arm_margin_m, occupied)
     return fm, occupied
 
