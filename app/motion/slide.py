@@ -30,7 +30,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -166,9 +166,9 @@ def slide_motion(
     dt = min(float(dt_s), MAX_CUP_STEP_M / prof.peak_velocity_mps * (1.0 - 1e-9))
     n = math.floor(prof.duration_s / dt * (1.0 + 1e-12))
     t = np.arange(n + 1) * dt
-    if prof.duration_s - t[-1] > 1e-6 * dt:
+    if prof.duration_s - t[-1] > 1e-10 * dt or n == 0:
         t = np.append(t, prof.duration_s)
-    else:
+    else:  # the end falls on the grid up to rounding: a step longer by < 1e-10 of it
         t[-1] = prof.duration_s
     s, sd, sdd = prof.at(t)
     q = np.repeat(q_from[None], len(t), axis=0)
@@ -279,7 +279,7 @@ def _too_close(d: float, clearance_m: float) -> bool:
     return d <= 0.0 or (clearance_m > 0 and d < clearance_m - GJK_TOL_M)
 
 
-def _closest_shift(d, lo: float, hi: float) -> float:  # type: ignore[no-untyped-def]
+def _closest_shift(d: Callable[[float], float], lo: float, hi: float) -> float:
     """A shift in [lo, hi] where max(d, 0) is smallest (it is convex in the shift)."""
     g = (math.sqrt(5.0) - 1.0) / 2.0
     a, b = lo, hi
@@ -294,7 +294,7 @@ def _closest_shift(d, lo: float, hi: float) -> float:  # type: ignore[no-untyped
     return 0.5 * (a + b)
 
 
-def _edge(d, outside: float, inside: float, clearance_m: float) -> float:  # type: ignore[no-untyped-def]
+def _edge(d: Callable[[float], float], outside: float, inside: float, clearance_m: float) -> float:
     """The boundary between a shift ``outside`` (far enough) and one ``inside`` (too
     close), by bisection; the returned shift is on the outside (the interval is open)."""
     a, b = outside, inside
