@@ -199,7 +199,7 @@ def test_a_weld_slide_into_the_box_replays_clear_from_its_samples_alone(angle_de
     assert s.certificate.ok and s.trajectory.positions[-1, 0] == 0.0
     d, pair = _replay_samples(weld, s.trajectory.positions, _BOX)
     assert d >= _BOX.search.arm_margin_m - 1e-9, pair
-    assert s.trajectory.min_clearance_m <= d + 1e-9  # the in-plane figure is a lower bound
+    assert s.trajectory.min_clearance_m == pytest.approx(d, abs=1e-6), pair
 
 
 def test_a_slide_into_a_box_wall_is_refused_naming_the_wall(in_box):
@@ -296,6 +296,15 @@ def test_any_rail_target_is_refused_with_a_named_reason_or_certified_clear(
         msg = str(e)
         assert msg.startswith(f"rail move of carry_arm from 0.00 to {rail_to:.2f} m: "), msg
         assert "\n" not in msg and any(re.search(r, msg) for r in _REASONS), msg
+        if "must stay within" in msg:
+            assert not arm.lower[0] <= rail_to <= arm.upper[0]
+        elif "weld_carriage at rail" in msg:  # the carriages do come that close there
+            d, _ = _REPLAY.min_distance(
+                _cfg(arm, np.r_[e.rail_m, in_box[1:]]),
+                [],
+                only=("carry_carriage", "weld_carriage"),
+            )
+            assert d < margin + 1e-6, (e.rail_m, d)
         return
     s = move.slide
     assert s.certificate.ok and s.certificate.min_clearance_m >= margin - 1e-9

@@ -88,8 +88,8 @@ class Slide:
     profile: RailProfile
     """The rail joint's trapezoid (rail_from_m, rail_to_m, speed, duration)."""
     trajectory: Trajectory
-    """The arm's samples (the rail moving, the other joints held); its ``sweep`` is the
-    in-plane model's lower bound along the whole slide."""
+    """The arm's samples (the rail moving, the other joints held); its ``sweep`` holds
+    the certificate's minimum (pair -1: the in-plane model does not follow the rail)."""
     certificate: Certificate
     """The coal check of the samples (ok)."""
 
@@ -201,9 +201,9 @@ def slide(
     every obstacle of the scene, the two carriages and the rest of the robot (see the
     module doc). Raises RailError naming the arm, the rail position and what."""
     from app.motion.certify import Certifier
-    from app.motion.collision import SweptClearance, closest
+    from app.motion.collision import SweptClearance
     from app.motion.kinematics import cup_xyz
-    from app.motion.slide import plane_of_rail, refusal, slide_model, slide_motion
+    from app.motion.slide import plane_of_rail, refusal, slide_motion
     from app.motion.trajectory import Trajectory
 
     q_from = np.asarray(q_from, dtype=float).reshape(4)
@@ -218,8 +218,11 @@ def slide(
     ).certify(q, t, margin)
     if not cert.ok:
         raise refusal(arm, prof, cert, margin)
-    model = slide_model(arm, r0, r1, _footprints(arm, scene, r0, r1), names, held)
-    c = closest(model, q_from)
+    # The in-plane model does not follow the rail: the slide's figure is the 3-D one.
+    t_worst = cert.time_s[int(np.argmin(cert.clearance_m))]
+    at = q_from.copy()
+    at[0] = float(prof.at(np.array([t_worst]))[0][0])
+    param = float(np.interp(t_worst, t, np.arange(len(t))))
     cup = cup_xyz(arm, q)
     traj = Trajectory(
         joint_names=arm.joint_names,
@@ -229,7 +232,7 @@ def slide(
         accelerations=qdd,
         cup_xyz_m=cup,
         branch=_branch_of(arm, q_from),
-        sweep=SweptClearance(c.distance_m, 0.0, q_from.copy(), c.pair, 1),
+        sweep=SweptClearance(cert.min_clearance_m, param, at, -1, cert.samples),
         duration_s=float(t[-1]),
         smoothed=False,
         waypoints_xz_m=cup[:1, [0, 2]].copy(),
