@@ -54,8 +54,9 @@ weld:
       to: [0.175, 0.04, 0.165]
       between: [workpiece, fixture]
     - name: fixture line
-      from: [0.24, 0.0, 0.165]
+      from: [0.215, 0.0, 0.165]
       to: [0.185, 0.0, 0.165]
+      torch_angle_deg: 0
       between: [workpiece, fixture]
 task:
   - goal: [0.125, 0.2125]

@@ -355,9 +355,7 @@ def limit_refusal(arm: Arm, rail_from_m: float, rail_to_m: float) -> RailError |
     )
 
 
-def carriage_refusal(
-    arm: Arm, rail_from_m: float, rail_to_m: float, gap: CarriageGap
-) -> RailError:
+def carriage_refusal(arm: Arm, rail_from_m: float, rail_to_m: float, gap: CarriageGap) -> RailError:
     """'... carry_carriage would come within 5 mm of weld_carriage at rail 0.70 m (they
     must stay 5 mm apart: carry_rail outside (0.695, 0.905) m while weld_rail is
     0.80 m)'. Where: the first rail value of the slide inside the interval."""

@@ -37,10 +37,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from app.errors import IkError, NarrowspaceError, NoPathError, RobotError, SceneError
-from app.planning.arms import group_named
+from app.errors import NarrowspaceError, NoPathError, RobotError, SceneError
+from app.planning.arms import arm_words, group_named
 from app.planning.planner import Planner
-from app.planning.result import Segment, StepPlan, TaskPlan
+from app.planning.result import Plan, Segment, StepPlan, TaskPlan
 from app.planning.task import part_lying_at
 from app.scene import Endpoint, Obstacle, Scene
 from app.scene.moving import MovingArm
@@ -49,14 +49,14 @@ from app.scene.weld import Seam
 
 if TYPE_CHECKING:
     from app.motion.kinematics import Arm
+    from app.motion.weld import SeamLine
     from app.planning.moves import Motion
 
-APPROACH_M = 0.03
-"""How far before a weld's start the gun stops (backed off along its axis), and how far
-it retreats after the weld: the short lines where it comes near the part."""
 MAX_APPROACH_M = 0.15
-"""... at most this far, when the cells nearer are blocked or out of the arm's reach."""
+"""The longest approach of the gun to a seam (along its axis) the job tries, when the
+cells where a shorter one starts are blocked or out of the arm's reach."""
 APPROACH_STEP_M = 0.005
+"""... in steps of this much from the seam module's APPROACH_M."""
 SAME_M = 1e-6
 """Two tool points or rail positions this close are the same."""
 
@@ -139,7 +139,9 @@ class _Job:
                 others += list(zip(_arm(self.planner, g).joint_names, map(float, q), strict=True))
         if self.q.get(self.carry.group) is None and group != self.carry.group:
             raise SceneError("task", "the carry arm must move first (it starts at start:)")
-        return MovingArm("" if group == self.carry.group else group, angle, tuple(others) or None)
+        return MovingArm(
+            "" if group == self.carry.group else group, angle, others_q=tuple(others) or None
+        )
 
     def scene_for(self, req: MovingArm, rail: float, start: Endpoint, touches: bool) -> Scene:
         arm = self.planner.arm(dataclasses.replace(self.scene, moving=req))
@@ -148,6 +150,7 @@ class _Job:
         q0 = np.array([rail, 0.0, 0.0, 0.0])
         plane_y = float(cup_xyz(arm, q0)[1])
         is_carry = req.group == ""
+        req = dataclasses.replace(req, branch=self.branch_of(arm))
         payload = self.scene.payload
         if payload is not None:
             payload = dataclasses.replace(payload, held=self.held) if is_carry else None
@@ -186,7 +189,13 @@ class _Job:
     def move(self, st: JobStep, sc: Scene, goal_xz: tuple[float, float], then: str | None) -> None:
         """A* in the plane of ``sc`` from its start to goal_xz."""
         sc = dataclasses.replace(sc, goal=Endpoint(xz_m=goal_xz))
-        p = self.planner.plan(sc, certify=self.certify)
+        self._add_plan(st, sc, self.planner.plan(sc, certify=self.certify), then)
+
+    def _add_plan(self, st: JobStep, sc: Scene, p: Plan, then: str | None) -> None:
+        """An in-plane plan as the next segment: it must start where the arm is and, for
+        a pick, a place or a weld's approach, end at its goal point itself."""
+        from app.planning.moves import Motion
+
         if p.trajectory is None or p.certificate is None:
             raise NoPathError(f"no arm trajectory: {p.trajectory_error}")
         arm = self.planner.arm(sc)
@@ -194,16 +203,16 @@ class _Job:
         t = p.trajectory
         if q_now is not None and float(np.abs(t.positions[0] - q_now).max()) > 1e-6:
             raise NoPathError(
-                f"the {arm.group} would have to jump to start this move (elbow "
+                f"the {arm_words(arm)} would have to jump to start this move (elbow "
                 f"{t.branch}); move the goal"
             )
-        if then is not None and p.endpoint_offsets_m[1] > 0:
+        if p.endpoint_offsets_m[1] > 0:
+            goal = sc.goal.xz_m
+            assert goal is not None
             raise NoPathError(
-                f"the cup cannot {then} exactly at {list(goal_xz)} (the point itself is "
-                "not clear, only its cell's centre)"
+                f"the {arm_words(arm)} cannot {then or 'stop'} exactly at "
+                f"({goal[0]:g}, {goal[1]:g}) (the point itself is not clear, only its cell's centre)"
             )
-        from app.planning.moves import Motion
-
         m = Motion(
             t.times_s, t.positions, t.velocities, t.accelerations, t.cup_xyz_m, p.certificate
         )
@@ -225,44 +234,33 @@ class _Job:
         )  # fmt: skip
         self.add(st, "slide" if abs(q_to[0] - q_now[0]) > SAME_M else "joint", sc, m)
 
-    def slide(self, st: JobStep, sc: Scene, rail: float) -> None:
-        """The rail alone to ``rail``, the arm's other joints held."""
-        q = self.q[self.planner.arm(sc).group]
-        assert q is not None
-        to = q.copy()
-        to[0] = rail
-        self.joint(st, sc, to, "slide along the rail")
-
-    def line(
-        self,
-        st: JobStep,
-        sc: Scene,
-        to_xz: tuple[float, float],
-        kind: str,
-        speed: float,
-        seam: Seam,
-    ) -> None:
-        from app.planning.moves import tool_line
-
-        arm = self.planner.arm(sc)
-        q_now = self.q[arm.group]
-        assert q_now is not None
-        m = tool_line(
-            self.planner.certifier(sc), q_now, to_xz, sc.trajectory.max_acceleration,
-            sc.search.arm_margin_m, speed, f"{kind} of seam {seam.name!r}",
-        )  # fmt: skip
-        self.add(st, kind, sc, m, seam)
-
-    # -- where an arm is ------------------------------------------------------------------
-
     def tool_xz(self, arm: Arm) -> tuple[float, float] | None:
         q = self.q[arm.group]
         if q is None:
-            return _start_xz(self.scene)
+            sc = self.scene
+            if sc.start.xz_m is not None:
+                return sc.start.xz_m
+            c = sc.grid.centres_of(np.array([sc.start.cell_in(sc.grid)]))[0]
+            return float(c[0]), float(c[1])
         from app.motion.kinematics import cup_xyz
 
         p = cup_xyz(arm, q)
         return float(p[0]), float(p[2])
+
+    def branch_of(self, arm: Arm) -> str | None:
+        """The elbow branch the arm is on (None before its first motion, or at a state
+        with its tool at no planning angle)."""
+        from app.motion.kinematics import BRANCHES, cup_xyz, ik
+
+        q = self.q[arm.group]
+        if q is None:
+            return None
+        p = cup_xyz(arm, q)
+        sol = ik(arm, p[[0, 2]], float(p[1]))
+        for b, name in enumerate(BRANCHES):
+            if bool(sol.valid[b]) and float(np.abs(sol.q[b] - q).max()) <= 1e-6:
+                return name
+        return None
 
     def rail_of(self, arm: Arm) -> float:
         from app.motion.kinematics import rail_for_plane
@@ -284,31 +282,6 @@ class _Job:
         assert xz is not None
         (x0, x1), (z0, z1) = self.scene.grid.x_range, self.scene.grid.z_range
         return abs(d) < 1e-6 and x0 <= xz[0] <= x1 and z0 <= xz[1] <= z1
-
-    def ik_at(self, arm: Arm, rail: float, xz: tuple[float, float]) -> np.ndarray:
-        """The configuration holding the tool at xz in the plane at ``rail``, on the
-        branch nearest the arm's present configuration."""
-        from app.motion.kinematics import cup_xyz, ik
-
-        plane_y = float(cup_xyz(arm, np.array([rail, 0.0, 0.0, 0.0]))[1])
-        sol = ik(arm, np.array([xz]), plane_y)
-        q_now = self.q[arm.group]
-        best = None
-        for b in range(2):
-            if not sol.valid[b][0]:
-                continue
-            q = sol.q[b][0]
-            d = 0.0 if q_now is None else float(np.abs(q - q_now).max())
-            if best is None or d < best[0]:
-                best = (d, q)
-        if best is None:
-            raise IkError(
-                f"the {arm.group} cannot hold its tool at ({xz[0]:g}, {xz[1]:g}) m in the "
-                f"plane at rail {rail:g} m"
-            )
-        return best[1]
-
-    # -- a step -----------------------------------------------------------------------------
 
     def step(self, st: JobStep) -> None:
         group = group_named(self.carry.model, st.arm)
@@ -341,85 +314,160 @@ class _Job:
             rail = rail_for_plane(arm, float(seam.from_xyz_m[1]))
         else:
             rail = rail_now
-        transfer = _start_xz(self.scene)
         touches = st.then == "pick" or self.just_placed
         here = self.tool_xz(arm)
-        assert here is not None
-        if abs(rail - rail_now) > SAME_M or state_q is not None or not self.at_tool_angle(arm):
-            if self.at_tool_angle(arm) and _far(here, transfer):
-                sc = self.scene_for(req, rail_now, Endpoint(xz_m=here), touches)
-                self.move(st, sc, transfer, None)
-                touches = False
-                here = transfer
+        sc = self.scene_for(req, rail_now, Endpoint(xz_m=here), touches)
+        if not self.at_tool_angle(arm):
+            # At a state (folded, its tool at no planning angle): unfold where it is to
+            # the first transfer pose of this plane it can reach, then slide from there.
+            self.unfold(st, sc, arm, rail)
+            here = self.tool_xz(arm)
             sc = self.scene_for(req, rail_now, Endpoint(xz_m=here), False)
-            # Slide with the arm as it is, turn it only where it arrives: folding or
-            # unfolding is done outside the box's y range (a state is somewhere clear).
-            if state_q is not None:
-                self.slide(st, sc, rail)
-                self.joint(st, sc, state_q, f"move to {st.state}")
-                return
-            if not self.at_tool_angle(arm):
-                self.joint(st, sc, self.ik_at(arm, rail_now, transfer), "move to the transfer pose")
-            self.slide(st, sc, rail)
-            here = transfer
+        if abs(rail - rail_now) > SAME_M:
+            self.rail_move(st, sc, arm, rail)
+            touches = False
+            here = self.tool_xz(arm)
         sc = self.scene_for(req, rail, Endpoint(xz_m=here), touches)
-        if seam is None:
+        if state_q is not None:
+            # slid to the state's rail at a transfer pose: fold there (clear of the box)
+            self.joint(st, sc, state_q, f"move to {st.state}")
+        elif seam is not None:
+            self.weld(st, sc, arm, seam)
+        else:
             assert st.goal_xz_m is not None
             self.move(st, sc, st.goal_xz_m, st.then)
-            return
-        self.weld(st, sc, arm, seam)
+
+    def unfold(self, st: JobStep, sc: Scene, arm: Arm, rail_to: float) -> None:
+        """From a state to a transfer pose of the plane it is in (the rail engineer's,
+        nearest the fold first), by a certified joint move; the first that passes."""
+        from app.planning.rail import TRANSFER_TRIES, transfer_poses
+
+        rail_now = self.rail_of(arm)
+        to = rail_to if abs(rail_to - rail_now) > SAME_M else rail_now
+        cands = transfer_poses(arm, sc, rail_now, to)
+        last = "no cell of the plane holds the arm clear"
+        for cand in cands[:TRANSFER_TRIES]:
+            try:
+                self.joint(st, sc, cand.q, "move to the transfer pose")
+                return
+            except NoPathError as e:
+                last = str(e)
+        raise NoPathError(f"the {arm.group} cannot leave its state: {last}")
+
+    def rail_move(self, st: JobStep, sc: Scene, arm: Arm, rail_to: float) -> None:
+        """The rail engineer's move to ``rail_to``: A* to a transfer pose (skipped when
+        the arm is at one), then the slide."""
+        from app.planning.moves import Motion
+        from app.planning.rail import plan_rail_move
+
+        q = self.q[arm.group]
+        if q is None:
+            q = self._start_q(sc)
+        move = plan_rail_move(
+            self.planner, sc, arm, q, rail_to,
+            plan_approach=lambda s: self.planner.plan(s, certify=self.certify),
+        )  # fmt: skip
+        p = move.approach
+        t = p.trajectory
+        assert t is not None and p.certificate is not None
+        if len(t.times_s) > 1:
+            self._add_plan(st, sc, p, None)
+        ts = move.slide.trajectory
+        m = Motion(
+            ts.times_s, ts.positions, ts.velocities, ts.accelerations,
+            self._tool(arm, ts.positions), move.slide.certificate,
+        )  # fmt: skip
+        self.add(st, "slide", sc, m)
+
+    def _start_q(self, sc: Scene) -> np.ndarray:
+        """Where the carry arm is before its first motion: planned from ``start`` (a
+        zero-length plan gives its configuration)."""
+        p = self.planner.plan(dataclasses.replace(sc, goal=sc.start), certify=False)
+        assert p.trajectory is not None
+        return np.asarray(p.trajectory.positions[0])
+
+    def _tool(self, arm: Arm, q: np.ndarray) -> np.ndarray:
+        from app.motion.kinematics import fk
+
+        return np.asarray(fk(arm, q)[arm.link_names[4]][..., :3, 3])
 
     def weld(self, st: JobStep, sc: Scene, arm: Arm, seam: Seam) -> None:
-        d = np.array([math.sin(arm.tool_angle_rad), -math.cos(arm.tool_angle_rad)])
-        a = np.array([seam.from_xyz_m[0], seam.from_xyz_m[2]]) - seam.standoff_m * d
-        b = np.array([seam.to_xyz_m[0], seam.to_xyz_m[2]]) - seam.standoff_m * d
-        back = self.back_off(sc, a, d)
-        pre = a - back * d
-        speed = seam.speed_mps
-        self.move(st, sc, (float(pre[0]), float(pre[1])), None)
-        self.line(st, sc, (float(a[0]), float(a[1])), "approach", math.inf, seam)
-        if seam.kind == "rail":
-            from app.motion.kinematics import rail_for_plane
-            from app.planning.moves import joint_move
+        """A* in the seam's plane to where the gun's approach starts, then the seam
+        engineer's approach, weld and retreat, certified with the gun allowed near the
+        seam's two parts."""
+        from app.motion.weld import SeamLine
 
-            q_now = self.q[arm.group]
-            assert q_now is not None
-            q_to = q_now.copy()
-            q_to[0] = rail_for_plane(arm, float(seam.to_xyz_m[1]))
-            m = joint_move(
-                self.planner.certifier(sc), q_now, q_to, sc.trajectory.max_acceleration,
-                sc.search.arm_margin_m, f"weld of seam {seam.name!r}", rail_speed_mps=speed,
-            )  # fmt: skip
-            self.add(st, "weld", sc, m, seam)
-            rail_end = float(q_to[0])
-            sc = self.scene_for(sc.moving, rail_end, sc.start, False)
-            out = a - back * d
-        else:
-            self.line(st, sc, (float(b[0]), float(b[1])), "weld", speed, seam)
-            out = b - back * d
-        self.line(st, sc, (float(out[0]), float(out[1])), "retreat", math.inf, seam)
+        line = SeamLine(
+            seam.name, seam.from_xyz_m, seam.to_xyz_m, seam.torch_angle_deg,
+            seam.speed_mps, seam.standoff_m, seam.between,
+        )  # fmt: skip
+        last: NarrowspaceError | None = None
+        for back in self.back_offs(sc, line):
+            # a longer approach when the move cannot end exactly where a shorter starts
+            mark = (len(self.segments), len(self.steps), dict(self.q))
+            try:
+                self._weld_from(st, sc, arm, seam, line, back)
+                return
+            except NarrowspaceError as e:
+                last = e
+                del self.segments[mark[0] :], self.steps[mark[1] :]
+                self.q = mark[2]
+        if last is not None:
+            raise last
+        raise NoPathError(
+            f"seam {seam.name!r}: no free cell where the gun can start its approach "
+            f"(backed off along it up to {MAX_APPROACH_M * 1000:g} mm)"
+        )
 
-    def back_off(self, sc: Scene, a: np.ndarray, d: np.ndarray) -> float:
-        """How far before the weld's start (along the gun) A* brings the tool: the first
-        of APPROACH_M, APPROACH_M + 5 mm, ... whose cell is free and where the arm fits
-        (the search's cells are coarser than the seam)."""
+    def _weld_from(
+        self, st: JobStep, sc: Scene, arm: Arm, seam: Seam, line: SeamLine, back: float
+    ) -> None:
+        from app.motion.weld import approach_start
+        from app.planning.moves import Motion
+        from app.planning.seam import plan_seam
+
+        pre = approach_start(line, back)
+        self.move(st, sc, (float(pre[0]), float(pre[2])), None)
+        branch = self.segments[-1].plan.trajectory.branch  # type: ignore[union-attr]
+        shapes = [o.shape for o in sc.obstacles]
+        names = [o.name for o in sc.obstacles]
+        sp = plan_seam(
+            arm, line, shapes, names, sc.search.arm_margin_m, sc.trajectory.max_acceleration,
+            branch, back, self.planner.seam_certifier(sc, line),
+        )  # fmt: skip
+        path = sp.path
+        q_now = self.q[arm.group]
+        assert q_now is not None
+        if float(np.abs(path.positions[0] - q_now).max()) > 1e-6:
+            raise NoPathError(
+                f"seam {seam.name!r}: the weld would start elsewhere than the move to it ends"
+            )
+        m = Motion(
+            path.times_s, path.positions, path.velocities, path.accelerations,
+            self._tool(arm, path.positions), sp.certificate,
+        )  # fmt: skip
+        self.add(st, "weld", sc, m, seam)
+
+    def back_offs(self, sc: Scene, line: SeamLine) -> list[float]:
+        """How far the gun's approach may run (along the gun, before the seam's start):
+        APPROACH_M, APPROACH_M + 5 mm, ... up to MAX_APPROACH_M, those whose start lies
+        in a free cell where the arm fits (A* brings it there; the cells are coarser
+        than the seam)."""
+        from app.motion.weld import APPROACH_M, approach_start
+
         fm = self.planner.feasibility(sc)
         occupied = self.planner.geometry(sc).occupied
-        grid = sc.grid
-        back = APPROACH_M
-        while back <= MAX_APPROACH_M + 1e-12:
-            p = a - back * d
+        out = []
+        for k in range(round((MAX_APPROACH_M - APPROACH_M) / APPROACH_STEP_M) + 1):
+            back = APPROACH_M + k * APPROACH_STEP_M
+            p = approach_start(line, back)
             try:
-                cell = grid.cell_of((float(p[0]), float(p[1])))
+                cell = sc.grid.cell_of((float(p[0]), float(p[2])))
             except ValueError:
                 break
             if fm.feasible[cell] and not occupied[cell]:
-                return back
-            back += APPROACH_STEP_M
-        raise NoPathError(
-            f"no free cell where the gun can stop before the seam (backed off along it "
-            f"{APPROACH_M * 1000:g}-{MAX_APPROACH_M * 1000:g} mm)"
-        )
+                out.append(back)
+        return out
 
     def after(self, st: JobStep) -> None:
         payload = self.scene.payload
@@ -436,18 +484,6 @@ def _arm(planner: Planner, group: str) -> Arm:
     from app.motion.kinematics import arm_of
 
     return planner.robot if group == planner.robot.group else arm_of(planner.robot.model, group)
-
-
-def _start_xz(scene: Scene) -> tuple[float, float]:
-    xz = scene.start.xz_m
-    if xz is not None:
-        return xz
-    c = scene.grid.centres_of(np.array([scene.start.cell_in(scene.grid)]))[0]
-    return float(c[0]), float(c[1])
-
-
-def _far(a: tuple[float, float], b: tuple[float, float]) -> bool:
-    return math.hypot(a[0] - b[0], a[1] - b[1]) > SAME_M
 
 
 def plan_job(

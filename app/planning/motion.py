@@ -165,6 +165,9 @@ def time_motion(
     from app.motion.trajectory import build_trajectory
 
     centres = scene.grid.centres_of(result.path)
+    if len(centres) == 1:
+        # start and goal in one cell: the motion still runs from the one to the other
+        centres = np.repeat(centres, 2, axis=0)
     exact = centres.copy()
     for k, ep in ((0, scene.start), (-1, scene.goal)):
         if ep.xz_m is not None:
@@ -175,6 +178,7 @@ def time_motion(
         model,
         smoothing=scene.trajectory.smoothing,
         max_acceleration=scene.trajectory.max_acceleration,
+        branch=scene.moving.branch,
     )
     if any(offsets):
         try:

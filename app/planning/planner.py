@@ -46,6 +46,7 @@ if TYPE_CHECKING:
     from app.motion.collision import CollisionModel, FeasibilityMap
     from app.motion.kinematics import Arm
     from app.motion.trajectory import Trajectory
+    from app.motion.weld import SeamLine
 
 _T = TypeVar("_T")
 _K = TypeVar("_K", bound=Hashable)
@@ -123,6 +124,7 @@ class Planner:
             OrderedDict()
         )
         self._certs: OrderedDict[tuple[Scene, bytes], Certificate] = OrderedDict()
+        self._seam_certs: OrderedDict[tuple[Scene, SeamLine], Certifier] = OrderedDict()
         self._last_ctg_key: Scene | None = None
         self._parts = Parts(max(2 * cache_size, 16))
         self._last_feas: tuple[Scene, FeasibilityMap, Geometry] | None = None
@@ -143,7 +145,8 @@ class Planner:
         the angle asked and the other arm held where asked. One object per request, so
         the caches keyed by the arm (collision elements, sweep levers) stay warm.
         Raises RobotError naming the valid groups or joints."""
-        m = scene.moving
+        # the branch constrains the search, not the arm: one object for both
+        m = dataclasses.replace(scene.moving, branch=None)
         with self._lock:
             hit = self._arms.get(m)
         if hit is not None:
@@ -265,6 +268,20 @@ class Planner:
             ),
         )
 
+    def seam_certifier(self, scene: Scene, seam: SeamLine) -> Certifier:
+        """The 3-D checker of a seam's motion in the scene, the gun allowed near the
+        seam's two parts (:func:`app.planning.seam.seam_certifier`; cached)."""
+        from app.planning.seam import seam_certifier
+
+        return self._cached(
+            self._seam_certs,
+            (_geometry_key(scene), seam),
+            lambda: seam_certifier(
+                self.arm(scene), seam, [o.shape for o in scene.obstacles],
+                [o.name for o in scene.obstacles],
+            ),
+        )  # fmt: skip
+
     def feasibility(self, scene: Scene) -> FeasibilityMap:
         """The arm feasibility map for the scene's geometry and plane (cached; after an
         obstacle moved, the last map updated where the move can matter)."""
@@ -330,7 +347,11 @@ class Planner:
         feasible = None
         if scene.search.arm_constraints:
             fm = self.feasibility(scene)
-            feasible = np.asarray(fm.feasible, dtype=bool)
+            branch = scene.moving.branch
+            feasible = np.asarray(
+                fm.feasible if branch is None else fm.feasible_branch[fm.branches.index(branch)],
+                dtype=bool,
+            )
             for key, cell in (("start", start), ("goal", goal)):
                 if not feasible[cell]:
                     raise SceneError(

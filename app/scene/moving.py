@@ -21,6 +21,9 @@ class MovingArm:
     tool_angle_rad: float = 0.0
     """The tool's +z turned from straight down towards +x by this much (0: the carry
     arm's level cup, the weld gun straight down)."""
+    branch: str | None = None
+    """The elbow branch (``up`` / ``down``) the arm must stay on, as a job's step that
+    starts where the last one ended is (None: the planner picks one)."""
     others_q: tuple[tuple[str, float], ...] | None = None
     """(joint name, value in m or rad) of every other group's joints, held while this
     one moves (the pose they ended the step before in); None: each at its SRDF park
