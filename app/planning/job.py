@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from app.errors import NarrowspaceError, NoPathError, RobotError, SceneError
+from app.errors import NarrowspaceError, NoPathError, RailError, RobotError, SceneError
 from app.planning.arms import arm_words, group_named
 from app.planning.planner import Planner
 from app.planning.result import Plan, Segment, StepPlan, TaskPlan
@@ -181,7 +181,7 @@ class _Job:
                 st.index, kind, arm.group, arm.joint_names, m.times_s, m.positions,
                 m.velocities, m.accelerations, m.tool_xyz_m, others,
                 self.held and arm.group == self.carry.group, m.certificate,
-                arm.tool_angle_rad, None, seam,
+                arm.tool_angle_rad, None, seam, None, self.lying, sc.cup_touches is not None,
             )
         )  # fmt: skip
         self.q[arm.group] = m.positions[-1].copy()
@@ -486,6 +486,17 @@ def _arm(planner: Planner, group: str) -> Arm:
     return planner.robot if group == planner.robot.group else arm_of(planner.robot.model, group)
 
 
+def _at_step(e: NarrowspaceError, st: JobStep) -> NarrowspaceError:
+    """The error of a step, saying which step (a scene key of it, or its arm)."""
+    if isinstance(e, SceneError):
+        key = e.key if e.key.startswith("task[") else f"task[{st.index}]"
+        return SceneError(key, e.reason)
+    if isinstance(e, RailError):
+        return RailError(e.group, f"task[{st.index}] ({st.arm}): {e.reason}", e.rail_m)
+    out = type(e)(f"task[{st.index}] ({st.arm}): {e}")
+    return out
+
+
 def plan_job(
     planner: Planner,
     scene: Scene,
@@ -500,10 +511,6 @@ def plan_job(
         try:
             job.step(st)
         except NarrowspaceError as e:
-            if isinstance(e, SceneError):
-                raise SceneError(
-                    e.key if e.key.startswith("task[") else f"task[{st.index}]", e.reason
-                ) from None
-            raise type(e)(f"task[{st.index}] ({st.arm}): {e}") from None
+            raise _at_step(e, st) from None
         job.after(st)
     return TaskPlan(scene, tuple(job.steps), time.perf_counter() - t0, tuple(job.segments))

@@ -16,7 +16,6 @@ from typing import TYPE_CHECKING, Any
 from app.errors import ExportError
 from app.planning.export import (
     FORMAT,
-    _part_lies,
     _time_msg,
     certificate_to_dict,
     payload_to_export,
@@ -40,6 +39,20 @@ def seam_to_export(seam: Seam) -> dict[str, Any]:
         "standoff_m": float(seam.standoff_m),
         "between": list(seam.between),
     }
+
+
+def _lies(seg: Segment) -> dict[str, Any] | None:
+    """Where the part lies during a segment, as the carry task's segments say it."""
+    from app.scene.shapes import RectShape
+
+    o = seg.part_lies
+    if o is None:
+        return None
+    out: dict[str, Any] = {"name": o.name, "cup_may_touch": seg.cup_may_touch}
+    if isinstance(o.shape, RectShape) and o.shape.depth_m is not None:
+        (x0, z0, x1, z1), (y0, y1) = o.shape.rect_m, o.shape.depth_m
+        out["box_world"] = [[x0, y0, z0], [x1, y1, z1]]
+    return out
 
 
 def _seg_points(seg: Segment, t0_s: float) -> list[dict[str, Any]]:
@@ -69,7 +82,6 @@ def job_document(task: TaskPlan, carry: Arm) -> dict[str, Any]:
     tool_path: list[list[float]] = []
     t0 = 0.0
     worst = None
-    n_scene = len(task.scene.obstacles)
     for k, seg in enumerate(task.segments):
         if not seg.certificate.ok:
             raise ExportError(f"segment {k} is not certified: {seg.certificate.reason}")
@@ -90,7 +102,7 @@ def job_document(task: TaskPlan, carry: Arm) -> dict[str, Any]:
             "then": seg.then,
             "duration_s": seg.duration_s,
             "certificate": certificate_to_dict(seg.certificate),
-            "part_lies": None if seg.plan is None else _part_lies(seg.plan, n_scene),
+            "part_lies": _lies(seg),
         }
         if seg.kind == "weld" and seg.seam is not None:
             doc["seam"] = seam_to_export(seg.seam)

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from app.planning.search import SearchResult
-from app.scene import Scene
+from app.scene import Obstacle, Scene
 from app.scene.grid import Grid
 from app.scene.model import exported
 from app.scene.shapes import Footprint
@@ -200,6 +200,12 @@ class Segment:
     """The scene's seam a weld step works on (its approach, weld and retreat)."""
     then: str | None = None
     """``pick`` / ``place`` at the end of this motion, or None."""
+    part_lies: Obstacle | None = None
+    """The part where it lies during this motion (an obstacle), None while it is held
+    (or a scene without one)."""
+    cup_may_touch: bool = False
+    """The carry arm's cup alone may touch ``part_lies`` (it picks it, or has just placed
+    it)."""
 
     @property
     def duration_s(self) -> float:
