@@ -32,8 +32,9 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 
@@ -51,6 +52,10 @@ if TYPE_CHECKING:
     from app.motion.kinematics import Arm
     from app.motion.weld import SeamLine
     from app.planning.moves import Motion
+
+_T = TypeVar("_T")
+_NO_SCENE = Scene("", (0.0, 0.0), (1.0, 1.0), 0.0, (1, 1), (), Endpoint(), Endpoint())
+"""A scene only to ask the planner for an arm by its group (its arms are cached)."""
 
 MAX_APPROACH_M = 0.15
 """The longest approach of the gun to a seam (along its axis) the job tries, when the
@@ -166,6 +171,21 @@ class _Job:
             cup_touches=lying.name if lying is not None and touches and is_carry else None,
         )
 
+    def remember(self, sc: Scene, key: Hashable, make: Callable[[], _T]) -> _T:
+        """``make()`` cached in the planner by the scene and ``key``; a refusal is cached
+        as well (and raised again), so an unchanged job's replan repeats no check."""
+
+        def attempt() -> object:
+            try:
+                return make()
+            except NarrowspaceError as e:
+                return e
+
+        out = self.planner.remember(sc, key, attempt)
+        if isinstance(out, NarrowspaceError):
+            raise out
+        return out  # type: ignore[return-value]
+
     # -- motions ------------------------------------------------------------------------
 
     def add(self, st: JobStep, kind: str, sc: Scene, m: Motion, seam: Seam | None = None) -> None:
@@ -228,9 +248,12 @@ class _Job:
         assert q_now is not None
         if float(np.abs(q_now - q_to).max()) <= SAME_M:
             return
-        m = joint_move(
-            self.planner.certifier(sc), q_now, q_to, sc.trajectory.max_acceleration,
-            sc.search.arm_margin_m, what,
+        m = self.remember(
+            sc, ("joint", q_now.tobytes(), np.asarray(q_to, dtype=float).tobytes(), what),
+            lambda: joint_move(
+                self.planner.certifier(sc), q_now, q_to, sc.trajectory.max_acceleration,
+                sc.search.arm_margin_m, what,
+            ),
         )  # fmt: skip
         self.add(st, "slide" if abs(q_to[0] - q_now[0]) > SAME_M else "joint", sc, m)
 
@@ -344,7 +367,9 @@ class _Job:
 
         rail_now = self.rail_of(arm)
         to = rail_to if abs(rail_to - rail_now) > SAME_M else rail_now
-        cands = transfer_poses(arm, sc, rail_now, to)
+        cands = self.remember(
+            sc, ("transfer", rail_now, to), lambda: transfer_poses(arm, sc, rail_now, to)
+        )
         last = "no cell of the plane holds the arm clear"
         for cand in cands[:TRANSFER_TRIES]:
             try:
@@ -363,9 +388,13 @@ class _Job:
         q = self.q[arm.group]
         if q is None:
             q = self._start_q(sc)
-        move = plan_rail_move(
-            self.planner, sc, arm, q, rail_to,
-            plan_approach=lambda s: self.planner.plan(s, certify=self.certify),
+        q0 = q
+        move = self.remember(
+            sc, ("rail", q0.tobytes(), float(rail_to)),
+            lambda: plan_rail_move(
+                self.planner, sc, arm, q0, rail_to,
+                plan_approach=lambda s: self.planner.plan(s, certify=self.certify),
+            ),
         )  # fmt: skip
         p = move.approach
         t = p.trajectory
@@ -431,9 +460,13 @@ class _Job:
         branch = self.segments[-1].plan.trajectory.branch  # type: ignore[union-attr]
         shapes = [o.shape for o in sc.obstacles]
         names = [o.name for o in sc.obstacles]
-        sp = plan_seam(
-            arm, line, shapes, names, sc.search.arm_margin_m, sc.trajectory.max_acceleration,
-            branch, back, self.planner.seam_certifier(sc, line),
+        sp = self.remember(
+            sc, ("seam", line, branch, back),
+            lambda: plan_seam(
+                arm, line, shapes, names, sc.search.arm_margin_m,
+                sc.trajectory.max_acceleration, branch, back,
+                self.planner.seam_certifier(sc, line),
+            ),
         )  # fmt: skip
         path = sp.path
         q_now = self.q[arm.group]
@@ -453,6 +486,10 @@ class _Job:
         APPROACH_M, APPROACH_M + 5 mm, ... up to MAX_APPROACH_M, those whose start lies
         in a free cell where the arm fits (A* brings it there; the cells are coarser
         than the seam)."""
+
+        return self.remember(sc, ("back offs", line), lambda: self._back_offs(sc, line))
+
+    def _back_offs(self, sc: Scene, line: SeamLine) -> list[float]:
         from app.motion.weld import APPROACH_M, approach_start
 
         fm = self.planner.feasibility(sc)
@@ -481,9 +518,8 @@ class _Job:
 
 
 def _arm(planner: Planner, group: str) -> Arm:
-    from app.motion.kinematics import arm_of
-
-    return planner.robot if group == planner.robot.group else arm_of(planner.robot.model, group)
+    """The group's arm as the robot description has it (its joint names)."""
+    return planner.arm(dataclasses.replace(_NO_SCENE, moving=MovingArm(group)))
 
 
 def _at_step(e: NarrowspaceError, st: JobStep) -> NarrowspaceError:

@@ -6,6 +6,7 @@ from dataclasses import replace
 
 from app.planning.cost import COST_METHODS
 from app.scene import CostSpec, Endpoint, Scene, SearchSpec, TrajectorySpec
+from app.scene.moving import MovingArm
 
 # Cache keys are scenes with the fields that cannot change a cached result blanked
 # out: every other field, including any added later, is part of the key. A hand-made
@@ -27,12 +28,21 @@ def _geometry_key(scene: Scene) -> Scene:
         cost=CostSpec(),
         search=SearchSpec(),
         trajectory=TrajectorySpec(),
+        # the slab is the moving group's: its tool angle (a turn about y), the other
+        # arm's pose and the elbow branch a step keeps cannot change it
+        moving=MovingArm(scene.moving.group),
     )
 
 
+def _model_key(scene: Scene) -> Scene:
+    """... and the collision models of the moving arm (its tool angle, which IK and the
+    sweeps hold, and where the other arm is, besides the geometry)."""
+    return replace(_geometry_key(scene), moving=replace(scene.moving, branch=None))
+
+
 def _feasibility_key(scene: Scene) -> Scene:
-    """... and the arm feasibility map (the margin, besides the geometry)."""
-    return replace(_geometry_key(scene), search=SearchSpec(arm_margin_m=scene.search.arm_margin_m))
+    """... and the arm feasibility map (the margin, besides the models)."""
+    return replace(_model_key(scene), search=SearchSpec(arm_margin_m=scene.search.arm_margin_m))
 
 
 def _field_key(scene: Scene) -> Scene:
@@ -61,6 +71,7 @@ def _motion_key(scene: Scene) -> Scene:
         goal=scene.goal,
         search=SearchSpec(arm_margin_m=scene.search.arm_margin_m),
         trajectory=scene.trajectory,
+        moving=scene.moving,
     )
 
 

@@ -27,6 +27,7 @@ from app.planning.keys import (
     _feasibility_key,
     _field_key,
     _geometry_key,
+    _model_key,
     _motion_key,
 )
 from app.planning.motion import follow_path, time_motion
@@ -125,6 +126,7 @@ class Planner:
         )
         self._certs: OrderedDict[tuple[Scene, bytes], Certificate] = OrderedDict()
         self._seam_certs: OrderedDict[tuple[Scene, SeamLine], Certifier] = OrderedDict()
+        self._job_motions: OrderedDict[Hashable, object] = OrderedDict()
         self._last_ctg_key: Scene | None = None
         self._parts = Parts(max(2 * cache_size, 16))
         self._last_feas: tuple[Scene, FeasibilityMap, Geometry] | None = None
@@ -238,7 +240,7 @@ class Planner:
         touch = self.touch(scene)
         return self._cached(
             self._models,
-            _feasibility_key(scene) if touch is not None else _geometry_key(scene),
+            _feasibility_key(scene) if touch is not None else _model_key(scene),
             lambda: collision_model(
                 self.arm(scene),
                 scene.plane_y_m,
@@ -257,7 +259,7 @@ class Planner:
         cup = self.robot.link_names[4]
         return self._cached(
             self._certifiers,
-            _feasibility_key(scene) if touch is not None else _geometry_key(scene),
+            _feasibility_key(scene) if touch is not None else _model_key(scene),
             lambda: Certifier(
                 self.arm(scene),
                 scene.plane_y_m,
@@ -268,6 +270,14 @@ class Planner:
             ),
         )
 
+    def remember(self, scene: Scene, key: Hashable, make: Callable[[], _T]) -> _T:
+        """``make()`` cached by the scene (as a timed motion depends on it: geometry,
+        arm, endpoints, margin, trajectory spec) and ``key``: a job's joint moves, rail
+        moves and seam motions, so a replan of an unchanged job only looks them up."""
+        size = max(4 * self._size, 32)
+        out = self._cached(self._job_motions, (_motion_key(scene), key), make, size)
+        return out  # type: ignore[return-value]
+
     def seam_certifier(self, scene: Scene, seam: SeamLine) -> Certifier:
         """The 3-D checker of a seam's motion in the scene, the gun allowed near the
         seam's two parts (:func:`app.planning.seam.seam_certifier`; cached)."""
@@ -275,7 +285,7 @@ class Planner:
 
         return self._cached(
             self._seam_certs,
-            (_geometry_key(scene), seam),
+            (_model_key(scene), seam),
             lambda: seam_certifier(
                 self.arm(scene), seam, [o.shape for o in scene.obstacles],
                 [o.name for o in scene.obstacles],

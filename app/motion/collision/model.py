@@ -30,8 +30,9 @@ minus the link pairs the SRDF disables. Negative values are depths of overlap.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
+import threading
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -46,7 +47,7 @@ from app.motion.kinematics import (
     planar_pose,
     rail_for_plane,
 )
-from app.motion.robot import CollisionPrimitive
+from app.motion.robot import CollisionPrimitive, RobotModel
 from app.scene.payload import Payload
 from app.scene.shapes import Footprint
 
@@ -175,7 +176,8 @@ def collision_model(
     exempt overlap (they would overlap at every configuration), SceneError when the
     held part overlaps the wrist it hangs under.
     """
-    moving, static = _robot_elements(arm, plane_y_m)
+    # copies: the obstacles are appended to these lists, the cache's stay the robot's
+    moving, static = (list(x) for x in _robot_elements_cached(arm, plane_y_m))
     far = 0.0
     if payload is not None:
         held = _payload_elements(arm, plane_y_m, payload)
@@ -530,6 +532,25 @@ def carry_slab(arm: Arm, plane_y_m: float, payload: Payload | None = None) -> tu
     return min(e.y_lo for e in moving), max(e.y_hi for e in moving)
 
 
-@functools.lru_cache(maxsize=16)
+_ELEMENTS: OrderedDict[tuple, tuple[list[_Element], list[_Element], RobotModel]] = OrderedDict()
+_ELEMENTS_KEPT = 16
+_ELEMENTS_LOCK = threading.Lock()
+
+
 def _robot_elements_cached(arm: Arm, plane_y_m: float) -> tuple[list[_Element], list[_Element]]:
-    return _robot_elements(arm, plane_y_m)
+    """:func:`_robot_elements`, cached by what they depend on: the robot description,
+    the group, where the other groups are held and the plane; not the tool angle (the
+    elements lie in the arm's own frames), so an arm with its tool turned (another
+    object) finds them built."""
+    key = (id(arm.model), arm.group, tuple(sorted(arm.parked_q.items())), float(plane_y_m))
+    with _ELEMENTS_LOCK:
+        hit = _ELEMENTS.get(key)
+        if hit is not None and hit[2] is arm.model:
+            _ELEMENTS.move_to_end(key)
+            return hit[0], hit[1]
+    made = _robot_elements(arm, plane_y_m)
+    with _ELEMENTS_LOCK:
+        _ELEMENTS[key] = (*made, arm.model)  # the model kept: its id is not reused
+        while len(_ELEMENTS) > _ELEMENTS_KEPT:
+            _ELEMENTS.popitem(last=False)
+    return made
