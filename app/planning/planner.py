@@ -27,6 +27,7 @@ from app.planning.keys import (
     _feasibility_key,
     _field_key,
     _geometry_key,
+    _model_key,
     _motion_key,
 )
 from app.planning.motion import follow_path, time_motion
@@ -46,6 +47,7 @@ if TYPE_CHECKING:
     from app.motion.collision import CollisionModel, FeasibilityMap
     from app.motion.kinematics import Arm
     from app.motion.trajectory import Trajectory
+    from app.motion.weld import SeamLine
 
 _T = TypeVar("_T")
 _K = TypeVar("_K", bound=Hashable)
@@ -123,6 +125,8 @@ class Planner:
             OrderedDict()
         )
         self._certs: OrderedDict[tuple[Scene, bytes], Certificate] = OrderedDict()
+        self._seam_certs: OrderedDict[tuple[Scene, SeamLine], Certifier] = OrderedDict()
+        self._job_motions: OrderedDict[Hashable, object] = OrderedDict()
         self._last_ctg_key: Scene | None = None
         self._parts = Parts(max(2 * cache_size, 16))
         self._last_feas: tuple[Scene, FeasibilityMap, Geometry] | None = None
@@ -143,7 +147,8 @@ class Planner:
         the angle asked and the other arm held where asked. One object per request, so
         the caches keyed by the arm (collision elements, sweep levers) stay warm.
         Raises RobotError naming the valid groups or joints."""
-        m = scene.moving
+        # the branch constrains the search, not the arm: one object for both
+        m = dataclasses.replace(scene.moving, branch=None)
         with self._lock:
             hit = self._arms.get(m)
         if hit is not None:
@@ -235,7 +240,7 @@ class Planner:
         touch = self.touch(scene)
         return self._cached(
             self._models,
-            _feasibility_key(scene) if touch is not None else _geometry_key(scene),
+            _feasibility_key(scene) if touch is not None else _model_key(scene),
             lambda: collision_model(
                 self.arm(scene),
                 scene.plane_y_m,
@@ -248,21 +253,44 @@ class Planner:
 
     def certifier(self, scene: Scene) -> Certifier:
         """The FCL models of the robot and the scene's obstacle solids (cached)."""
-        from app.motion.certify import Certifier
+        from app.motion.certify import Allowed, Certifier
 
         touch = self.touch(scene)
+        cup = self.robot.link_names[4]
         return self._cached(
             self._certifiers,
-            _feasibility_key(scene) if touch is not None else _geometry_key(scene),
+            _feasibility_key(scene) if touch is not None else _model_key(scene),
             lambda: Certifier(
                 self.arm(scene),
                 scene.plane_y_m,
                 [o.shape for o in scene.obstacles],
                 [o.name for o in scene.obstacles],
                 held_part(scene.payload),
-                touch,
+                () if touch is None else (Allowed(cup, touch[0], touch[1]),),
             ),
         )
+
+    def remember(self, scene: Scene, key: Hashable, make: Callable[[], _T]) -> _T:
+        """``make()`` cached by the scene (as a timed motion depends on it: geometry,
+        arm, endpoints, margin, trajectory spec) and ``key``: a job's joint moves, rail
+        moves and seam motions, so a replan of an unchanged job only looks them up."""
+        size = max(4 * self._size, 32)
+        out = self._cached(self._job_motions, (_motion_key(scene), key), make, size)
+        return out  # type: ignore[return-value]
+
+    def seam_certifier(self, scene: Scene, seam: SeamLine) -> Certifier:
+        """The 3-D checker of a seam's motion in the scene, the gun allowed near the
+        seam's two parts (:func:`app.planning.seam.seam_certifier`; cached)."""
+        from app.planning.seam import seam_certifier
+
+        return self._cached(
+            self._seam_certs,
+            (_model_key(scene), seam),
+            lambda: seam_certifier(
+                self.arm(scene), seam, [o.shape for o in scene.obstacles],
+                [o.name for o in scene.obstacles],
+            ),
+        )  # fmt: skip
 
     def feasibility(self, scene: Scene) -> FeasibilityMap:
         """The arm feasibility map for the scene's geometry and plane (cached; after an
@@ -329,7 +357,11 @@ class Planner:
         feasible = None
         if scene.search.arm_constraints:
             fm = self.feasibility(scene)
-            feasible = np.asarray(fm.feasible, dtype=bool)
+            branch = scene.moving.branch
+            feasible = np.asarray(
+                fm.feasible if branch is None else fm.feasible_branch[fm.branches.index(branch)],
+                dtype=bool,
+            )
             for key, cell in (("start", start), ("goal", goal)):
                 if not feasible[cell]:
                     raise SceneError(
