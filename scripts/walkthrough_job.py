@@ -17,6 +17,8 @@ from typing import Any
 import numpy as np
 
 SCENE = "weld_job"
+NEW_ANGLE_DEG = -10.0
+"""The torch angle typed for the job's last seam (weld_job.yaml plans at it)."""
 FALLBACK = Path(__file__).resolve().parents[1] / "tests" / "data" / "bracket_job.yaml"
 """The browser tests' own job, walked while scenes/weld_job.yaml is not shipped."""
 
@@ -83,27 +85,32 @@ def job(w: Any) -> None:
             done = app.weld._done.get(seg.seam.name, 0.0)
             w.check(0.0 < done < 1.0, f"mid-weld, {seg.seam.name} is {done:.0%} welded")
     w.scroll_to("Weld")
+    seam = app.scene.weld.seams[-1].name
+    w.choose("seam", seam)
+    wait_for(lambda: app.weld.handles.seam.value == seam, 10, "the seam chosen")
+    page.keyboard.press("Escape")
     before = app.outcome.request_id
-    angle = app.scene.weld.torch_angle_deg
-    new = 10.0 if angle != 10.0 else 15.0
+    angle = app.scene.weld.seam(seam).torch_angle_deg
+    new = NEW_ANGLE_DEG if angle != NEW_ANGLE_DEG else angle + 5.0
     w.type_into("torch angle (deg)", f"{new:g}")
-    wait_for(lambda: app.scene.weld.torch_angle_deg == new, 20, "the torch angle in force")
+    wait_for(lambda: app.scene.weld.seam(seam).torch_angle_deg == new, 20, "the angle in force")
     w.idle()
     out = app.outcome
     w.check(
         out.request_id > before and out.plan is not None,
-        f"torch angle {angle:g} -> {new:g} deg: the job is replanned ({out.error or 'planned'})",
+        f"{seam}: torch angle {angle:g} -> {new:g} deg, the job replanned "
+        f"({out.error or 'planned'})",
     )
-    w.shot("job_torch", f"the Weld folder at {new:g} deg, the job replanned")
+    w.shot("job_torch", f"the Weld folder: {seam} at {new:g} deg, the job replanned")
     w.type_into("torch angle (deg)", "100")
     w.check(w.toast("Change refused", 30), f"100 deg refused: {app.notifications[-1][1]!r}")
-    w.check(app.scene.weld.torch_angle_deg == new, "the angle in force stays")
+    w.check(app.scene.weld.seam(seam).torch_angle_deg == new, "the angle in force stays")
     w.shot("job_torch_refused", "a torch angle of 100 deg refused, named in one line")
     w.close_toasts()
     canvas = page.locator("canvas").first.bounding_box()
     page.mouse.click(canvas["x"] + 40, canvas["y"] + canvas["height"] - 200)
     page.keyboard.press("Control+z")
-    wait_for(lambda: app.scene.weld.torch_angle_deg == angle, 10, "Ctrl+Z")
+    wait_for(lambda: app.scene.weld.seam(seam).torch_angle_deg == angle, 10, "Ctrl+Z")
     w.check(True, f"Ctrl+Z puts the torch angle back to {angle:g} deg")
     w.idle()
     time.sleep(0.5)

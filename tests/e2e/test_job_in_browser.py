@@ -1,13 +1,12 @@
 """The robot's whole job in real headless Chromium (scenes/weld_job.yaml): the Task
 folder lists each step with its arm, the seams are drawn, playback moves both arms (each
 in its own segments, the other one held), the Result panel checks each motion in 3-D,
-and a torch angle typed into the Weld folder at a person's speed replans the job."""
+and a seam's torch angle typed into the Weld folder at a person's speed replans the job."""
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterator
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -18,10 +17,9 @@ from app.scene import builtin_scenes
 
 pytestmark = pytest.mark.e2e
 
-SCENE = builtin_scenes().get(
-    "weld_job", str(Path(__file__).resolve().parents[1] / "data" / "bracket_job.yaml")
-)
-"""The shipped job, or the tests' own until it ships."""
+SCENE = builtin_scenes()["weld_job"]
+SEAM, ANGLE_DEG = "fixture line", -10.0
+"""The seam whose torch angle is typed, and the angle (the job plans at it)."""
 
 
 @pytest.fixture(scope="module")
@@ -105,34 +103,42 @@ def test_the_job_plays_both_arms_and_a_typed_torch_angle_replans_it(job_app, job
     wait_for(lambda: app.playback.t_s > t0 + 0.5, 20, "the time to run on")
     page.get_by_role("button", name="Pause", exact=True).click()
     wait_for(lambda: not app.playback.playing, 10, "paused")
-    # A torch angle typed at a person's speed: the job is replanned and the Result follows.
+    # A torch angle typed at a person's speed into one seam's box: the job is replanned
+    # (each keystroke a request, the newest wins) and the Result follows.
     before_cells = _cells(page)
     before = app.outcome.request_id
-    angle = app.scene.weld.torch_angle_deg
-    new = 10.0 if angle != 10.0 else 15.0
+    angle = app.scene.weld.seam(SEAM).torch_angle_deg
+    gui_row(page, "seam").locator("input:not([type=hidden])").first.click()
+    page.get_by_role("option", name=SEAM, exact=True).click()
+    wait_for(lambda: app.weld.handles.seam.value == SEAM, 10, "the seam chosen")
+    page.keyboard.press("Escape")
     box = gui_row(page, "torch angle (deg)").locator("input:not([type=hidden])").first
+    wait_for(lambda: box.input_value() == f"{angle:g}", 10, "the seam's own angle shown")
     box.click()
     box.press("Control+a")
-    box.type(f"{new:g}", delay=150)
+    box.type(f"{ANGLE_DEG:g}", delay=150)
     box.press("Tab")
-    wait_for(lambda: app.scene.weld.torch_angle_deg == new, 20, "the torch angle in force")
+    wait_for(lambda: app.scene.weld.seam(SEAM).torch_angle_deg == ANGLE_DEG, 20, "the angle")
     assert app.wait_idle(300)
     out = app.outcome
     assert out.request_id > before
     assert out.plan is not None, out.error
-    assert out.scene.weld.torch_angle_deg == new
+    assert out.scene.weld.seam(SEAM).torch_angle_deg == ANGLE_DEG
+    assert app.scene.weld.torch_angle_deg == out.scene.weld.torch_angle_deg  # the default kept
+    weld = [s for s in out.plan.task.segments if s.kind == "weld" and s.seam.name == SEAM]
+    assert weld and weld[0].tool_angle_rad == pytest.approx(np.radians(ANGLE_DEG))
     wait_for(lambda: _cells(page) != before_cells, 20, "the Result to follow the new plan")
     # Ctrl+Z puts the angle back.
     canvas = page.locator("canvas").first.bounding_box()
     page.mouse.click(canvas["x"] + 40, canvas["y"] + canvas["height"] - 200)
     page.keyboard.press("Control+z")
-    wait_for(lambda: app.scene.weld.torch_angle_deg == angle, 10, "Ctrl+Z")
+    wait_for(lambda: app.scene.weld.seam(SEAM).torch_angle_deg == angle, 10, "Ctrl+Z")
     assert app.wait_idle(300)
     # A look at the whole job mid-weld: both arms, the seams, the plane at the weld arm.
     weld = max(by_arm["weld_arm"], key=lambda s: s.end_s - s.start_s)
     _scrub(app, _inside(weld, 0.5))
     client = list(app.server.get_clients().values())[-1]
-    y = weld.plane_y_at(_inside(weld, 0.5))
-    aim_camera(app, client, np.array([0.45, y, 0.35]), np.array([0.9, -1.6, 0.7]))
+    tool = weld.tool_xyz_m[len(weld.tool_xyz_m) // 2]
+    aim_camera(app, client, np.asarray(tool) + [0.25, 0.0, 0.1], np.array([0.9, -1.8, 0.8]))
     time.sleep(1.5)
     shot(page, "job_mid_weld")
