@@ -517,3 +517,18 @@ def test_a_torch_angle_typed_replans_the_job_at_that_angle(job_app):
     assert [s.duration_s for s in app.outcome.plan.task.segments] == pytest.approx(
         [s.duration_s for s in before.task.segments]
     )
+
+
+def test_export_trajectory_of_a_job_is_the_cli_s_job_document(job_app):
+    """The browser's Export trajectory writes what ``plan --json`` writes for a job:
+    one segment per motion, each with its arm, joint names, held joints and check."""
+    import json
+
+    from app.planning.job_export import job_document
+
+    app = job_app
+    _, data = app.export_bytes("trajectory")
+    doc = json.loads(data)
+    want = json.loads(json.dumps(job_document(app.outcome.plan.task, app.planner.robot)))
+    assert doc == want
+    assert len(doc["segments"]) == len(app.playback.segments)

@@ -139,7 +139,11 @@ class Export(Room):
             # exported unchecked; a motion the check refuses raises NoPathError. A task
             # was certified step by step as it was planned.
             p = ctx.planner.certify(out.plan)
-            if p.task is not None:
+            if p.task is not None and p.task.segments:  # a job: one segment per motion
+                from app.planning.job_export import job_document
+
+                doc = job_document(p.task, ctx.planner.robot)
+            elif p.task is not None:
                 doc = task_document(p.task, ctx.planner.robot)
             else:
                 doc = plan_document(p, ctx.planner.robot)
