@@ -363,6 +363,8 @@ def test_the_plane_shows_the_field_of_the_step_playing(weld_app):
                                      show_cost=True, show_infeasible=True))  # fmt: skip
         assert np.array_equal(app.view.nodes["heat"].image, want)
         assert np.allclose(app.view.nodes["path"].points[0, 0, [0, 2]], p.path_xz_m[0])
+        start = p.grid.centres_of(np.array([p.start_cell]))[0]  # the step's own start
+        assert np.allclose(np.asarray(app.view.nodes["start"].position)[[0, 2]], start)
         images.append(want)
     assert not np.array_equal(images[0], images[1])  # the part lies, then it is held
 

@@ -1,5 +1,5 @@
 """The plane of the step being played: during playback of a job the working plane (grid,
-heat map, path) is drawn at the moving arm's rail position, with the cost field, the
+heat map, path, start and goal) is drawn at the moving arm's rail position, with the cost field, the
 obstacle masks, the arm's feasibility and the path of the step that segment belongs to.
 
 Each step of a job is planned in its own plane with its own obstacles (the part lying,
@@ -10,6 +10,7 @@ by Playback's ``on_pose``) and redraws only when the step or the rail position c
 
 from __future__ import annotations
 
+import dataclasses
 from typing import TYPE_CHECKING
 
 from app.ui.context import Room
@@ -84,6 +85,8 @@ class Stage(Room):
             show_infeasible=self.ctx.showing("infeasible"),
         )
         view.show_path("path", p.path_xz_m, PATH_COLOUR)
+        # its start and goal, drawn in the plane's frame (which set_plane_y moves)
+        view.show_endpoints(dataclasses.replace(p.scene, plane_y_m=self.ctx.scene.plane_y_m))
         if p.trajectory is not None:
             view.show_path("cup", p.trajectory.cup_xyz_m[:, [0, 2]], CUP_PATH_COLOUR)
         self.shown = p
