@@ -11,8 +11,10 @@ change replanned beside bench_replan's weight change, side by side in one run; m
   torch angle changed to one the planner has not seen (-30, -30.25, -30.5, ...
   degrees): the feasibility map at the new angle, the cost field, A*, IK and the
   trajectory, without the certificate, as bench_replan's weight change is timed.
-- weight change: bench_replan's figure, measured here in the same run on the same box
-  at 20 x 20 (obstacle 0's weight x1 / x1.5 alternately, the carry arm's move).
+- weight change: bench_replan's figures, measured here in the same run on the same box
+  at 20 x 20 (obstacle 0's weight x1 / x1.5 alternately, the carry arm's move): the
+  motion reused by its path, and redone (its cache emptied first). A torch-angle change
+  always redoes the feasibility map and the motion.
 - whole job at a new torch angle: plan_job() after ``weld.torch_angle_deg`` changes
   (the seams that follow it turn too), certificates included: what the browser's
   *Torch angle* edit waits for (reported, no target).
@@ -61,11 +63,14 @@ def bench(repeats: int) -> dict[str, Any]:
     ]
     for sc in weights:
         planner.plan(sc, certify=False)
-    t_w, t_torch, t_job_angle = [], [], []
+    t_w, t_w_new, t_torch, t_job_angle = [], [], [], []
     base = weld_scene.moving.tool_angle_rad
     for rep in range(repeats):
         sc = weights[(rep + 1) % 2]
         t_w.append(_timed(lambda sc=sc: planner.plan(sc, certify=False)))
+        planner._motions.clear()  # as bench_replan's "motion redone"
+        sc = weights[rep % 2]
+        t_w_new.append(_timed(lambda sc=sc: planner.plan(sc, certify=False)))
         angle = base - math.radians(0.25 * (rep + 1))
         tilted = dataclasses.replace(
             weld_scene, moving=dataclasses.replace(weld_scene.moving, tool_angle_rad=angle)
@@ -80,10 +85,14 @@ def bench(repeats: int) -> dict[str, Any]:
         "segments": len(task.segments),
         "job_warm_ms": med(t_job),
         "weight_change_ms": med(t_w),
+        "weight_change_new_motion_ms": med(t_w_new),
         "torch_angle_change_ms": med(t_torch),
         "job_new_torch_angle_ms": med(t_job_angle),
     }
     out["torch_vs_weight"] = out["torch_angle_change_ms"] / out["weight_change_ms"]
+    out["torch_vs_weight_new_motion"] = (
+        out["torch_angle_change_ms"] / out["weight_change_new_motion_ms"]
+    )
     return out
 
 
@@ -97,8 +106,14 @@ def main() -> None:
     print(f"  job warm                 {r['job_warm_ms']:8.1f} ms  (target <= {JOB_WARM_MS:g})")
     print(f"  weight change            {r['weight_change_ms']:8.2f} ms  (bench_replan's, this run)")
     print(
+        f"  weight change, motion redone {r['weight_change_new_motion_ms']:4.2f} ms  "
+        "(bench_replan's, this run)"
+    )
+    print(
         f"  torch-angle change       {r['torch_angle_change_ms']:8.2f} ms  "
-        f"({r['torch_vs_weight']:.2f}x the weight change; target <= {TORCH_VS_WEIGHT:g}x)"
+        f"({r['torch_vs_weight']:.2f}x the weight change, "
+        f"{r['torch_vs_weight_new_motion']:.2f}x with its motion redone; "
+        f"target <= {TORCH_VS_WEIGHT:g}x)"
     )
     print(f"  job at a new torch angle {r['job_new_torch_angle_ms']:8.1f} ms  (no target)")
     if args.json:
