@@ -170,7 +170,7 @@ def test_a_seam_out_of_reach_is_refused_naming_it_and_the_first_sample_beyond(we
         weld_path(weld, seam, ACCEL)
     m = re.match(
         r"seam 'far end': weld sample (\d+) of (\d+), nozzle at \(([-\d.]+), ([-\d.]+), "
-        r"([-\d.]+)\) m, elbow (up|down): out of reach$",
+        r"([-\d.]+)\) m: elbow (up|down): out of reach$",
         str(e.value),
     )
     assert m, str(e.value)
@@ -192,7 +192,7 @@ def test_a_weld_speed_a_joint_cannot_follow_is_refused_naming_the_joint(weld):
     with pytest.raises(SeamError) as e:
         weld_path(weld, seam, ACCEL)
     m = re.match(
-        r"seam 'foot': weld sample \d+ of 101, nozzle at .* m: at the weld speed 2 m/s "
+        r"seam 'foot': weld sample \d+ of 101, nozzle at .* m: elbow (?:up|down): at the weld speed 2 m/s "
         r"(weld_\w+) would move at ([\d.]+) rad/s, over its limit ([\d.]+) rad/s$",
         str(e.value),
     )

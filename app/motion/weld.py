@@ -202,20 +202,38 @@ def weld_path(
     spans = ((0, n0), (n0, n1), (n1, len(tip) - 1))
     assert kind == "rail" or bool(np.all(tip[:, 1] == tip[0, 1]))
     tries = BRANCHES if branch is None else (branch,)
-    fail: SeamError | None = None
+    refused: list[_Refused] = []
     for b in tries:
         try:
-            q = _joints(gun, seam, tip, spans, BRANCHES.index(b))
-            break
-        except SeamError as e:
-            fail = fail or e
-    else:
-        assert fail is not None
-        raise fail
-    draft = WeldPath(seam, gun, np.zeros(len(q)), q, q, q, tip, spans, b)
+            return _follow(gun, seam, tip, spans, b, alim)
+        except _Refused as e:
+            refused.append(e)
+    # the branch that got farthest along says why
+    raise SeamError(str(max(refused, key=lambda e: e.sample)))
+
+
+class _Refused(SeamError):
+    """A SeamError at a sample (which branch got farthest)."""
+
+    def __init__(self, path: WeldPath, k: int, why: str) -> None:
+        self.sample = k
+        super().__init__(f"{path.describe(k)}: {why}")
+
+
+def _follow(
+    arm: CarryArm,
+    seam: SeamLine,
+    tip: np.ndarray,
+    spans: tuple[tuple[int, int], ...],
+    b: str,
+    alim: np.ndarray,
+) -> WeldPath:
+    """The timed motion through the nozzle positions ``tip`` on elbow branch b."""
+    q = _joints(arm, seam, tip, spans, BRANCHES.index(b))
+    draft = WeldPath(seam, arm, np.zeros(len(q)), q, q, q, tip, spans, b)
     _jumps(draft)
     t, qd, qdd = _timing(draft, alim)
-    return WeldPath(seam, gun, t, q, qd, qdd, tip, spans, b)
+    return WeldPath(seam, arm, t, q, qd, qdd, tip, spans, b)
 
 
 def approach_start(seam: SeamLine, approach_m: float = APPROACH_M) -> np.ndarray:
@@ -262,7 +280,7 @@ def _joints(
                 f"[{arm.lower[j]:.3f}, {arm.upper[j]:.3f}]"
             )
         path = WeldPath(seam, arm, q, q, q, q, tip, spans, BRANCHES[b])
-        raise SeamError(f"{path.describe(k)}, elbow {BRANCHES[b]}: {why}")
+        raise _Refused(path, k, f"elbow {BRANCHES[b]}: {why}")
     return q
 
 
@@ -272,10 +290,12 @@ def _jumps(path: WeldPath) -> None:
     k, j = np.unravel_index(int(np.argmax(dq)), dq.shape)
     if dq[k, j] > MAX_JOINT_JUMP_RAD:
         name = path.arm.joint_names[j + 1]
-        raise SeamError(
-            f"{path.describe(int(k) + 1)}: {name} jumps by {math.degrees(dq[k, j]):.1f} degrees "
-            f"from the sample before (more than {math.degrees(MAX_JOINT_JUMP_RAD):g}: the line "
-            "passes through the arm's stretched-out pose)"
+        raise _Refused(
+            path,
+            int(k) + 1,
+            f"elbow {path.branch}: {name} jumps by {math.degrees(dq[k, j]):.1f} degrees from "
+            f"the sample before (more than {math.degrees(MAX_JOINT_JUMP_RAD):g}: the line "
+            "passes through the arm's stretched-out pose)",
         )
 
 
@@ -316,9 +336,11 @@ def _timing(path: WeldPath, alim: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
         else:
             k = lo + int(np.argmax(np.abs(acc).max(axis=1)))
             j = int(np.argmax(np.abs(acc).max(axis=0) / alim))
-            raise SeamError(
-                f"{path.describe(k)}: {arm.joint_names[j]} would exceed its acceleration "
-                f"limit {alim[j]:g} at {v:g} m/s"
+            raise _Refused(
+                path,
+                k,
+                f"elbow {path.branch}: {arm.joint_names[j]} would exceed its acceleration "
+                f"limit {alim[j]:g} at {v:g} m/s",
             )
         t[seg] = t[lo] + ts
         qd[seg] = dq_ds * sd[:, None]
@@ -335,9 +357,11 @@ def _too_fast(
     k, j = np.unravel_index(int(np.argmax(r)), r.shape)
     name = path.arm.joint_names[j]
     unit = "m/s" if j == 0 else "rad/s"
-    raise SeamError(
-        f"{path.describe(lo + int(k))}: at the weld speed {v:g} m/s {name} would move at "
-        f"{r[k, j] * vlim[j]:.3g} {unit}, over its limit {vlim[j]:g} {unit}"
+    raise _Refused(
+        path,
+        lo + int(k),
+        f"elbow {path.branch}: at the weld speed {v:g} m/s {name} would move at "
+        f"{r[k, j] * vlim[j]:.3g} {unit}, over its limit {vlim[j]:g} {unit}",
     )
 
 
