@@ -302,36 +302,39 @@ def test_a_certified_weld_replays_clear_from_its_samples_brute_force(weld, make)
     u=st.lists(st.floats(0.0, 1.0), min_size=4, max_size=4),
     step=st.lists(st.floats(-0.05, 0.05), min_size=4, max_size=4),
     angle=st.floats(-1.0, 1.0),
+    held=st.booleans(),
 )
-def test_no_point_of_the_gun_travels_farther_between_two_samples_than_the_bound(
-    weld, urdf, u, step, angle
+def test_no_point_of_the_gun_strays_between_two_samples_beyond_the_bound(
+    weld, urdf, u, step, angle, held
 ):
-    """Linear in joint space between two configurations, every corner of the gun's
-    primitives (yourdfpy's FK, 50 points along the step) stays within the certificate's
-    travel bound of where it started: the bound that keeps the gun off the seam's parts
-    between samples."""
+    """Linear in joint space between two configurations (the gun's angle held, or not),
+    every corner of the gun's primitives (yourdfpy's FK, 50 points along the step) at
+    fraction f lies within f C + e of where it started and (1 - f) C + e of where it
+    ends: the bound that keeps the gun off the seam's parts between samples."""
     from app.motion.certify import Certifier
 
     arm = weld.with_tool_angle(angle)  # rad
     q0 = arm.lower + np.array(u) * (arm.upper - arm.lower)
     q1 = np.clip(q0 + np.array(step), arm.lower, arm.upper)
-    bound = Certifier(arm, 0.0)._tool_travel(np.stack([q0, q1]))[0]
-    gun = urdf.link_map["weld_tip"].collisions
+    if held:  # the wrist makes up for the shoulder and elbow: the gun's angle is kept
+        q1[3] = q0[3] - (q1[1] - q0[1]) - (q1[2] - q0[2])
+    C, e = (float(v[0]) for v in Certifier(arm, 0.0)._tool_travel(np.stack([q0, q1])))
     corners = []
-    for c in gun:
+    for c in urdf.link_map["weld_tip"].collisions:
         g = c.geometry.cylinder
         T0 = c.origin if c.origin is not None else np.eye(4)
         for a in np.linspace(0, 2 * math.pi, 8, endpoint=False):
             for z in (-g.length / 2, g.length / 2):
                 corners.append(T0 @ [g.radius * math.cos(a), g.radius * math.sin(a), z, 1.0])
     P = np.array(corners).T
-    start = None
-    for lam in np.linspace(0.0, 1.0, 50):
-        q = q0 + lam * (q1 - q0)
+    pts = []
+    for f in np.linspace(0.0, 1.0, 50):
+        q = q0 + f * (q1 - q0)
         urdf.update_cfg(dict(zip(arm.urdf_joint_order, arm.full_cfg(q), strict=True)))
-        pts = (urdf.get_transform("weld_tip", "base_link") @ P)[:3]
-        start = pts if start is None else start
-        assert np.linalg.norm(pts - start, axis=0).max() <= bound + 1e-12
+        pts.append((urdf.get_transform("weld_tip", "base_link") @ P)[:3])
+    for f, p in zip(np.linspace(0.0, 1.0, 50), pts, strict=True):
+        assert np.linalg.norm(p - pts[0], axis=0).max() <= f * C + e + 1e-12
+        assert np.linalg.norm(p - pts[-1], axis=0).max() <= (1 - f) * C + e + 1e-12
 
 
 def test_the_approach_starts_and_the_retreat_ends_with_the_margin_kept(weld):
@@ -366,3 +369,28 @@ def test_a_weld_certificate_exports_the_allowed_near_distance_apart(weld):
     assert 0.0 < near["bound_m"] <= near["min_distance_m"] < MARGIN_M <= doc["min_clearance_m"]
     np.testing.assert_allclose(plan.path.tip_xyz_m[0], approach_start(plan.path.seam), atol=1e-12)
     np.testing.assert_allclose(plan.path.tip_xyz_m[-1], retreat_end(plan.path.seam), atol=1e-12)
+
+
+@settings(max_examples=6, deadline=None)
+@given(
+    angle=st.floats(0.0, 60.0),
+    standoff=st.floats(0.0, 0.03),
+    rail=st.booleans(),
+)
+def test_any_certified_weld_replays_clear_and_any_refusal_names_the_seam(
+    weld, angle, standoff, rail
+):
+    """A random torch angle and standoff on either seam: certified, and then clear by the
+    brute-force replay (the gun above 0 from the seam's parts, the rest at the margin),
+    or refused with one line naming the seam and a sample."""
+    shapes, names = _scene()
+    make = _rail_seam if rail else _plane_seam
+    seam = make(torch_angle_deg=angle, standoff_m=standoff)
+    try:
+        plan = plan_seam(weld, seam, shapes, names, MARGIN_M, ACCEL)
+    except SeamError as e:
+        assert re.match(rf"seam {seam.name!r}: (approach|weld|retreat) sample \d+ of \d+, ", str(e))
+        assert "\n" not in str(e)
+        return
+    near, other = _replay(weld, plan.path, [BOTTOM, PART], BETWEEN, "weld_tip")
+    assert near > 0.0 and other >= MARGIN_M - 1e-9

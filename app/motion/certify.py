@@ -364,7 +364,8 @@ class Certifier:
         near_min, near_pair, near_t = self._minimum(per_near, who_near, td)
         near_bound = near_min
         if len(qd) > 1 and bool(near.any()):
-            gap = (per_near[:-1] + per_near[1:] - self._tool_travel(qd)) / 2
+            step, bulge = self._tool_travel(qd)
+            gap = (per_near[:-1] + per_near[1:] - step) / 2 - bulge
             k = int(np.argmin(gap))
             if gap[k] < near_bound:
                 near_bound = float(gap[k])
@@ -385,17 +386,29 @@ class Certifier:
             near_bound_m=near_bound,
         )  # fmt: skip
 
-    def _tool_travel(self, qd: np.ndarray) -> np.ndarray:
-        """(n - 1,) how far any point of the tool link can travel between neighbouring
-        samples of ``qd`` (n, 4), linear in joint space: the upper arm and forearm turn
-        at constant rates, so a point's path is at most each link's length times its
-        turn, plus the wrist link's turn times the tool's reach from the wrist axis,
-        plus the rail's travel (the wrist link's turn is 0 while the tool's angle is
-        held)."""
-        th = fk_planar(self.arm, qd)[:, :3, 2]  # upper arm, forearm, wrist link angles
+    def _tool_travel(self, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(C, e), each (n - 1,): between neighbouring samples of ``qd`` (n, 4), linear in
+        joint space, a point of the tool link at fraction f of the step lies within
+        f C + e of where it was and (1 - f) C + e of where it will be; so two samples d0
+        and d1 away from a part keep it at least (d0 + d1 - C) / 2 - e away between them.
+
+        The upper arm and forearm turn at constant rates. While the tool's angle is held
+        (the wrist link does not turn) every point of it moves as the tool frame does:
+        C is that frame's straight step and e bounds its path's bulge off the chord,
+        max|p''| / 8 = (L1 dθ1² + L2 dθ2²) / 8. Else C is a point's whole path length
+        (the rail's travel plus each link's length times its turn, the tool's reach
+        from the wrist axis for the wrist link's) and e = 0."""
         arm = self.arm
+        th = fk_planar(arm, qd)[:, :3, 2]  # upper arm, forearm, wrist link angles
+        dth = np.abs(np.diff(th, axis=0))
         lever = np.array([arm.upper_arm_m, arm.forearm_m, self.tool_reach_m])
-        return np.abs(np.diff(qd[:, 0])) + np.abs(np.diff(th, axis=0)) @ lever
+        path = np.abs(np.diff(qd[:, 0])) + dth @ lever
+        origin = fk(arm, qd)[self.tool][:, :3, 3]
+        chord = np.linalg.norm(np.diff(origin, axis=0), axis=1)
+        bulge = (dth[:, :2] ** 2 @ lever[:2]) / 8
+        # rounding: a chord and its bulge in metres are good to ~1e-15
+        rigid = dth[:, 2] <= 1e-12
+        return np.where(rigid, chord + 1e-12, path), np.where(rigid, bulge, 0.0)
 
     def _minimum(
         self, per: np.ndarray, who: np.ndarray, td: np.ndarray
