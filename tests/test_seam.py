@@ -147,7 +147,7 @@ def test_the_weld_moves_at_the_weld_speed_between_its_ramps(weld, urdf, make):
     t = path.times_s[lo : hi + 1]
     speed = np.linalg.norm(np.diff(aimed, axis=0), axis=1) / np.diff(t)
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(aimed, axis=0), axis=1))])
-    ramp = 0.02**2 / (2 * 0.05) + 1e-9  # v^2 / 2a of the ramps, at most
+    ramp = 0.001 + 1e-9  # the ramps' length (the accelerations need no longer ones here)
     cruise = (s[:-1] >= ramp) & (s[1:] <= s[-1] - ramp)
     assert cruise.sum() >= len(speed) - 2 * math.ceil(ramp / SAMPLE_STEP_M) - 2
     np.testing.assert_allclose(speed[cruise], 0.02, rtol=1e-6)
@@ -394,3 +394,23 @@ def test_any_certified_weld_replays_clear_and_any_refusal_names_the_seam(
         return
     near, other = _replay(weld, plan.path, [BOTTOM, PART], BETWEEN, "weld_tip")
     assert near > 0.0 and other >= MARGIN_M - 1e-9
+
+
+def test_a_rail_seam_faster_than_the_rail_joint_is_refused_naming_it(weld):
+    """Along the rail the weld speed is the rail joint's own: above its URDF limit the
+    seam is refused naming weld_rail; at the limit it passes, at that speed between
+    its ramps; too fast to ramp up and down within 0.1 m, it is refused saying so."""
+    limit = float(weld.velocity[0])
+    with pytest.raises(SeamError) as e:
+        weld_path(weld, _rail_seam(speed_mps=limit * 1.2), ACCEL)
+    assert re.search(
+        rf"weld sample \d+ of 101, .*: at the weld speed {limit * 1.2:g} m/s weld_rail would "
+        rf"move at {limit * 1.2:.3g} m/s, over its limit {limit:g} m/s$",
+        str(e.value),
+    ), str(e.value)
+    path = weld_path(weld, _rail_seam(speed_mps=limit), ACCEL * 10)
+    lo, hi = path.weld_span
+    assert np.abs(path.velocities[lo : hi + 1, 0]).max() == pytest.approx(limit)
+    assert np.all(np.abs(path.accelerations) <= ACCEL * 10 + 1e-12)
+    with pytest.raises(SeamError, match=r"weld sample 1 of 101, .* too short to reach the weld"):
+        weld_path(weld, _rail_seam(speed_mps=limit), ACCEL)

@@ -46,10 +46,10 @@ APPROACH_M = 0.03
 """How far the gun moves along its axis into the seam's start and out of its end."""
 APPROACH_SPEED_MPS = 0.05
 """Nozzle speed of the approach and the retreat (lower where a joint limit needs it)."""
-RAMP_ACCEL_MPS2 = 0.05
-"""Nozzle acceleration of the ramps that start and stop each phase (m/s^2): at the
-default weld speed a 0.2 s ramp over 1 mm, lowered where a joint would exceed its
-acceleration limit."""
+RAMP_M = 0.001
+"""The ramps that start and stop each phase are this long at first (constant nozzle
+acceleration: at the default weld speed 0.05 m/s^2 for 0.2 s), and twice as long, at
+half the acceleration, each time a joint would exceed its acceleration limit."""
 MAX_JOINT_JUMP_RAD = math.radians(3.0)
 """A joint turning more than this between two samples <= 1 mm apart is a jump: with the
 gun's angle held, 1 mm of nozzle travel turns a joint by ~0.1-0.2 degrees away from the
@@ -321,12 +321,12 @@ def _timing(path: WeldPath, alim: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
         need = np.max(np.maximum(rate.max(axis=0), np.abs(dq_ds).max(axis=0)) / vlim)
         if ph == 1:
             v = path.seam.speed_mps
-            if v * need > 1.0:
+            if v * need > 1.0 + 1e-9:  # rounding: a weld at a joint's very limit is allowed
                 _too_fast(path, lo, rate, dq_ds, v, vlim)
         else:
             v = min(APPROACH_SPEED_MPS, 1.0 / need if need > 0 else math.inf)
         d2q = np.gradient(dq_ds, s, axis=0, edge_order=1) if len(s) > 2 else np.zeros_like(dq_ds)
-        a = RAMP_ACCEL_MPS2
+        a = v * v / (2 * RAMP_M)
         for _ in range(60):
             ts, sd, sdd = _trapezoid(s, v, a)
             acc = d2q * sd[:, None] ** 2 + dq_ds * sdd[:, None]
@@ -341,6 +341,16 @@ def _timing(path: WeldPath, alim: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
                 k,
                 f"elbow {path.branch}: {arm.joint_names[j]} would exceed its acceleration "
                 f"limit {alim[j]:g} at {v:g} m/s",
+            )
+        if ph == 1 and v * v / a > s[-1] * (1 + 1e-9):
+            # the two ramps do not fit: the nozzle would never weld at the speed
+            j = int(np.argmax(np.abs(dq_ds).max(axis=0) / alim))
+            raise _Refused(
+                path,
+                lo,
+                f"elbow {path.branch}: the seam is {s[-1] * 1000:.1f} mm long, too short to "
+                f"reach the weld speed {v:g} m/s and stop within the acceleration limits "
+                f"({arm.joint_names[j]}: {alim[j]:g}; the ramps need {v * v / a * 1000:.1f} mm)",
             )
         t[seg] = t[lo] + ts
         qd[seg] = dq_ds * sd[:, None]
