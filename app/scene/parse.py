@@ -16,6 +16,7 @@ from typing import Any, TypeVar
 
 from app.errors import SceneError
 from app.scene import checks
+from app.scene.fields import read_fields
 from app.scene.grid import Grid
 from app.scene.model import (
     CELL_SUFFIX,
@@ -33,6 +34,7 @@ from app.scene.model import (
 from app.scene.payload import parse_payload
 from app.scene.shapes import SHAPE_KINDS, Shape, ShapeContext
 from app.scene.task import parse_task
+from app.scene.weld import parse_weld
 
 _T = TypeVar("_T")
 
@@ -92,22 +94,15 @@ def parse_scene(
     payload = parse_payload(doc.get("payload"), grid, ctx.base_dir, mesh_roots)
     if payload is not None and any(o.name == payload.name for o in obstacles):
         raise SceneError("payload.name", f"{payload.name!r} is an obstacle's name already")
+    parts = [o.name for o in obstacles] + ([payload.name] if payload is not None else [])
+    weld = parse_weld(doc.get("weld"), grid, parts)
     return Scene(
         name, origin, size, plane_y, grid.shape, obstacles, start, goal,
         _parse_cost(doc, grid.shape), _section(doc, "search", SearchSpec),
         _section(doc, "trajectory", TrajectorySpec), source,
-        payload, parse_task(doc.get("task"), grid, payload is not None),
+        payload, weld=weld,
+        task=parse_task(doc.get("task"), grid, payload is not None, [s.name for s in weld.seams]),
     )  # fmt: skip
-
-
-def read_fields(cls: type[_T], m: Mapping[str, Any], where: str) -> dict[str, Any]:
-    """The values of ``cls``'s checked fields that ``m`` gives (absent: the default)."""
-    out = {}
-    for f in yaml_fields(cls):
-        name, check = f.metadata["yaml"], f.metadata["check"]
-        if check is not None and name in m:
-            out[f.name] = check(m[name], f"{where}.{name}" if where else name)
-    return out
 
 
 def section_keys(cls: type) -> tuple[str, ...]:
