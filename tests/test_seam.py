@@ -19,9 +19,10 @@ from test_trajectory import _coal_shape
 
 from app.errors import SeamError
 from app.motion.arm import arm_of, load_robot
-from app.motion.weld import SAMPLE_STEP_M, SeamLine, weld_path
+from app.motion.weld import SAMPLE_STEP_M, weld_path
 from app.planning.seam import gun_link, plan_seam
 from app.scene.shapes import RectShape
+from app.scene.weld import Seam
 
 MARGIN_M = 0.005
 ACCEL = 2.0
@@ -31,16 +32,16 @@ PART = ("workpiece", (0.70, 0.19, 0.80, 0.23), (-0.05, 0.05))
 BETWEEN = ("workpiece", "bottom")
 
 
-def _rail_seam(**kw) -> SeamLine:
+def _rail_seam(**kw) -> Seam:
     """Along the rail, in the corner of the part's front face and the bottom."""
     args = dict(torch_angle_deg=45.0, between=BETWEEN) | kw
-    return SeamLine("front edge", (0.70, -0.05, 0.19), (0.70, 0.05, 0.19), **args)
+    return Seam("front edge", (0.70, -0.05, 0.19), (0.70, 0.05, 0.19), **args)
 
 
-def _plane_seam(**kw) -> SeamLine:
+def _plane_seam(**kw) -> Seam:
     """In the plane y = 0, along the bottom up to the part's front face."""
     args = dict(torch_angle_deg=30.0, between=BETWEEN) | kw
-    return SeamLine("foot", (0.60, 0.0, 0.19), (0.70, 0.0, 0.19), **args)
+    return Seam("foot", (0.60, 0.0, 0.19), (0.70, 0.0, 0.19), **args)
 
 
 @pytest.fixture(scope="module")
@@ -125,7 +126,7 @@ def test_any_plane_seam_is_followed_or_refused_naming_it(
     followed exactly, as yourdfpy sees it."""
     if math.hypot(dx, dz) < 1e-3:
         dx = 0.01
-    seam = SeamLine("s", (x0, 0.1, z0), (x0 + dx, 0.1, z0 + dz), angle, 0.01, standoff)
+    seam = Seam("s", (x0, 0.1, z0), (x0 + dx, 0.1, z0 + dz), angle, 0.01, standoff)
     try:
         path = weld_path(weld, seam, ACCEL)
     except SeamError as e:
@@ -165,7 +166,7 @@ def test_the_weld_moves_at_the_weld_speed_between_its_ramps(weld, urdf, make):
 def test_a_seam_out_of_reach_is_refused_naming_it_and_the_first_sample_beyond(weld):
     """A seam running away from the arm is refused at the first weld sample whose wrist
     lies beyond the two links' reach (geometry, not the IK), with that sample's place."""
-    seam = SeamLine("far end", (0.60, 0.0, 0.19), (1.00, 0.0, 0.19), 0.0, 0.01, 0.015)
+    seam = Seam("far end", (0.60, 0.0, 0.19), (1.00, 0.0, 0.19), 0.0, 0.01, 0.015)
     with pytest.raises(SeamError) as e:
         weld_path(weld, seam, ACCEL)
     m = re.match(
@@ -207,7 +208,7 @@ def test_a_weld_speed_a_joint_cannot_follow_is_refused_naming_the_joint(weld):
 
 def test_a_seam_that_leaves_the_plane_is_refused(weld):
     with pytest.raises(SeamError, match=r"seam 'skew': .* neither along the rail"):
-        weld_path(weld, SeamLine("skew", (0.6, 0.0, 0.2), (0.7, 0.1, 0.2)), ACCEL)
+        weld_path(weld, Seam("skew", (0.6, 0.0, 0.2), (0.7, 0.1, 0.2)), ACCEL)
 
 
 def test_a_seam_through_an_obstacle_is_refused_naming_it_and_how_deep(weld):
@@ -217,7 +218,7 @@ def test_a_seam_through_an_obstacle_is_refused_naming_it_and_how_deep(weld):
         plan_seam(weld, _plane_seam(), shapes, names, MARGIN_M, ACCEL)
     assert re.match(
         r"seam 'foot': (approach|weld|retreat) sample \d+ of \d+, nozzle at .* m: "
-        r"weld_\w+ and 'clamp' overlap by [\d.]+ mm \(3-D check, t = [\d.]+ s\)$",
+        r"elbow (up|down): weld_\w+ and 'clamp' overlap by [\d.]+ mm \(3-D check, t = [\d.]+ s\)$",
         str(e.value),
     ), str(e.value)
 
@@ -344,7 +345,7 @@ def test_the_approach_starts_and_the_retreat_ends_with_the_margin_kept(weld):
     with pytest.raises(SeamError) as e:
         plan_seam(weld, _rail_seam(), shapes, names, 0.01, ACCEL, approach_m=0.001)
     assert re.match(
-        r"seam 'front edge': approach sample 1 of 2, nozzle at .* m: the gun is [\d.]+ mm "
+        r"seam 'front edge': approach sample 1 of 2, nozzle at .* m: elbow up: the gun is [\d.]+ mm "
         r"from '(workpiece|bottom)' here, within the margin \(10 mm\)",
         str(e.value),
     ), str(e.value)
@@ -414,3 +415,35 @@ def test_a_rail_seam_faster_than_the_rail_joint_is_refused_naming_it(weld):
     assert np.all(np.abs(path.accelerations) <= ACCEL * 10 + 1e-12)
     with pytest.raises(SeamError, match=r"weld sample 1 of 101, .* too short to reach the weld"):
         weld_path(weld, _rail_seam(speed_mps=limit), ACCEL)
+
+
+def test_a_scene_s_seams_plan_from_its_weld_keys(weld):
+    """Seams as a scene file gives them (the job's default torch angle, a seam's own,
+    the default speed and standoff) plan among the scene's obstacles at its margin."""
+    from app.planning.seam import plan_step_seam
+    from app.scene import parse_scene
+
+    doc = {
+        "name": "seams",
+        "plane": {"origin": [0.05, 0.10], "size": [1.0, 0.9], "rail": 0.0},
+        "grid": [20, 20],
+        "obstacles": [{"name": n, "rect": list(r), "depth": list(d)} for n, r, d in (BOTTOM, PART)],
+        "start": [0.15, 0.40],
+        "goal": [0.60, 0.40],
+        "weld": {
+            "torch_angle_deg": 45,
+            "seams": [
+                {"name": "front edge", "from": [0.70, -0.05, 0.19], "to": [0.70, 0.05, 0.19],
+                 "between": list(BETWEEN)},
+                {"from": [0.60, 0.0, 0.19], "to": [0.70, 0.0, 0.19], "torch_angle_deg": 30,
+                 "between": list(BETWEEN)},
+            ],
+        },
+    }  # fmt: skip
+    scene = parse_scene(doc)
+    for seam, kind in zip(scene.weld.seams, ("rail", "plane"), strict=True):
+        plan = plan_step_seam(scene, weld, seam)
+        assert seam.kind == kind and plan.certificate.ok
+        assert plan.certificate.margin_m == scene.search.arm_margin_m
+        assert plan.path.arm.tool_angle_rad == pytest.approx(math.radians(seam.torch_angle_deg))
+    assert [s.name for s in scene.weld.seams] == ["front edge", "seam 2"]

@@ -39,6 +39,7 @@ from app.motion.kinematics import (
     CarryArm,
     ik,
 )
+from app.scene.weld import Seam
 
 SAMPLE_STEP_M = 0.001
 """IK samples along the nozzle's path are at most this far apart (metres)."""
@@ -61,32 +62,7 @@ PHASES = ("approach", "weld", "retreat")
 """The phases of a weld motion, in order (``WeldPath.phase`` indexes this)."""
 
 
-@dataclass(frozen=True)
-class SeamLine:
-    """One weld seam as the planner needs it (the fields of the scene's seam)."""
-
-    name: str
-    """Named in every refusal."""
-    from_xyz_m: tuple[float, float, float]
-    """World start of the seam, metres."""
-    to_xyz_m: tuple[float, float, float]
-    """World end of the seam, metres."""
-    torch_angle_deg: float = 0.0
-    """The gun's +z from straight down, turned towards +x (degrees)."""
-    speed_mps: float = 0.01
-    """Nozzle speed while welding (m/s)."""
-    standoff_m: float = 0.015
-    """The nozzle's end is held this far back from the seam along the gun's +z."""
-    between: tuple[str, ...] = ()
-    """The two parts the seam joins (obstacle names): the gun may come closer to them
-    than the margin, never touching."""
-
-    @property
-    def length_m(self) -> float:
-        return math.dist(self.from_xyz_m, self.to_xyz_m)
-
-
-def seam_kind(seam: SeamLine) -> str:
+def seam_kind(seam: Seam) -> str:
     """ "rail" (from and to differ in y only) or "plane" (the same y); SeamError for a
     seam that is neither."""
     d = np.subtract(seam.to_xyz_m, seam.from_xyz_m)
@@ -100,7 +76,7 @@ def seam_kind(seam: SeamLine) -> str:
     )
 
 
-def gun_axis(seam: SeamLine) -> np.ndarray:
+def gun_axis(seam: Seam) -> np.ndarray:
     """(3,) the gun's +z in the world at the seam's torch angle a: (sin a, 0, -cos a)."""
     a = math.radians(seam.torch_angle_deg)
     return np.array([math.sin(a), 0.0, -math.cos(a)])
@@ -110,7 +86,7 @@ def gun_axis(seam: SeamLine) -> np.ndarray:
 class WeldPath:
     """The timed motion of one seam: approach, weld, retreat (n samples)."""
 
-    seam: SeamLine
+    seam: Seam
     arm: CarryArm
     """The weld arm with its gun at the seam's torch angle (the other arm parked where
     its ``parked_q`` says)."""
@@ -168,7 +144,7 @@ class WeldPath:
 
 def weld_path(
     arm: CarryArm,
-    seam: SeamLine,
+    seam: Seam,
     max_acceleration: float | np.ndarray,
     branch: str | None = None,
     approach_m: float = APPROACH_M,
@@ -222,7 +198,7 @@ class _Refused(SeamError):
 
 def _follow(
     arm: CarryArm,
-    seam: SeamLine,
+    seam: Seam,
     tip: np.ndarray,
     spans: tuple[tuple[int, int], ...],
     b: str,
@@ -236,7 +212,7 @@ def _follow(
     return WeldPath(seam, arm, t, q, qd, qdd, tip, spans, b)
 
 
-def approach_start(seam: SeamLine, approach_m: float = APPROACH_M) -> np.ndarray:
+def approach_start(seam: Seam, approach_m: float = APPROACH_M) -> np.ndarray:
     """(3,) where the nozzle's end is when the approach starts: the standoff plus
     ``approach_m`` back from the seam's start along the gun (the pose the planner's move
     before the weld ends at, in the plane y of the seam's start)."""
@@ -245,7 +221,7 @@ def approach_start(seam: SeamLine, approach_m: float = APPROACH_M) -> np.ndarray
     )
 
 
-def retreat_end(seam: SeamLine, approach_m: float = APPROACH_M) -> np.ndarray:
+def retreat_end(seam: Seam, approach_m: float = APPROACH_M) -> np.ndarray:
     """(3,) where the nozzle's end is when the retreat ends (the same back from the
     seam's end): where the planner's move after the weld starts."""
     return np.asarray(seam.to_xyz_m, dtype=float) - (seam.standoff_m + approach_m) * gun_axis(seam)
@@ -258,7 +234,7 @@ def _line(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _joints(
-    arm: CarryArm, seam: SeamLine, tip: np.ndarray, spans: tuple[tuple[int, int], ...], b: int
+    arm: CarryArm, seam: Seam, tip: np.ndarray, spans: tuple[tuple[int, int], ...], b: int
 ) -> np.ndarray:
     """(n, 4) joints of the nozzle positions ``tip`` (n, 3) on branch b, each in its own
     plane y (the rail joint). Raises SeamError at the first sample without IK."""

@@ -11,6 +11,7 @@ naming the seam, the sample where the check is worst, the pair and how deep.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -18,9 +19,11 @@ import numpy as np
 
 from app.errors import SeamError
 from app.motion.certify import GJK_TOL_M, Allowed, Certificate, Certifier
-from app.motion.kinematics import CarryArm
-from app.motion.weld import APPROACH_M, SeamLine, WeldPath, weld_path
+from app.motion.kinematics import BRANCHES, CarryArm
+from app.motion.weld import APPROACH_M, WeldPath, weld_path
+from app.scene import Scene
 from app.scene.shapes import Shape
+from app.scene.weld import Seam
 
 
 @dataclass(frozen=True)
@@ -40,7 +43,7 @@ def gun_link(arm: CarryArm) -> str:
 
 
 def seam_certifier(
-    arm: CarryArm, seam: SeamLine, shapes: Sequence[Shape], obstacle_names: Sequence[str]
+    arm: CarryArm, seam: Seam, shapes: Sequence[Shape], obstacle_names: Sequence[str]
 ) -> Certifier:
     """The 3-D checker of ``seam``'s motion: the robot (the other arm where ``arm``'s
     ``parked_q`` holds it) among the obstacles, the gun allowed near ``seam.between``.
@@ -59,7 +62,7 @@ def seam_certifier(
 
 def plan_seam(
     arm: CarryArm,
-    seam: SeamLine,
+    seam: Seam,
     shapes: Sequence[Shape],
     obstacle_names: Sequence[str],
     margin_m: float,
@@ -71,28 +74,50 @@ def plan_seam(
     """The certified motion of ``seam`` by the weld arm ``arm`` (see
     :func:`app.motion.weld.weld_path` for the arguments), among ``shapes`` (named
     ``obstacle_names``; the placed part is one of them) with ``margin_m``.
-    ``certifier``: :func:`seam_certifier`'s, when the caller keeps one.
+    ``certifier``: :func:`seam_certifier`'s, when the caller keeps one. ``branch``:
+    the elbow branch to hold (None: the first of "up", "down" whose motion passes).
 
     Raises SeamError naming the seam, the sample and why (reach, a joint limit, a joint
     jump, a joint velocity, a collision: with what and how deep)."""
     cert_model = certifier or seam_certifier(arm, seam, shapes, obstacle_names)
-    path = weld_path(arm, seam, max_acceleration, branch, approach_m)
-    cert = cert_model.certify(path.positions, path.times_s, margin_m)
-    if not cert.ok:
-        raise SeamError(refusal(path, cert))
+    # Each elbow branch the gun can follow is checked ("up" first); if none passes, the
+    # one that got farthest says why: past the kinematics, then the shallowest contact.
+    refused: list[tuple[tuple[int, float], str]] = []
+    for b in BRANCHES if branch is None else (branch,):
+        try:
+            path = weld_path(arm, seam, max_acceleration, b, approach_m)
+        except SeamError as e:
+            refused.append(((0, -math.inf), str(e)))
+            continue
+        cert = cert_model.certify(path.positions, path.times_s, margin_m)
+        if not cert.ok:
+            refused.append(((1, min(cert.min_clearance_m, cert.near_bound_m)), refusal(path, cert)))
+            continue
+        why = _ends_within_margin(path, cert, margin_m, approach_m)
+        if why is not None:
+            refused.append(((2, 0.0), why))
+            continue
+        return SeamPlan(path, cert)
+    raise SeamError(max(refused, key=lambda r: r[0])[1])
+
+
+def _ends_within_margin(
+    path: WeldPath, cert: Certificate, margin_m: float, approach_m: float
+) -> str | None:
+    """Why the approach's start or the retreat's end is within the margin of the seam's
+    parts (the planner's moves to and from there keep the margin), or None."""
+    if not len(cert.near_clearance_m):
+        return None
     for k, s in ((0, 0), (len(path.times_s) - 1, -1)):
-        if not len(cert.near_clearance_m):
-            break
         d = float(cert.near_clearance_m[s])
-        # the planner's moves to and from here keep the margin from everything
         if d < margin_m - GJK_TOL_M:
             other = cert.pair_names[int(cert.near_sample_pair[s])][1]
-            raise SeamError(
-                f"{path.describe(k)}: the gun is {d * 1000:.2f} mm from {other} "
+            return (
+                f"{path.describe(k)}: elbow {path.branch}: the gun is {d * 1000:.2f} mm from {other} "
                 f"here, within the margin ({margin_m * 1000:g} mm) the moves before and "
                 f"after keep; a longer approach ({approach_m:g} m now) or a larger standoff"
             )
-    return SeamPlan(path, cert)
+    return None
 
 
 def refusal(path: WeldPath, cert: Certificate) -> str:
@@ -118,4 +143,19 @@ def refusal(path: WeldPath, cert: Certificate) -> str:
         else:
             why = f"{a} and {b} come within {d * 1000:.2f} mm (the margin is {cert.margin_m * 1000:g} mm)"
     k = int(round(float(np.interp(t, path.times_s, np.arange(len(path.times_s))))))
-    return f"{path.describe(k)}: {why} (3-D check, t = {t:.2f} s)"
+    return f"{path.describe(k)}: elbow {path.branch}: {why} (3-D check, t = {t:.2f} s)"
+
+
+def plan_step_seam(scene: Scene, arm: CarryArm, seam: Seam, branch: str | None = None) -> SeamPlan:
+    """:func:`plan_seam` in a step's scene: among its obstacles (in a job the placed part
+    is one of them, named after the payload), with its margin and acceleration limit.
+    ``arm``: the weld arm, the other arm where the step before left it (``parked_q``)."""
+    return plan_seam(
+        arm,
+        seam,
+        [o.shape for o in scene.obstacles],
+        [o.name for o in scene.obstacles],
+        scene.search.arm_margin_m,
+        scene.trajectory.max_acceleration,
+        branch,
+    )
