@@ -58,6 +58,9 @@ arm's stretched-out pose; 3 degrees means the line passes through it (the elbow
 branches meet) or the IK wrapped a turn."""
 SAME_M = 1e-9
 """Two seam coordinates this close count as equal (the kind of a seam)."""
+SeamLine = Seam
+"""What :func:`weld_path` takes: the scene's seam (the name of its plain-argument stand-in
+before ``app.scene.weld`` had one, which the job planner builds)."""
 PHASES = ("approach", "weld", "retreat")
 """The phases of a weld motion, in order (``WeldPath.phase`` indexes this)."""
 
