@@ -39,6 +39,7 @@ from app.motion.kinematics import (
     Arm,
     ik,
 )
+from app.scene.weld import Seam
 
 SAMPLE_STEP_M = 0.001
 """IK samples along the nozzle's path are at most this far apart (metres)."""
@@ -46,10 +47,10 @@ APPROACH_M = 0.03
 """How far the gun moves along its axis into the seam's start and out of its end."""
 APPROACH_SPEED_MPS = 0.05
 """Nozzle speed of the approach and the retreat (lower where a joint limit needs it)."""
-RAMP_ACCEL_MPS2 = 0.05
-"""Nozzle acceleration of the ramps that start and stop each phase (m/s^2): at the
-default weld speed a 0.2 s ramp over 1 mm, lowered where a joint would exceed its
-acceleration limit."""
+RAMP_M = 0.001
+"""The ramps that start and stop each phase are this long at first (constant nozzle
+acceleration: at the default weld speed 0.05 m/s^2 for 0.2 s), and twice as long, at
+half the acceleration, each time a joint would exceed its acceleration limit."""
 MAX_JOINT_JUMP_RAD = math.radians(3.0)
 """A joint turning more than this between two samples <= 1 mm apart is a jump: with the
 gun's angle held, 1 mm of nozzle travel turns a joint by ~0.1-0.2 degrees away from the
@@ -57,36 +58,14 @@ arm's stretched-out pose; 3 degrees means the line passes through it (the elbow
 branches meet) or the IK wrapped a turn."""
 SAME_M = 1e-9
 """Two seam coordinates this close count as equal (the kind of a seam)."""
+SeamLine = Seam
+"""What :func:`weld_path` takes: the scene's seam (the name of its plain-argument stand-in
+before ``app.scene.weld`` had one, which the job planner builds)."""
 PHASES = ("approach", "weld", "retreat")
 """The phases of a weld motion, in order (``WeldPath.phase`` indexes this)."""
 
 
-@dataclass(frozen=True)
-class SeamLine:
-    """One weld seam as the planner needs it (the fields of the scene's seam)."""
-
-    name: str
-    """Named in every refusal."""
-    from_xyz_m: tuple[float, float, float]
-    """World start of the seam, metres."""
-    to_xyz_m: tuple[float, float, float]
-    """World end of the seam, metres."""
-    torch_angle_deg: float = 0.0
-    """The gun's +z from straight down, turned towards +x (degrees)."""
-    speed_mps: float = 0.01
-    """Nozzle speed while welding (m/s)."""
-    standoff_m: float = 0.015
-    """The nozzle's end is held this far back from the seam along the gun's +z."""
-    between: tuple[str, ...] = ()
-    """The two parts the seam joins (obstacle names): the gun may come closer to them
-    than the margin, never touching."""
-
-    @property
-    def length_m(self) -> float:
-        return math.dist(self.from_xyz_m, self.to_xyz_m)
-
-
-def seam_kind(seam: SeamLine) -> str:
+def seam_kind(seam: Seam) -> str:
     """ "rail" (from and to differ in y only) or "plane" (the same y); SeamError for a
     seam that is neither."""
     d = np.subtract(seam.to_xyz_m, seam.from_xyz_m)
@@ -100,7 +79,7 @@ def seam_kind(seam: SeamLine) -> str:
     )
 
 
-def gun_axis(seam: SeamLine) -> np.ndarray:
+def gun_axis(seam: Seam) -> np.ndarray:
     """(3,) the gun's +z in the world at the seam's torch angle a: (sin a, 0, -cos a)."""
     a = math.radians(seam.torch_angle_deg)
     return np.array([math.sin(a), 0.0, -math.cos(a)])
@@ -110,7 +89,7 @@ def gun_axis(seam: SeamLine) -> np.ndarray:
 class WeldPath:
     """The timed motion of one seam: approach, weld, retreat (n samples)."""
 
-    seam: SeamLine
+    seam: Seam
     arm: Arm
     """The weld arm with its gun at the seam's torch angle (the other arm parked where
     its ``parked_q`` says)."""
@@ -168,7 +147,7 @@ class WeldPath:
 
 def weld_path(
     arm: Arm,
-    seam: SeamLine,
+    seam: Seam,
     max_acceleration: float | np.ndarray,
     branch: str | None = None,
     approach_m: float = APPROACH_M,
@@ -202,23 +181,41 @@ def weld_path(
     spans = ((0, n0), (n0, n1), (n1, len(tip) - 1))
     assert kind == "rail" or bool(np.all(tip[:, 1] == tip[0, 1]))
     tries = BRANCHES if branch is None else (branch,)
-    fail: SeamError | None = None
+    refused: list[_Refused] = []
     for b in tries:
         try:
-            q = _joints(gun, seam, tip, spans, BRANCHES.index(b))
-            break
-        except SeamError as e:
-            fail = fail or e
-    else:
-        assert fail is not None
-        raise fail
-    draft = WeldPath(seam, gun, np.zeros(len(q)), q, q, q, tip, spans, b)
+            return _follow(gun, seam, tip, spans, b, alim)
+        except _Refused as e:
+            refused.append(e)
+    # the branch that got farthest along says why
+    raise SeamError(str(max(refused, key=lambda e: e.sample)))
+
+
+class _Refused(SeamError):
+    """A SeamError at a sample (which branch got farthest)."""
+
+    def __init__(self, path: WeldPath, k: int, why: str) -> None:
+        self.sample = k
+        super().__init__(f"{path.describe(k)}: {why}")
+
+
+def _follow(
+    arm: Arm,
+    seam: Seam,
+    tip: np.ndarray,
+    spans: tuple[tuple[int, int], ...],
+    b: str,
+    alim: np.ndarray,
+) -> WeldPath:
+    """The timed motion through the nozzle positions ``tip`` on elbow branch b."""
+    q = _joints(arm, seam, tip, spans, BRANCHES.index(b))
+    draft = WeldPath(seam, arm, np.zeros(len(q)), q, q, q, tip, spans, b)
     _jumps(draft)
     t, qd, qdd = _timing(draft, alim)
-    return WeldPath(seam, gun, t, q, qd, qdd, tip, spans, b)
+    return WeldPath(seam, arm, t, q, qd, qdd, tip, spans, b)
 
 
-def approach_start(seam: SeamLine, approach_m: float = APPROACH_M) -> np.ndarray:
+def approach_start(seam: Seam, approach_m: float = APPROACH_M) -> np.ndarray:
     """(3,) where the nozzle's end is when the approach starts: the standoff plus
     ``approach_m`` back from the seam's start along the gun (the pose the planner's move
     before the weld ends at, in the plane y of the seam's start)."""
@@ -227,7 +224,7 @@ def approach_start(seam: SeamLine, approach_m: float = APPROACH_M) -> np.ndarray
     )
 
 
-def retreat_end(seam: SeamLine, approach_m: float = APPROACH_M) -> np.ndarray:
+def retreat_end(seam: Seam, approach_m: float = APPROACH_M) -> np.ndarray:
     """(3,) where the nozzle's end is when the retreat ends (the same back from the
     seam's end): where the planner's move after the weld starts."""
     return np.asarray(seam.to_xyz_m, dtype=float) - (seam.standoff_m + approach_m) * gun_axis(seam)
@@ -240,7 +237,7 @@ def _line(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _joints(
-    arm: Arm, seam: SeamLine, tip: np.ndarray, spans: tuple[tuple[int, int], ...], b: int
+    arm: Arm, seam: Seam, tip: np.ndarray, spans: tuple[tuple[int, int], ...], b: int
 ) -> np.ndarray:
     """(n, 4) joints of the nozzle positions ``tip`` (n, 3) on branch b, each in its own
     plane y (the rail joint). Raises SeamError at the first sample without IK."""
@@ -262,7 +259,7 @@ def _joints(
                 f"[{arm.lower[j]:.3f}, {arm.upper[j]:.3f}]"
             )
         path = WeldPath(seam, arm, q, q, q, q, tip, spans, BRANCHES[b])
-        raise SeamError(f"{path.describe(k)}, elbow {BRANCHES[b]}: {why}")
+        raise _Refused(path, k, f"elbow {BRANCHES[b]}: {why}")
     return q
 
 
@@ -272,10 +269,12 @@ def _jumps(path: WeldPath) -> None:
     k, j = np.unravel_index(int(np.argmax(dq)), dq.shape)
     if dq[k, j] > MAX_JOINT_JUMP_RAD:
         name = path.arm.joint_names[j + 1]
-        raise SeamError(
-            f"{path.describe(int(k) + 1)}: {name} jumps by {math.degrees(dq[k, j]):.1f} degrees "
-            f"from the sample before (more than {math.degrees(MAX_JOINT_JUMP_RAD):g}: the line "
-            "passes through the arm's stretched-out pose)"
+        raise _Refused(
+            path,
+            int(k) + 1,
+            f"elbow {path.branch}: {name} jumps by {math.degrees(dq[k, j]):.1f} degrees from "
+            f"the sample before (more than {math.degrees(MAX_JOINT_JUMP_RAD):g}: the line "
+            "passes through the arm's stretched-out pose)",
         )
 
 
@@ -301,12 +300,12 @@ def _timing(path: WeldPath, alim: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
         need = np.max(np.maximum(rate.max(axis=0), np.abs(dq_ds).max(axis=0)) / vlim)
         if ph == 1:
             v = path.seam.speed_mps
-            if v * need > 1.0:
+            if v * need > 1.0 + 1e-9:  # rounding: a weld at a joint's very limit is allowed
                 _too_fast(path, lo, rate, dq_ds, v, vlim)
         else:
             v = min(APPROACH_SPEED_MPS, 1.0 / need if need > 0 else math.inf)
         d2q = np.gradient(dq_ds, s, axis=0, edge_order=1) if len(s) > 2 else np.zeros_like(dq_ds)
-        a = RAMP_ACCEL_MPS2
+        a = v * v / (2 * RAMP_M)
         for _ in range(60):
             ts, sd, sdd = _trapezoid(s, v, a)
             acc = d2q * sd[:, None] ** 2 + dq_ds * sdd[:, None]
@@ -316,9 +315,21 @@ def _timing(path: WeldPath, alim: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
         else:
             k = lo + int(np.argmax(np.abs(acc).max(axis=1)))
             j = int(np.argmax(np.abs(acc).max(axis=0) / alim))
-            raise SeamError(
-                f"{path.describe(k)}: {arm.joint_names[j]} would exceed its acceleration "
-                f"limit {alim[j]:g} at {v:g} m/s"
+            raise _Refused(
+                path,
+                k,
+                f"elbow {path.branch}: {arm.joint_names[j]} would exceed its acceleration "
+                f"limit {alim[j]:g} at {v:g} m/s",
+            )
+        if ph == 1 and v * v / a > s[-1] * (1 + 1e-9):
+            # the two ramps do not fit: the nozzle would never weld at the speed
+            j = int(np.argmax(np.abs(dq_ds).max(axis=0) / alim))
+            raise _Refused(
+                path,
+                lo,
+                f"elbow {path.branch}: the seam is {s[-1] * 1000:.1f} mm long, too short to "
+                f"reach the weld speed {v:g} m/s and stop within the acceleration limits "
+                f"({arm.joint_names[j]}: {alim[j]:g}; the ramps need {v * v / a * 1000:.1f} mm)",
             )
         t[seg] = t[lo] + ts
         qd[seg] = dq_ds * sd[:, None]
@@ -335,9 +346,11 @@ def _too_fast(
     k, j = np.unravel_index(int(np.argmax(r)), r.shape)
     name = path.arm.joint_names[j]
     unit = "m/s" if j == 0 else "rad/s"
-    raise SeamError(
-        f"{path.describe(lo + int(k))}: at the weld speed {v:g} m/s {name} would move at "
-        f"{r[k, j] * vlim[j]:.3g} {unit}, over its limit {vlim[j]:g} {unit}"
+    raise _Refused(
+        path,
+        lo + int(k),
+        f"elbow {path.branch}: at the weld speed {v:g} m/s {name} would move at "
+        f"{r[k, j] * vlim[j]:.3g} {unit}, over its limit {vlim[j]:g} {unit}",
     )
 
 
