@@ -227,7 +227,12 @@ class Certifier:
             if mesh_part.mesh is not None and d > 0.0:
                 # A surface distance: negative when the other part is inside the solid.
                 centre = (T if T is not None else self._static_pose[other])[:3, 3]
-                if bool(mesh_part.mesh.contains(centre[None])[0]):  # type: ignore[attr-defined]
+                # outside the mesh's box it is outside the mesh: the ray test (~0.1 ms,
+                # most of a mesh query) only where it can say inside
+                lo, hi = mesh_part.aabb.tolist()
+                x, y, z = centre.tolist()
+                in_box = lo[0] <= x <= hi[0] and lo[1] <= y <= hi[1] and lo[2] <= z <= hi[2]
+                if in_box and bool(mesh_part.mesh.contains(centre[None])[0]):  # type: ignore[attr-defined]
                     d = -d
         return d, pts
 
