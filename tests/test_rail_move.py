@@ -22,7 +22,14 @@ from app.errors import RailError
 from app.motion.kinematics import arm_of, ik_one
 from app.motion.slide import carriage_gaps, plane_of_rail, slide_motion
 from app.planning.planner import Planner
-from app.planning.rail import plan_rail_move, replace_plane, slide, transfer_poses
+from app.planning.rail import (
+    check_rail_move,
+    no_transfer,
+    plan_rail_move,
+    replace_plane,
+    slide,
+    transfer_poses,
+)
 from app.scene import Obstacle, builtin_scenes, load_scene
 from app.scene.shapes import RectShape
 
@@ -267,12 +274,14 @@ def test_the_transfer_pose_found_is_clear_in_3d_along_the_whole_slide(group, rai
             assert d >= cand.clearance_bound_m - 1e-9, (cand.cell, r, pair, d)
 
 
+_CARRIAGES = ("carry_carriage", "weld_carriage")
 _REASONS = (
     r"must stay within \[-?\d\.\d\d, -?\d\.\d\d\] m",
-    r"carry_carriage would (come within 5 mm of|pass) weld_carriage at rail -?\d\.\d\d m",
+    r"(carry|weld)_carriage would (come within 5 mm of|pass) (weld|carry)_carriage at rail "
+    r"-?\d\.\d\d m",
     r"would (be \d+ mm inside|touch|come within [\d.]+ mm of) \S.* at rail -?\d\.\d\d m",
     r"no cell of the plane holds",
-    r"no transfer pose of the first",
+    r"no transfer pose of the \d+ nearest the fold",
 )
 
 
@@ -281,35 +290,54 @@ _REASONS = (
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
 )
-@given(rail_to=st.floats(-0.9, 1.0), weld_rail=st.floats(-0.2, 1.4))
+@given(
+    group=st.sampled_from(["carry_arm", "weld_arm"]),
+    rail_to=st.floats(-0.9, 1.6),
+    held=st.floats(0.0, 1.0),
+)
 def test_any_rail_target_is_refused_with_a_named_reason_or_certified_clear(
-    in_box, rail_to, weld_rail
+    in_box, group, rail_to, held
 ):
-    """The carry arm in the box, the weld arm held anywhere on its rail: a move to any
-    rail target is either refused with one line that names the arm and why, or every
-    sample of the slide keeps the margin (the carriages apart by it) in 3-D."""
-    arm = dataclasses.replace(_CARRY, parked_q=_CARRY.parked_q | {"weld_rail": weld_rail})
+    """The carry arm in the box (through the Planner), or the weld arm at its park rail
+    (its first transfer pose, straight to the slide and the Certifier), the other arm
+    held anywhere on its rail: a move to any rail target is either refused with one line
+    that names the arm and why (and coal agrees where it says the carriages meet), or
+    every sample of the slide keeps the margin in 3-D, the carriages apart by it."""
     margin = _BOX.search.arm_margin_m
+    base = _CARRY if group == "carry_arm" else _WELD
+    other = _WELD if group == "carry_arm" else _CARRY
+    lo, hi = float(other.lower[0]), float(other.upper[0])  # held inside its own limits
+    arm = dataclasses.replace(
+        base, parked_q=base.parked_q | {other.joint_names[0]: lo + held * (hi - lo)}
+    )
+    r0 = 0.0 if group == "carry_arm" else 0.8
     try:
-        move = plan_rail_move(_PLANNER, _BOX, arm, in_box, rail_to)
+        if group == "carry_arm":
+            q0 = in_box
+            s = plan_rail_move(_PLANNER, _BOX, arm, q0, rail_to).slide
+        else:
+            here = replace_plane(_BOX, _WELD_PLANE)
+            check_rail_move(arm, r0, rail_to, margin)
+            cands = transfer_poses(arm, here, r0, rail_to)
+            if not cands:
+                raise no_transfer(arm, here, r0, rail_to)
+            q0 = cands[0].q
+            s = slide(arm, here, q0, rail_to)
     except RailError as e:
         msg = str(e)
-        assert msg.startswith(f"rail move of carry_arm from 0.00 to {rail_to:.2f} m: "), msg
+        assert msg.startswith(f"rail move of {group} from {r0:.2f} to {rail_to:.2f} m: "), msg
         assert "\n" not in msg and any(re.search(r, msg) for r in _REASONS), msg
         if "must stay within" in msg:
             assert not arm.lower[0] <= rail_to <= arm.upper[0]
-        elif "weld_carriage at rail" in msg:  # the carriages do come that close there
+        elif "_carriage at rail" in msg:  # the carriages do come that close there
             d, _ = _REPLAY.min_distance(
-                _cfg(arm, np.r_[e.rail_m, in_box[1:]]),
-                [],
-                only=("carry_carriage", "weld_carriage"),
+                _cfg(arm, np.array([e.rail_m, 0.0, 0.0, 0.0])), [], only=_CARRIAGES
             )
             assert d < margin + 1e-6, (e.rail_m, d)
         return
-    s = move.slide
     assert s.certificate.ok and s.certificate.min_clearance_m >= margin - 1e-9
     q = s.trajectory.positions
     assert q[-1, 0] == rail_to and np.abs(np.diff(q[:, 0])).max(initial=0) <= DENSITY_M + 1e-12
     for qi in q[:: max(1, len(q) // 10)]:
-        d, pair = _REPLAY.min_distance(_cfg(arm, qi), [], only=("carry_carriage", "weld_carriage"))
+        d, pair = _REPLAY.min_distance(_cfg(arm, qi), [], only=_CARRIAGES)
         assert d >= margin - 1e-9, (qi[0], d)

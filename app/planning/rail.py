@@ -21,6 +21,8 @@ Entry points, lowest first:
   refused (:class:`~app.errors.RailError`, one line naming the arm, the rail position
   and what it would meet) outside the rail joint's limits, when the carriages would
   pass or come within the margin, or when the coal certificate fails.
+- :func:`check_rail_move` ``(arm, rail_from_m, rail_to_m, margin_m)``: those
+  refusals alone (limits, carriages), for a rail position too (from == to).
 - :func:`plan_rail_move` ``(planner, scene, arm, q_start, rail_to_m)``: the approach
   (planned like any goal: the paper's cost, A*, TOPP-RA, the certificate; by default
   ``planner.plan``, which plans for ``planner.robot``) and the slide, trying the
@@ -57,7 +59,7 @@ if TYPE_CHECKING:
     from app.planning.planner import Planner
 
 TRANSFER_TRIES = 4
-"""How many transfer candidates :func:`plan_rail_move` tries before it refuses."""
+"""How many transfer cells :func:`plan_rail_move` tries before it refuses."""
 JOINT_TOL = 1e-6
 """The approach must start at the arm's configuration to this (m, rad)."""
 
@@ -209,7 +211,7 @@ def slide(
     q_from = np.asarray(q_from, dtype=float).reshape(4)
     r0, r1 = float(q_from[0]), float(rail_to_m)
     margin = scene.search.arm_margin_m
-    _refuse_early(arm, r0, r1, margin)
+    check_rail_move(arm, r0, r1, margin)
     prof, t, q, qd, qdd = slide_motion(arm, q_from, r1, scene.trajectory.max_acceleration, dt_s)
     held = held_part(scene.payload)
     names = [o.name for o in scene.obstacles]
@@ -240,8 +242,10 @@ def slide(
     return Slide(arm.group, prof, traj, cert)
 
 
-def _refuse_early(arm: CarryArm, r0: float, r1: float, margin_m: float) -> None:
-    """The refusals that need no plan: the rail joint's limits and the carriages."""
+def check_rail_move(arm: CarryArm, r0: float, r1: float, margin_m: float) -> None:
+    """The refusals that need no plan (RailError): the target outside the rail joint's
+    limits, the carriages passing or coming within ``margin_m`` anywhere over [r0, r1].
+    A rail position alone is checked with r0 == r1."""
     from app.motion.slide import carriage_clash, carriage_refusal, limit_refusal
 
     err = limit_refusal(arm, r0, r1)
@@ -273,7 +277,8 @@ def plan_rail_move(
     plan_approach: Callable[[Scene], Plan] | None = None,
 ) -> RailMove:
     """The arm's move from ``q_start`` (4,) to rail ``rail_to_m``: the approach to the
-    first transfer pose it can reach and slide from (of up to TRANSFER_TRIES), then
+    first transfer pose it can reach and slide from (of the TRANSFER_TRIES cells best
+    placed; the approach's elbow branch there must be one the pose qualifies on), then
     the slide. ``plan_approach`` plans an in-plane scene for ``arm`` (default
     ``planner.plan``: then ``arm`` must be ``planner.robot``'s group). Raises
     RailError (one line: the arm, where, why)."""
@@ -286,7 +291,7 @@ def plan_rail_move(
         if planner.robot.group != arm.group:
             raise ValueError(f"the planner plans {planner.robot.group}, not {arm.group}")
         plan_approach = planner.plan
-    _refuse_early(arm, r0, r1, scene.search.arm_margin_m)
+    check_rail_move(arm, r0, r1, scene.search.arm_margin_m)
     here = replace_plane(scene, plane_of_rail(arm, r0))
     candidates = transfer_poses(arm, here, r0, r1)
     if not candidates:
@@ -294,8 +299,11 @@ def plan_rail_move(
     cup = cup_xyz(arm, q_start)
     start = Endpoint(xz_m=(float(cup[0]), float(cup[2])))
     last = ""
-    for cand in candidates[:TRANSFER_TRIES]:
-        sc = dataclasses.replace(here, start=start, goal=Endpoint(xz_m=cand.xz_m), task=())
+    by_pose = {(c.cell, c.branch): c for c in candidates}
+    cells = list(dict.fromkeys(c.cell for c in candidates))[:TRANSFER_TRIES]
+    for cell in cells:
+        xz = next(c.xz_m for c in candidates if c.cell == cell)
+        sc = dataclasses.replace(here, start=start, goal=Endpoint(xz_m=xz), task=())
         try:
             approach = plan_approach(sc)
             traj = approach.trajectory
@@ -303,6 +311,9 @@ def plan_rail_move(
                 raise IkError(f"no arm trajectory: {approach.trajectory_error}")
             if float(np.abs(traj.positions[0] - q_start).max()) > JOINT_TOL:
                 raise IkError(f"the approach would start on elbow {traj.branch}, not here")
+            cand = by_pose.get((cell, traj.branch))
+            if cand is None:  # the planner's branch there is not one the slide is clear on
+                raise IkError(f"the approach reaches cell {cell} on elbow {traj.branch}")
             return RailMove(cand, approach, slide(arm, here, traj.positions[-1], r1))
         except (RailError, IkError) as e:
             last = str(e).removeprefix(move_words(arm, r0, r1) + ": ")
@@ -312,8 +323,8 @@ def plan_rail_move(
             last = str(e)
     raise RailError(
         arm.group,
-        f"{move_words(arm, r0, r1)}: no transfer pose of the first {TRANSFER_TRIES} (nearest "
-        f"the fold) could be reached and slid from; the last: {last}",
+        f"{move_words(arm, r0, r1)}: no transfer pose of the {len(cells)} nearest the fold "
+        f"could be reached and slid from; the last: {last}",
         r0,
     )
 
