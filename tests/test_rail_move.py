@@ -341,3 +341,20 @@ def test_any_rail_target_is_refused_with_a_named_reason_or_certified_clear(
     for qi in q[:: max(1, len(q) // 10)]:
         d, pair = _REPLAY.min_distance(_cfg(arm, qi), [], only=_CARRIAGES)
         assert d >= margin - 1e-9, (qi[0], d)
+
+
+def test_the_slide_benchmark_runs(tmp_path):
+    """benchmarks/bench_slide.py end to end on one scene, once (no timing asserted)."""
+    import json
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).parents[1] / "benchmarks"))
+    try:
+        import bench_slide
+    finally:
+        sys.path.pop(0)
+    out = tmp_path / "s.json"
+    assert bench_slide.main(["--scenes", "product_box", "--repeats", "1", "--json", str(out)]) == 0
+    rows = json.loads(out.read_text())["rows"]
+    assert [r["arm"] for r in rows] == ["carry_arm", "weld_arm"]
+    assert all(r["min_clearance_mm"] >= 5.0 and r["certify_ms"] > 0 for r in rows)
