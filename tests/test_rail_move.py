@@ -188,7 +188,7 @@ def test_a_carry_rail_move_replays_clear_from_its_samples_alone(in_box):
     a, s = move.approach.trajectory, move.slide.trajectory
     assert np.array_equal(a.positions[0], in_box)
     assert np.array_equal(a.positions[-1], s.positions[0])
-    assert s.positions[-1, 0] == -0.55
+    assert s.positions[-1, 0] == -0.55 and s.branch == a.branch == move.transfer.branch
     assert move.slide.certificate.ok
     d, pair = _replay_samples(_CARRY, s.positions, _BOX)
     assert d >= _BOX.search.arm_margin_m - 1e-9, pair

@@ -77,8 +77,8 @@ class TransferPose:
     q: np.ndarray
     """(4,) the arm's joints there, at the start rail position."""
     clearance_bound_m: float
-    """A proven lower bound of the whole robot's clearance along the slide from here
-    (at least the margin)."""
+    """The in-plane model's lower bound of the whole robot's clearance all along the
+    slide from here (at least the margin); the slide's 3-D check is what certifies it."""
 
 
 @dataclass(frozen=True)
@@ -263,8 +263,8 @@ def _branch_of(arm: CarryArm, q: np.ndarray) -> str:
 
     p = cup_xyz(arm, q)[[0, 2]]
     sol = ik(arm, p, plane_of_rail(arm, float(q[0])))
-    err = [float(np.nanmax(np.abs(sol.q[b] - q), initial=np.inf)) for b in range(2)]
-    err = [e if np.isfinite(e) else np.inf for e in err]
+    gaps = [np.abs(sol.q[b] - q) for b in range(len(BRANCHES))]
+    err = [float(g.max()) if np.all(np.isfinite(g)) else np.inf for g in gaps]
     return BRANCHES[int(np.argmin(err))]
 
 
