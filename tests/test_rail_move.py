@@ -217,7 +217,7 @@ def test_a_slide_into_a_box_wall_is_refused_naming_the_wall(in_box):
         slide(_WELD, replace_plane(_BOX, _WELD_PLANE), q, 0.0)
     msg = str(e.value)
     assert re.match(
-        r"rail move of weld_arm from 0\.80 to 0\.00 m: weld_\w+ would be \d+ mm inside "
+        r"rail move of weld_arm from 0\.80 to 0\.00 m: weld_\w+ would be [\d.]+ mm inside "
         r"'inner front side' at rail 0\.\d\d m",
         msg,
     ), msg
@@ -279,7 +279,7 @@ _REASONS = (
     r"must stay within \[-?\d\.\d\d, -?\d\.\d\d\] m",
     r"(carry|weld)_carriage would (come within 5 mm of|pass) (weld|carry)_carriage at rail "
     r"-?\d\.\d\d m",
-    r"would (be \d+ mm inside|touch|come within [\d.]+ mm of) \S.* at rail -?\d\.\d\d m",
+    r"would (be [\d.]+ mm inside|touch|come within [\d.]+ mm of) \S.* at rail -?\d\.\d\d m",
     r"no cell of the plane holds",
     r"no transfer pose of the \d+ nearest the fold",
 )

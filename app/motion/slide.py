@@ -358,14 +358,13 @@ def limit_refusal(arm: CarryArm, rail_from_m: float, rail_to_m: float) -> RailEr
 def carriage_refusal(
     arm: CarryArm, rail_from_m: float, rail_to_m: float, gap: CarriageGap
 ) -> RailError:
-    """'... carry_carriage would come within 5 mm of weld_carriage at rail 0.70 m (they
-    must stay 5 mm apart: carry_rail outside (0.695, 0.905) m while weld_rail is
-    0.80 m)'. Where: the first rail value of the slide inside the interval."""
-    inside = gap.lo_m if rail_to_m >= rail_from_m else gap.hi_m
-    where = min(max(inside, min(rail_from_m, rail_to_m)), max(rail_from_m, rail_to_m))
-    passes = (rail_from_m - gap.lo_m) * (rail_to_m - gap.lo_m) < 0 and (rail_from_m - gap.hi_m) * (
-        rail_to_m - gap.hi_m
-    ) < 0
+    """'... carry_carriage would come within 5 mm of weld_carriage at rail 0.40 m; the
+    carriages keep 5 mm apart: carry_rail outside (0.395, 0.605) m while weld_rail is
+    0.50 m' (or 'would pass weld_carriage'). Where: the first rail value of the slide
+    at the interval."""
+    lo, hi = min(rail_from_m, rail_to_m), max(rail_from_m, rail_to_m)
+    where = min(max(gap.lo_m if rail_to_m >= rail_from_m else gap.hi_m, lo), hi)
+    passes = lo <= gap.lo_m and hi >= gap.hi_m
     keep = f"{gap.clearance_m * 1000:g} mm"
     how = f"pass {gap.other}" if passes else f"come within {keep} of {gap.other}"
     what = f"{gap.carriage} would {how} at rail {where:.2f} m"
@@ -386,7 +385,7 @@ def refusal(arm: CarryArm, profile: RailProfile, cert: Certificate, margin_m: fl
     d = cert.min_clearance_m
     rail = float(profile.at(np.array([cert.at_time_s]))[0][0])
     if d < 0:
-        how = f"would be {-d * 1000:.0f} mm inside {b}"
+        how = f"would be {-d * 1000:.{0 if d <= -0.01 else 1}f} mm inside {b}"
     elif d == 0:
         how = f"would touch {b}"
     else:
