@@ -40,8 +40,9 @@ _PLANNER = Planner()
 _CARRY = _PLANNER.robot
 _WELD = arm_of(_CARRY.model, "weld_arm")
 _BOX = load_scene(builtin_scenes()["product_box"])
-_WELD_PLANE = plane_of_rail(_WELD, 0.8)
-"""The weld arm's plane at its park rail."""
+_WELD_PARK = _CARRY.parked_q["weld_rail"]
+"""The weld arm's park rail (0.8 m in the SRDF; the refusal texts below say so)."""
+_WELD_PLANE = plane_of_rail(_WELD, _WELD_PARK)
 
 
 @pytest.fixture(scope="module")
@@ -201,7 +202,7 @@ def test_a_weld_slide_into_the_box_replays_clear_from_its_samples_alone(angle_de
     from the first transfer pose: certified, and clear replayed by brute force."""
     weld = _WELD.with_tool_angle(math.radians(angle_deg))
     here = replace_plane(_BOX, _WELD_PLANE)
-    first = transfer_poses(weld, here, 0.8, 0.0)[0]
+    first = transfer_poses(weld, here, _WELD_PARK, 0.0)[0]
     s = slide(weld, here, first.q, 0.0)
     assert s.certificate.ok and s.trajectory.positions[-1, 0] == 0.0
     d, pair = _replay_samples(weld, s.trajectory.positions, _BOX)
@@ -221,7 +222,7 @@ def test_a_slide_into_a_box_wall_is_refused_naming_the_wall(in_box):
         r"'inner front side' at rail 0\.\d\d m",
         msg,
     ), msg
-    assert e.value.rail_m is not None and 0.0 <= e.value.rail_m <= 0.8
+    assert e.value.rail_m is not None and 0.0 <= e.value.rail_m <= _WELD_PARK
     walled = dataclasses.replace(_BOX, obstacles=_BOX.obstacles + (_side_wall(),))
     with pytest.raises(RailError, match=r"carry_arm from 0\.00 to 0\.50 m: carry_\w+ would be "):
         slide(_CARRY, walled, in_box, 0.5)
@@ -251,7 +252,7 @@ def test_a_slide_that_would_bring_the_carriages_together_is_refused_naming_both(
 
 
 @pytest.mark.parametrize(
-    ("group", "rail_from", "rail_to"), [("carry_arm", 0.0, -0.55), ("weld_arm", 0.8, 0.0)]
+    ("group", "rail_from", "rail_to"), [("carry_arm", 0.0, -0.55), ("weld_arm", _WELD_PARK, 0.0)]
 )
 def test_the_transfer_pose_found_is_clear_in_3d_along_the_whole_slide(group, rail_from, rail_to):
     """The first candidates, held at 5 mm steps of the rail from one end to the other,
@@ -310,7 +311,7 @@ def test_any_rail_target_is_refused_with_a_named_reason_or_certified_clear(
     arm = dataclasses.replace(
         base, parked_q=base.parked_q | {other.joint_names[0]: lo + held * (hi - lo)}
     )
-    r0 = 0.0 if group == "carry_arm" else 0.8
+    r0 = 0.0 if group == "carry_arm" else _WELD_PARK
     try:
         if group == "carry_arm":
             q0 = in_box
