@@ -424,12 +424,8 @@ class _Job:
         """A* in the seam's plane to where the gun's approach starts, then the seam
         engineer's approach, weld and retreat, certified with the gun allowed near the
         seam's two parts."""
-        from app.motion.weld import SeamLine
 
-        line = SeamLine(
-            seam.name, seam.from_xyz_m, seam.to_xyz_m, seam.torch_angle_deg,
-            seam.speed_mps, seam.standoff_m, seam.between,
-        )  # fmt: skip
+        line = seam  # the seam module takes the scene's seam as it is
         last: NarrowspaceError | None = None
         for back in self.back_offs(sc, line):
             # a longer approach when the move cannot end exactly where a shorter starts

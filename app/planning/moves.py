@@ -1,14 +1,14 @@
-"""The motions of a job that are no A* path: a joint move (straight in joint space: a
-slide along the rail, a move to or from a named state of the robot) and a straight line
-of the tool (a weld, an approach), each timed from rest to rest and checked in 3-D.
+"""A job's joint moves: straight in joint space, to or from a named state of the robot
+(folding at the park, unfolding to a transfer pose) or turning the tool to another
+angle, timed from rest to rest and checked in 3-D. (Slides along the rail are
+:mod:`app.planning.rail`'s, welds :mod:`app.planning.seam`'s.)
 
-A straight path is timed exactly by a trapezoid in its own parameter: the URDF velocity
-limits and the scene's acceleration limit bound the parameter's speed and acceleration
-through the joint that moves most per unit of it (for a joint move the path is linear,
-so this is time-optimal, what TOPP-RA gives a straight line); a tool line also caps the
-tool's speed (the weld speed). Every motion here is certified in 3-D by the scene's
-certifier (coal, both arms and both carriages, every obstacle the motion passes): one
-that fails is refused, never returned.
+A straight joint path is timed exactly by a trapezoid in its own parameter: the URDF
+velocity limits and the scene's acceleration limit bound the parameter's speed and
+acceleration through the joint that moves most per unit of it, which is time-optimal
+(what TOPP-RA gives a straight line). Every move is certified in 3-D by the scene's
+certifier (coal, both arms and both carriages, every obstacle): one that fails is
+refused, never returned.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from app.errors import IkError, NoPathError
+from app.errors import NoPathError
 
 if TYPE_CHECKING:
     from app.motion.certify import Certificate, Certifier
@@ -27,11 +27,6 @@ if TYPE_CHECKING:
 
 JOINT_SAMPLES = 41
 """Samples of a joint move (its path is linear: the certificate densifies between them)."""
-LINE_STEP_M = 0.001
-"""A tool line's samples are at most this far apart (IK at every one, issue 22: <= 1 mm)."""
-MAX_LINE_JOINT_STEP_RAD = math.radians(5.0)
-"""Two neighbouring samples of a tool line whose joints differ by more would be an
-elbow or wrist flip, not a line: refused."""
 
 
 @dataclass(frozen=True)
@@ -127,11 +122,10 @@ def joint_move(
     max_acceleration: float,
     margin_m: float,
     what: str = "joint move",
-    rail_speed_mps: float = math.inf,
 ) -> Motion:
     """The straight joint-space motion q_from -> q_to (4,) of the certifier's arm, rest to
-    rest, the rail at most ``rail_speed_mps``; raises NoPathError naming the pair when
-    its 3-D check fails (``what`` names the motion in the message)."""
+    rest; raises NoPathError naming the pair when its 3-D check fails (``what`` names
+    the motion in the message)."""
     arm = certifier.arm
     qa, qb = (np.asarray(x, dtype=float).reshape(4) for x in (q_from, q_to))
     for v, where in ((qa, "from"), (qb, "to")):
@@ -144,57 +138,4 @@ def joint_move(
     dq = np.broadcast_to(qb - qa, q.shape).copy()
     if not np.any(dq):
         s, q, dq = s[:1], q[:1], dq[:1]
-    rail = abs(float(qb[0] - qa[0]))
-    cap = rail_speed_mps / rail if rail > 0 else math.inf
-    return _certified(certifier, arm, _timed(arm, q, s, dq, max_acceleration, cap), margin_m, what)
-
-
-def tool_line(
-    certifier: Certifier,
-    q_from: np.ndarray,
-    to_xz_m: tuple[float, float],
-    max_acceleration: float,
-    margin_m: float,
-    speed_mps: float = math.inf,
-    what: str = "tool line",
-) -> Motion:
-    """The tool's straight line in the plane from where ``q_from`` (4,) holds it to
-    ``to_xz_m``, its angle held (the arm's tool angle), IK at every sample <= 1 mm on
-    the elbow branch of q_from, at most ``speed_mps``. Raises IkError naming the sample
-    and why, NoPathError when the 3-D check fails."""
-    from app.motion.kinematics import cup_xyz, ik
-
-    arm = certifier.arm
-    q0 = np.asarray(q_from, dtype=float).reshape(4)
-    start = cup_xyz(arm, q0)
-    a = np.array([start[0], start[2]])
-    b = np.asarray(to_xz_m, dtype=float)
-    L = float(np.linalg.norm(b - a))
-    n = max(1, math.ceil(L / LINE_STEP_M))
-    s = np.linspace(0.0, L, n + 1)
-    xz = a + (s / max(L, 1e-12))[:, None] * (b - a)
-    sol = ik(arm, xz, float(start[1]))
-    # the branch the arm is on: the one whose first solution is q_from
-    branch = int(
-        np.argmin([np.abs(np.nan_to_num(sol.q[k][0], nan=1e9) - q0).max() for k in (0, 1)])
-    )
-    q = sol.q[branch]
-    bad = np.flatnonzero(~sol.valid[branch])
-    if len(bad):
-        from app.motion.kinematics import IK_REASONS
-
-        i = int(bad[0])
-        raise IkError(
-            f"the {what} cannot be followed at sample {i} of {n + 1}, ({xz[i][0]:.4f}, "
-            f"{xz[i][1]:.4f}) m: {IK_REASONS[int(sol.reason[branch][i])]} "
-            f"(elbow {sol.branches[branch]})"
-        )
-    if float(np.abs(q[0] - q0).max()) > 1e-6:
-        raise IkError(f"the {what} does not start at the arm's pose (its tool angle differs)")
-    jump = np.abs(np.diff(q, axis=0)).max(axis=1) if len(q) > 1 else np.zeros(0)
-    if len(jump) and float(jump.max()) > MAX_LINE_JOINT_STEP_RAD:
-        i = int(np.argmax(jump))
-        raise IkError(f"the {what} would flip a joint between samples {i} and {i + 1}")
-    dq = np.gradient(q, s, axis=0) if len(q) > 1 else np.zeros((1, 4))
-    parts = _timed(arm, q, s, dq, max_acceleration, speed_mps)
-    return _certified(certifier, arm, parts, margin_m, what)
+    return _certified(certifier, arm, _timed(arm, q, s, dq, max_acceleration), margin_m, what)
