@@ -19,9 +19,10 @@ from test_trajectory import _coal_shape
 
 from app.errors import SeamError
 from app.motion.arm import arm_of, load_robot
-from app.motion.weld import SAMPLE_STEP_M, SeamLine, weld_path
+from app.motion.weld import SAMPLE_STEP_M, weld_path
 from app.planning.seam import gun_link, plan_seam
 from app.scene.shapes import RectShape
+from app.scene.weld import Seam
 
 MARGIN_M = 0.005
 ACCEL = 2.0
@@ -31,16 +32,16 @@ PART = ("workpiece", (0.70, 0.19, 0.80, 0.23), (-0.05, 0.05))
 BETWEEN = ("workpiece", "bottom")
 
 
-def _rail_seam(**kw) -> SeamLine:
+def _rail_seam(**kw) -> Seam:
     """Along the rail, in the corner of the part's front face and the bottom."""
     args = dict(torch_angle_deg=45.0, between=BETWEEN) | kw
-    return SeamLine("front edge", (0.70, -0.05, 0.19), (0.70, 0.05, 0.19), **args)
+    return Seam("front edge", (0.70, -0.05, 0.19), (0.70, 0.05, 0.19), **args)
 
 
-def _plane_seam(**kw) -> SeamLine:
+def _plane_seam(**kw) -> Seam:
     """In the plane y = 0, along the bottom up to the part's front face."""
     args = dict(torch_angle_deg=30.0, between=BETWEEN) | kw
-    return SeamLine("foot", (0.60, 0.0, 0.19), (0.70, 0.0, 0.19), **args)
+    return Seam("foot", (0.60, 0.0, 0.19), (0.70, 0.0, 0.19), **args)
 
 
 @pytest.fixture(scope="module")
@@ -125,7 +126,7 @@ def test_any_plane_seam_is_followed_or_refused_naming_it(
     followed exactly, as yourdfpy sees it."""
     if math.hypot(dx, dz) < 1e-3:
         dx = 0.01
-    seam = SeamLine("s", (x0, 0.1, z0), (x0 + dx, 0.1, z0 + dz), angle, 0.01, standoff)
+    seam = Seam("s", (x0, 0.1, z0), (x0 + dx, 0.1, z0 + dz), angle, 0.01, standoff)
     try:
         path = weld_path(weld, seam, ACCEL)
     except SeamError as e:
@@ -147,7 +148,7 @@ def test_the_weld_moves_at_the_weld_speed_between_its_ramps(weld, urdf, make):
     t = path.times_s[lo : hi + 1]
     speed = np.linalg.norm(np.diff(aimed, axis=0), axis=1) / np.diff(t)
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(aimed, axis=0), axis=1))])
-    ramp = 0.02**2 / (2 * 0.05) + 1e-9  # v^2 / 2a of the ramps, at most
+    ramp = 0.001 + 1e-9  # the ramps' length (the accelerations need no longer ones here)
     cruise = (s[:-1] >= ramp) & (s[1:] <= s[-1] - ramp)
     assert cruise.sum() >= len(speed) - 2 * math.ceil(ramp / SAMPLE_STEP_M) - 2
     np.testing.assert_allclose(speed[cruise], 0.02, rtol=1e-6)
@@ -165,12 +166,12 @@ def test_the_weld_moves_at_the_weld_speed_between_its_ramps(weld, urdf, make):
 def test_a_seam_out_of_reach_is_refused_naming_it_and_the_first_sample_beyond(weld):
     """A seam running away from the arm is refused at the first weld sample whose wrist
     lies beyond the two links' reach (geometry, not the IK), with that sample's place."""
-    seam = SeamLine("far end", (0.60, 0.0, 0.19), (1.00, 0.0, 0.19), 0.0, 0.01, 0.015)
+    seam = Seam("far end", (0.60, 0.0, 0.19), (1.00, 0.0, 0.19), 0.0, 0.01, 0.015)
     with pytest.raises(SeamError) as e:
         weld_path(weld, seam, ACCEL)
     m = re.match(
         r"seam 'far end': weld sample (\d+) of (\d+), nozzle at \(([-\d.]+), ([-\d.]+), "
-        r"([-\d.]+)\) m, elbow (up|down): out of reach$",
+        r"([-\d.]+)\) m: elbow (up|down): out of reach$",
         str(e.value),
     )
     assert m, str(e.value)
@@ -192,7 +193,7 @@ def test_a_weld_speed_a_joint_cannot_follow_is_refused_naming_the_joint(weld):
     with pytest.raises(SeamError) as e:
         weld_path(weld, seam, ACCEL)
     m = re.match(
-        r"seam 'foot': weld sample \d+ of 101, nozzle at .* m: at the weld speed 2 m/s "
+        r"seam 'foot': weld sample \d+ of 101, nozzle at .* m: elbow (?:up|down): at the weld speed 2 m/s "
         r"(weld_\w+) would move at ([\d.]+) rad/s, over its limit ([\d.]+) rad/s$",
         str(e.value),
     )
@@ -207,7 +208,7 @@ def test_a_weld_speed_a_joint_cannot_follow_is_refused_naming_the_joint(weld):
 
 def test_a_seam_that_leaves_the_plane_is_refused(weld):
     with pytest.raises(SeamError, match=r"seam 'skew': .* neither along the rail"):
-        weld_path(weld, SeamLine("skew", (0.6, 0.0, 0.2), (0.7, 0.1, 0.2)), ACCEL)
+        weld_path(weld, Seam("skew", (0.6, 0.0, 0.2), (0.7, 0.1, 0.2)), ACCEL)
 
 
 def test_a_seam_through_an_obstacle_is_refused_naming_it_and_how_deep(weld):
@@ -217,7 +218,7 @@ def test_a_seam_through_an_obstacle_is_refused_naming_it_and_how_deep(weld):
         plan_seam(weld, _plane_seam(), shapes, names, MARGIN_M, ACCEL)
     assert re.match(
         r"seam 'foot': (approach|weld|retreat) sample \d+ of \d+, nozzle at .* m: "
-        r"weld_\w+ and 'clamp' overlap by [\d.]+ mm \(3-D check, t = [\d.]+ s\)$",
+        r"elbow (up|down): weld_\w+ and 'clamp' overlap by [\d.]+ mm \(3-D check, t = [\d.]+ s\)$",
         str(e.value),
     ), str(e.value)
 
@@ -302,36 +303,39 @@ def test_a_certified_weld_replays_clear_from_its_samples_brute_force(weld, make)
     u=st.lists(st.floats(0.0, 1.0), min_size=4, max_size=4),
     step=st.lists(st.floats(-0.05, 0.05), min_size=4, max_size=4),
     angle=st.floats(-1.0, 1.0),
+    held=st.booleans(),
 )
-def test_no_point_of_the_gun_travels_farther_between_two_samples_than_the_bound(
-    weld, urdf, u, step, angle
+def test_no_point_of_the_gun_strays_between_two_samples_beyond_the_bound(
+    weld, urdf, u, step, angle, held
 ):
-    """Linear in joint space between two configurations, every corner of the gun's
-    primitives (yourdfpy's FK, 50 points along the step) stays within the certificate's
-    travel bound of where it started: the bound that keeps the gun off the seam's parts
-    between samples."""
+    """Linear in joint space between two configurations (the gun's angle held, or not),
+    every corner of the gun's primitives (yourdfpy's FK, 50 points along the step) at
+    fraction f lies within f C + e of where it started and (1 - f) C + e of where it
+    ends: the bound that keeps the gun off the seam's parts between samples."""
     from app.motion.certify import Certifier
 
     arm = weld.with_tool_angle(angle)  # rad
     q0 = arm.lower + np.array(u) * (arm.upper - arm.lower)
     q1 = np.clip(q0 + np.array(step), arm.lower, arm.upper)
-    bound = Certifier(arm, 0.0)._tool_travel(np.stack([q0, q1]))[0]
-    gun = urdf.link_map["weld_tip"].collisions
+    if held:  # the wrist makes up for the shoulder and elbow: the gun's angle is kept
+        q1[3] = q0[3] - (q1[1] - q0[1]) - (q1[2] - q0[2])
+    C, e = (float(v[0]) for v in Certifier(arm, 0.0)._tool_travel(np.stack([q0, q1])))
     corners = []
-    for c in gun:
+    for c in urdf.link_map["weld_tip"].collisions:
         g = c.geometry.cylinder
         T0 = c.origin if c.origin is not None else np.eye(4)
         for a in np.linspace(0, 2 * math.pi, 8, endpoint=False):
             for z in (-g.length / 2, g.length / 2):
                 corners.append(T0 @ [g.radius * math.cos(a), g.radius * math.sin(a), z, 1.0])
     P = np.array(corners).T
-    start = None
-    for lam in np.linspace(0.0, 1.0, 50):
-        q = q0 + lam * (q1 - q0)
+    pts = []
+    for f in np.linspace(0.0, 1.0, 50):
+        q = q0 + f * (q1 - q0)
         urdf.update_cfg(dict(zip(arm.urdf_joint_order, arm.full_cfg(q), strict=True)))
-        pts = (urdf.get_transform("weld_tip", "base_link") @ P)[:3]
-        start = pts if start is None else start
-        assert np.linalg.norm(pts - start, axis=0).max() <= bound + 1e-12
+        pts.append((urdf.get_transform("weld_tip", "base_link") @ P)[:3])
+    for f, p in zip(np.linspace(0.0, 1.0, 50), pts, strict=True):
+        assert np.linalg.norm(p - pts[0], axis=0).max() <= f * C + e + 1e-12
+        assert np.linalg.norm(p - pts[-1], axis=0).max() <= (1 - f) * C + e + 1e-12
 
 
 def test_the_approach_starts_and_the_retreat_ends_with_the_margin_kept(weld):
@@ -341,7 +345,7 @@ def test_the_approach_starts_and_the_retreat_ends_with_the_margin_kept(weld):
     with pytest.raises(SeamError) as e:
         plan_seam(weld, _rail_seam(), shapes, names, 0.01, ACCEL, approach_m=0.001)
     assert re.match(
-        r"seam 'front edge': approach sample 1 of 2, nozzle at .* m: the gun is [\d.]+ mm "
+        r"seam 'front edge': approach sample 1 of 2, nozzle at .* m: elbow up: the gun is [\d.]+ mm "
         r"from '(workpiece|bottom)' here, within the margin \(10 mm\)",
         str(e.value),
     ), str(e.value)
@@ -366,3 +370,80 @@ def test_a_weld_certificate_exports_the_allowed_near_distance_apart(weld):
     assert 0.0 < near["bound_m"] <= near["min_distance_m"] < MARGIN_M <= doc["min_clearance_m"]
     np.testing.assert_allclose(plan.path.tip_xyz_m[0], approach_start(plan.path.seam), atol=1e-12)
     np.testing.assert_allclose(plan.path.tip_xyz_m[-1], retreat_end(plan.path.seam), atol=1e-12)
+
+
+@settings(max_examples=6, deadline=None)
+@given(
+    angle=st.floats(0.0, 60.0),
+    standoff=st.floats(0.0, 0.03),
+    rail=st.booleans(),
+)
+def test_any_certified_weld_replays_clear_and_any_refusal_names_the_seam(
+    weld, angle, standoff, rail
+):
+    """A random torch angle and standoff on either seam: certified, and then clear by the
+    brute-force replay (the gun above 0 from the seam's parts, the rest at the margin),
+    or refused with one line naming the seam and a sample."""
+    shapes, names = _scene()
+    make = _rail_seam if rail else _plane_seam
+    seam = make(torch_angle_deg=angle, standoff_m=standoff)
+    try:
+        plan = plan_seam(weld, seam, shapes, names, MARGIN_M, ACCEL)
+    except SeamError as e:
+        assert re.match(rf"seam {seam.name!r}: (approach|weld|retreat) sample \d+ of \d+, ", str(e))
+        assert "\n" not in str(e)
+        return
+    near, other = _replay(weld, plan.path, [BOTTOM, PART], BETWEEN, "weld_tip")
+    assert near > 0.0 and other >= MARGIN_M - 1e-9
+
+
+def test_a_rail_seam_faster_than_the_rail_joint_is_refused_naming_it(weld):
+    """Along the rail the weld speed is the rail joint's own: above its URDF limit the
+    seam is refused naming weld_rail; at the limit it passes, at that speed between
+    its ramps; too fast to ramp up and down within 0.1 m, it is refused saying so."""
+    limit = float(weld.velocity[0])
+    with pytest.raises(SeamError) as e:
+        weld_path(weld, _rail_seam(speed_mps=limit * 1.2), ACCEL)
+    assert re.search(
+        rf"weld sample \d+ of 101, .*: at the weld speed {limit * 1.2:g} m/s weld_rail would "
+        rf"move at {limit * 1.2:.3g} m/s, over its limit {limit:g} m/s$",
+        str(e.value),
+    ), str(e.value)
+    path = weld_path(weld, _rail_seam(speed_mps=limit), ACCEL * 10)
+    lo, hi = path.weld_span
+    assert np.abs(path.velocities[lo : hi + 1, 0]).max() == pytest.approx(limit)
+    assert np.all(np.abs(path.accelerations) <= ACCEL * 10 + 1e-12)
+    with pytest.raises(SeamError, match=r"weld sample 1 of 101, .* too short to reach the weld"):
+        weld_path(weld, _rail_seam(speed_mps=limit), ACCEL)
+
+
+def test_a_scene_s_seams_plan_from_its_weld_keys(weld):
+    """Seams as a scene file gives them (the job's default torch angle, a seam's own,
+    the default speed and standoff) plan among the scene's obstacles at its margin."""
+    from app.planning.seam import plan_step_seam
+    from app.scene import parse_scene
+
+    doc = {
+        "name": "seams",
+        "plane": {"origin": [0.05, 0.10], "size": [1.0, 0.9], "rail": 0.0},
+        "grid": [20, 20],
+        "obstacles": [{"name": n, "rect": list(r), "depth": list(d)} for n, r, d in (BOTTOM, PART)],
+        "start": [0.15, 0.40],
+        "goal": [0.60, 0.40],
+        "weld": {
+            "torch_angle_deg": 45,
+            "seams": [
+                {"name": "front edge", "from": [0.70, -0.05, 0.19], "to": [0.70, 0.05, 0.19],
+                 "between": list(BETWEEN)},
+                {"from": [0.60, 0.0, 0.19], "to": [0.70, 0.0, 0.19], "torch_angle_deg": 30,
+                 "between": list(BETWEEN)},
+            ],
+        },
+    }  # fmt: skip
+    scene = parse_scene(doc)
+    for seam, kind in zip(scene.weld.seams, ("rail", "plane"), strict=True):
+        plan = plan_step_seam(scene, weld, seam)
+        assert seam.kind == kind and plan.certificate.ok
+        assert plan.certificate.margin_m == scene.search.arm_margin_m
+        assert plan.path.arm.tool_angle_rad == pytest.approx(math.radians(seam.torch_angle_deg))
+    assert [s.name for s in scene.weld.seams] == ["front edge", "seam 2"]
