@@ -41,6 +41,8 @@ def job(w: Any) -> None:
         w.note(f"    (scenes/{SCENE}.yaml is not shipped: walking {FALLBACK.name})")
         app.scene_paths[FALLBACK.stem] = str(FALLBACK)
         app.switch_scene(FALLBACK.stem)
+    # the switch sets the name before it asks for the plan: wait for the plan itself
+    wait_for(lambda: app.outcome is not None, 300, "the job's first plan")
     w.idle()
     out = app.outcome
     w.check(out is not None and out.plan is not None, f"the job plans ({out and out.error})")
@@ -103,8 +105,13 @@ def job(w: Any) -> None:
     )
     w.shot("job_torch", f"the Weld folder: {seam} at {new:g} deg, the job replanned")
     w.type_into("torch angle (deg)", "100")
-    w.check(w.toast("Change refused", 30), f"100 deg refused: {app.notifications[-1][1]!r}")
-    w.check(app.scene.weld.seam(seam).torch_angle_deg == new, "the angle in force stays")
+    refused = w.toast("Change refused", 30)
+    why = next((b for t, b in reversed(app.notifications) if t == "Change refused"), "")
+    w.check(refused and "torch_angle_deg" in why, f"100 deg refused: {why!r}")
+    # "1" and "10" on the way to "100" were angles the scene takes: 10 is in force
+    force = app.scene.weld.seam(seam).torch_angle_deg
+    shown = w.box_value("torch angle (deg)")
+    w.check(force == 10.0 and float(shown) == force, f"in force and shown: {force:g} ({shown})")
     w.shot("job_torch_refused", "a torch angle of 100 deg refused, named in one line")
     w.close_toasts()
     canvas = page.locator("canvas").first.bounding_box()
