@@ -18,7 +18,7 @@ def plan_task_or_job(
 ) -> int:
     """A job's plan (:func:`plan_job_command`), or ``plan_task`` for a task of the carry
     arm alone (its documents and lines as they always were)."""
-    from app.planning.job import is_job
+    from app.planning.job_steps import is_job
 
     if is_job(scene):
         return plan_job_command(args, scene, planner, write_all)

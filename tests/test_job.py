@@ -20,7 +20,8 @@ from app.errors import NarrowspaceError, SceneError
 from app.motion.collision import densify
 from app.motion.kinematics import arm_of, load_robot
 from app.planning.export import load_trajectory, resolve_robot_file
-from app.planning.job import is_job, plan_job
+from app.planning.job import plan_job
+from app.planning.job_steps import is_job
 from app.planning.planner import Planner
 from app.scene import builtin_scenes, load_scene
 from app.scene.payload import RELEASE_TOL_M

@@ -277,7 +277,7 @@ def test_unwritable_path_raises_export_error(planned, tmp_path):
 def _shipped_arm_scenes() -> list[str]:
     """The shipped scenes the arm plans, but the jobs (their motions are replayed with
     the part and both arms by tests/test_job.py)."""
-    from app.planning.job import is_job
+    from app.planning.job_steps import is_job
     from app.scene import builtin_scenes
     from app.scene import load_scene as load
 

@@ -33,77 +33,31 @@ import dataclasses
 import math
 import time
 from collections.abc import Callable, Hashable
-from dataclasses import dataclass
 from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 
-from app.errors import NarrowspaceError, NoPathError, RailError, RobotError, SceneError
+from app.errors import NarrowspaceError, NoPathError, RobotError, SceneError
 from app.planning.arms import arm_words, group_named
+from app.planning.job_steps import JobStep, at_step, job_steps, seam_named
 from app.planning.planner import Planner
 from app.planning.result import Plan, Segment, StepPlan, TaskPlan
 from app.planning.task import part_lying_at
 from app.scene import Endpoint, Obstacle, Scene
 from app.scene.moving import MovingArm
-from app.scene.task import CARRY, initially_held
+from app.scene.task import initially_held
 from app.scene.weld import Seam
 
 if TYPE_CHECKING:
     from app.motion.kinematics import Arm
-    from app.motion.weld import SeamLine
     from app.planning.moves import Motion
 
 _T = TypeVar("_T")
 _NO_SCENE = Scene("", (0.0, 0.0), (1.0, 1.0), 0.0, (1, 1), (), Endpoint(), Endpoint())
 """A scene only to ask the planner for an arm by its group (its arms are cached)."""
 
-MAX_APPROACH_M = 0.15
-"""The longest approach of the gun to a seam (along its axis) the job tries, when the
-cells where a shorter one starts are blocked or out of the arm's reach."""
-APPROACH_STEP_M = 0.005
-"""... in steps of this much from the seam module's APPROACH_M."""
 SAME_M = 1e-6
 """Two tool points or rail positions this close are the same."""
-
-
-@dataclass(frozen=True)
-class JobStep:
-    """One task step as the job plans it."""
-
-    index: int
-    arm: str
-    """The arm word or group as written (``carry``, ``weld``, ``weld_arm``)."""
-    goal_xz_m: tuple[float, float] | None
-    state: str | None
-    """A named state of the arm (``goal: park``)."""
-    weld: str | None
-    """The seam's name."""
-    rail_m: float | None
-    then: str | None
-
-
-def job_steps(scene: Scene) -> tuple[JobStep, ...]:
-    """The scene's task steps read as job steps."""
-    return tuple(
-        JobStep(k, s.arm, s.goal_xz_m, s.goal_state, s.weld_seam, s.rail_m, s.then)
-        for k, s in enumerate(scene.task)
-    )
-
-
-def is_job(scene: Scene) -> bool:
-    """A task that needs the job planner: another arm, a rail move, a state or a weld."""
-    return any(
-        st.arm != CARRY or st.state or st.weld or st.rail_m is not None for st in job_steps(scene)
-    )
-
-
-def seam_named(scene: Scene, k: int, name: str) -> Seam:
-    """The scene's seam of that name (parsing checked it exists)."""
-    try:
-        return scene.weld.seam(name)
-    except KeyError:
-        valid = ", ".join(s.name for s in scene.weld.seams) or "none"
-        raise SceneError(f"task[{k}].weld", f"no seam named {name!r}; seams: {valid}") from None
 
 
 class _Job:
@@ -421,86 +375,10 @@ class _Job:
         return np.asarray(fk(arm, q)[arm.link_names[4]][..., :3, 3])
 
     def weld(self, st: JobStep, sc: Scene, arm: Arm, seam: Seam) -> None:
-        """A* in the seam's plane to where the gun's approach starts, then the seam
-        engineer's approach, weld and retreat, certified with the gun allowed near the
-        seam's two parts."""
+        """A seam's step in its plane (:func:`app.planning.job_weld.weld`)."""
+        from app.planning.job_weld import weld
 
-        line = seam  # the seam module takes the scene's seam as it is
-        last: NarrowspaceError | None = None
-        for back in self.back_offs(sc, line):
-            # a longer approach when the move cannot end exactly where a shorter starts
-            mark = (len(self.segments), len(self.steps), dict(self.q))
-            try:
-                self._weld_from(st, sc, arm, seam, line, back)
-                return
-            except NarrowspaceError as e:
-                last = e
-                del self.segments[mark[0] :], self.steps[mark[1] :]
-                self.q = mark[2]
-        if last is not None:
-            raise last
-        raise NoPathError(
-            f"seam {seam.name!r}: no free cell where the gun can start its approach "
-            f"(backed off along it up to {MAX_APPROACH_M * 1000:g} mm)"
-        )
-
-    def _weld_from(
-        self, st: JobStep, sc: Scene, arm: Arm, seam: Seam, line: SeamLine, back: float
-    ) -> None:
-        from app.motion.weld import approach_start
-        from app.planning.moves import Motion
-        from app.planning.seam import plan_seam
-
-        pre = approach_start(line, back)
-        self.move(st, sc, (float(pre[0]), float(pre[2])), None)
-        branch = self.segments[-1].plan.trajectory.branch  # type: ignore[union-attr]
-        shapes = [o.shape for o in sc.obstacles]
-        names = [o.name for o in sc.obstacles]
-        sp = self.remember(
-            sc, ("seam", line, branch, back),
-            lambda: plan_seam(
-                arm, line, shapes, names, sc.search.arm_margin_m,
-                sc.trajectory.max_acceleration, branch, back,
-                self.planner.seam_certifier(sc, line),
-            ),
-        )  # fmt: skip
-        path = sp.path
-        q_now = self.q[arm.group]
-        assert q_now is not None
-        if float(np.abs(path.positions[0] - q_now).max()) > 1e-6:
-            raise NoPathError(
-                f"seam {seam.name!r}: the weld would start elsewhere than the move to it ends"
-            )
-        m = Motion(
-            path.times_s, path.positions, path.velocities, path.accelerations,
-            self._tool(arm, path.positions), sp.certificate,
-        )  # fmt: skip
-        self.add(st, "weld", sc, m, seam)
-
-    def back_offs(self, sc: Scene, line: SeamLine) -> list[float]:
-        """How far the gun's approach may run (along the gun, before the seam's start):
-        APPROACH_M, APPROACH_M + 5 mm, ... up to MAX_APPROACH_M, those whose start lies
-        in a free cell where the arm fits (A* brings it there; the cells are coarser
-        than the seam)."""
-
-        return self.remember(sc, ("back offs", line), lambda: self._back_offs(sc, line))
-
-    def _back_offs(self, sc: Scene, line: SeamLine) -> list[float]:
-        from app.motion.weld import APPROACH_M, approach_start
-
-        fm = self.planner.feasibility(sc)
-        occupied = self.planner.geometry(sc).occupied
-        out = []
-        for k in range(round((MAX_APPROACH_M - APPROACH_M) / APPROACH_STEP_M) + 1):
-            back = APPROACH_M + k * APPROACH_STEP_M
-            p = approach_start(line, back)
-            try:
-                cell = sc.grid.cell_of((float(p[0]), float(p[2])))
-            except ValueError:
-                break
-            if fm.feasible[cell] and not occupied[cell]:
-                out.append(back)
-        return out
+        weld(self, st, sc, arm, seam)
 
     def after(self, st: JobStep) -> None:
         payload = self.scene.payload
@@ -518,17 +396,6 @@ def _arm(planner: Planner, group: str) -> Arm:
     return planner.arm(dataclasses.replace(_NO_SCENE, moving=MovingArm(group)))
 
 
-def _at_step(e: NarrowspaceError, st: JobStep) -> NarrowspaceError:
-    """The error of a step, saying which step (a scene key of it, or its arm)."""
-    if isinstance(e, SceneError):
-        key = e.key if e.key.startswith("task[") else f"task[{st.index}]"
-        return SceneError(key, e.reason)
-    if isinstance(e, RailError):
-        return RailError(e.group, f"task[{st.index}] ({st.arm}): {e.reason}", e.rail_m)
-    out = type(e)(f"task[{st.index}] ({st.arm}): {e}")
-    return out
-
-
 def plan_job(
     planner: Planner,
     scene: Scene,
@@ -543,6 +410,6 @@ def plan_job(
         try:
             job.step(st)
         except NarrowspaceError as e:
-            raise _at_step(e, st) from None
+            raise at_step(e, st) from None
         job.after(st)
     return TaskPlan(scene, tuple(job.steps), time.perf_counter() - t0, tuple(job.segments))
