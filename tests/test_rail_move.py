@@ -359,3 +359,19 @@ def test_the_slide_benchmark_runs(tmp_path):
     rows = json.loads(out.read_text())["rows"]
     assert [r["arm"] for r in rows] == ["carry_arm", "weld_arm"]
     assert all(r["min_clearance_mm"] >= 5.0 and r["certify_ms"] > 0 for r in rows)
+
+
+def test_transfer_poses_are_ordered_nearest_the_fold_and_deterministic():
+    """Best first: the tool position of the SRDF park pose is the target, ties by elbow
+    up first, then cell order; the same question gives the same answer."""
+    from app.motion.kinematics import cup_xyz
+
+    park = _CARRY.model.group_state("carry_arm", "park")
+    q = np.array([0.0, *(park[n] for n in _CARRY.joint_names[1:])])
+    fold = cup_xyz(_CARRY, q)[[0, 2]]
+    a = transfer_poses(_CARRY, _BOX, 0.0, -0.55)
+    b = transfer_poses(_CARRY, _BOX, 0.0, -0.55)
+    assert [(c.cell, c.branch) for c in a] == [(c.cell, c.branch) for c in b]
+    keys = [(float(np.linalg.norm(np.array(c.xz_m) - fold)), c.branch != "up", c.cell) for c in a]
+    assert keys == sorted(keys)
+    assert all(c.clearance_bound_m >= _BOX.search.arm_margin_m for c in a)
