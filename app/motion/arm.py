@@ -120,6 +120,11 @@ class Arm:
         return np.array([values.get(n, 0.0) for n in self.urdf_joint_order])
 
 
+CarryArm = Arm
+"""The class's name before either arm was planned: code written against it still
+imports it (remove once nothing does)."""
+
+
 def planar_pose(T: np.ndarray) -> tuple[float, float, float]:
     """(x, z, theta) of a transform that rotates only about y (theta counter-clockwise
     from +x towards +z): Ry(beta) = [[c, 0, s], [0, 1, 0], [-s, 0, c]] is a planar

@@ -19,7 +19,8 @@ from app.jit import kernel
 # The arm description is read in app.motion.arm; its names stay importable from here,
 # where the planner, the collision model and the UI have always found them.
 from app.motion.arm import AXIS_TOL as AXIS_TOL
-from app.motion.arm import Arm
+from app.motion.arm import Arm as Arm
+from app.motion.arm import CarryArm as CarryArm
 from app.motion.arm import arm_of as arm_of
 from app.motion.arm import carry_arm as carry_arm
 from app.motion.arm import load_robot as load_robot
