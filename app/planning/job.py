@@ -40,6 +40,7 @@ import numpy as np
 from app.errors import NarrowspaceError, NoPathError, RobotError, SceneError
 from app.planning.arms import arm_words, group_named
 from app.planning.job_steps import JobStep, at_step, job_steps, seam_named
+from app.planning.job_weld import weld
 from app.planning.planner import Planner
 from app.planning.result import Plan, Segment, StepPlan, TaskPlan
 from app.planning.task import part_lying_at
@@ -376,8 +377,6 @@ class _Job:
 
     def weld(self, st: JobStep, sc: Scene, arm: Arm, seam: Seam) -> None:
         """A seam's step in its plane (:func:`app.planning.job_weld.weld`)."""
-        from app.planning.job_weld import weld
-
         weld(self, st, sc, arm, seam)
 
     def after(self, st: JobStep) -> None:

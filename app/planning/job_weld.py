@@ -9,7 +9,8 @@ made longer (along the gun) until one works.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from collections.abc import Callable, Hashable
+from typing import TYPE_CHECKING, Any, Protocol, TypeVar
 
 import numpy as np
 
@@ -19,8 +20,34 @@ from app.scene.weld import Seam
 
 if TYPE_CHECKING:
     from app.motion.kinematics import Arm
-    from app.planning.job import _Job
     from app.planning.job_steps import JobStep
+    from app.planning.moves import Motion
+    from app.planning.planner import Planner
+    from app.planning.result import Segment, StepPlan
+
+_T = TypeVar("_T")
+
+
+class _Job(Protocol):
+    """What a weld step needs of the job being planned (app.planning.job's)."""
+
+    planner: Planner
+    q: dict[str, np.ndarray | None]
+    segments: list[Segment]
+    steps: list[StepPlan]
+
+    def move(
+        self, st: JobStep, sc: Scene, goal_xz: tuple[float, float], then: str | None
+    ) -> None: ...
+
+    def remember(self, sc: Scene, key: Hashable, make: Callable[[], _T]) -> _T: ...
+
+    def add(
+        self, st: JobStep, kind: str, sc: Scene, m: Motion, seam: Seam | None = None
+    ) -> None: ...
+
+    def _tool(self, arm: Arm, q: np.ndarray) -> Any: ...
+
 
 MAX_APPROACH_M = 0.15
 """The longest approach of the gun to a seam (along its axis) the job tries, when the
