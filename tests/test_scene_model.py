@@ -38,9 +38,9 @@ MODEL = (Scene, Obstacle, CostSpec, SearchSpec, TrajectorySpec, Seam, Weld, Task
 
 @pytest.mark.parametrize("cls", MODEL)
 def test_every_field_but_the_source_declares_its_yaml_name(cls):
-    """... and but cup_touches, which a task's step sets (it is in no file)."""
+    """... and but cup_touches and moving, which a task's step sets (in no file)."""
     missing = {f.name for f in dataclasses.fields(cls)} - {f.name for f in yaml_fields(cls)}
-    assert missing == ({"source", "cup_touches"} if cls is Scene else set())
+    assert missing == ({"source", "cup_touches", "moving"} if cls is Scene else set())
 
 
 def test_the_allowed_keys_are_the_declared_names():
