@@ -138,7 +138,8 @@ class Panel:
             scene = replace(scene, search=replace(scene.search, arm_constraints=False))
             return self.planner.plan(scene, with_trajectory=False, reuse=True)
         if scene.task:
-            from app.planning.job import is_job, plan_job
+            from app.planning.job import plan_job
+            from app.planning.job_steps import is_job
             from app.planning.task import plan_task, whole_plan
 
             # every step certified as it is planned: a step's failure names the step; a
