@@ -63,6 +63,26 @@ def test_paper_cost_matches_brute_force_formula(masks, data):
         assert field.G[~occ].min() == pytest.approx(1.0, rel=1e-12)
 
 
+@given(masks_strategy, st.data())
+def test_paper_cost_is_bit_for_bit_the_stacked_formula(masks, data):
+    """The obstacle-by-obstacle minimum gives exactly the numbers of the stacked
+    arrays' formula, 1 / min_r (w_r D_r) or 1 / min_r (D_r / w_r), times C: the
+    pinned plans cannot move."""
+    q = len(masks)
+    weights = np.array(data.draw(st.lists(st.floats(0.1, 10.0), min_size=q, max_size=q)))
+    C = data.draw(st.one_of(st.none(), st.floats(0.01, 100.0)))
+    weighting = data.draw(st.sampled_from(["divide", "multiply"]))
+    dmin = np.stack([taxicab_distance(m) for m in masks])
+    occ = masks.any(axis=0)
+    field = paper_cost(dmin, weights, occ, C, "max", weighting)
+    w = weights.reshape(-1, 1, 1)
+    with np.errstate(divide="ignore"):
+        shape_ = 1.0 / ((w * dmin) if weighting == "divide" else (dmin / w)).min(axis=0)
+    C_expect = float(1.0 / shape_[~occ].min()) if C is None else C
+    assert field.C_used == C_expect
+    np.testing.assert_array_equal(field.G, np.where(~occ, C_expect * shape_, np.inf))
+
+
 def test_auto_C_max_is_the_largest_weighted_distance():
     mask = np.zeros((1, 5, 1), dtype=bool)
     mask[0, 0, 0] = True

@@ -123,22 +123,42 @@ def paper_cost(
         # per-obstacle term without C: 1 / (w_r D_r) or w_r / D_r
         if combine == "max":
             # max_r 1 / (w_r D_r) = 1 / min_r (w_r D_r); max_r w_r / D_r = 1 / min_r (D_r / w_r)
-            denom = (w * dmin).min(axis=0) if weighting == "divide" else (dmin / w).min(axis=0)
-            shape_ = 1.0 / denom
+            shape_ = _min_scaled(dmin, w[:, 0, 0], weighting == "divide")
+            np.divide(1.0, shape_, out=shape_)
         elif combine == "sum":
             shape_ = (1.0 / (w * dmin) if weighting == "divide" else w / dmin).sum(axis=0)
         else:
             raise ValueError(f"combine must be one of {', '.join(COMBINES)}, got {combine!r}")
-    if not np.isfinite(dmin).any():
+    if not any(np.isfinite(d).any() for d in dmin):
         # No obstacle cell on the grid (no section reaches the plane): there is no
         # distance to weigh, and C / inf would make every cell free of cost (or NaN for
         # C = auto). Every free cell costs 1, as in Experiment 1.
         return CostField(np.where(free, 1.0, np.inf), C)
     if C is None:
-        lo = shape_[free].min() if free.any() else 1.0
+        lo = float(np.min(shape_, where=free, initial=np.inf)) if free.any() else 1.0
         C = float(1.0 / lo)
-    G = np.where(free, C * shape_, np.inf)
+    # G = C * shape on free cells, in place: at 1000 x 1000 every temporary is 8 MB
+    G = np.multiply(shape_, C, out=shape_ if combine == "max" else None)
+    G[~free] = np.inf
     return CostField(G, float(C))
+
+
+def _min_scaled(dmin: np.ndarray, w: np.ndarray, divide: bool) -> np.ndarray:
+    """min_r (w_r D_r) (``divide``) or min_r (D_r / w_r), obstacle by obstacle into one
+    (nx, nz) array (min is exact, so the order of the obstacles cannot change it)."""
+    out = np.empty(dmin.shape[1:], dtype=np.float64)
+    tmp = np.empty_like(out)
+    for r in range(dmin.shape[0]):
+        dst = out if r == 0 else tmp
+        if divide:
+            np.multiply(w[r], dmin[r], out=dst)
+        else:
+            np.divide(dmin[r], w[r], out=dst)
+        if r:
+            np.minimum(out, tmp, out=out)
+    if dmin.shape[0] == 0:
+        out.fill(np.inf)
+    return out
 
 
 def uniform_cost(occupied: np.ndarray) -> CostField:

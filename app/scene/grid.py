@@ -67,9 +67,14 @@ class Grid:
         return out
 
     def centres(self) -> np.ndarray:
-        """(nx, nz, 2) float64: the centre (x, z) of every cell, metres."""
-        ii, jj = np.meshgrid(np.arange(self.shape[0]), np.arange(self.shape[1]), indexing="ij")
-        return self.centres_of(np.stack([ii, jj], axis=-1))
+        """(nx, nz, 2) float64: the centre (x, z) of every cell, metres (the values of
+        :meth:`centres_of` for every cell, broadcast from one row and one column: a
+        1000 x 1000 grid's index arrays cost 8x more than the result)."""
+        nx, nz = self.shape
+        out = np.empty((nx, nz, 2), dtype=np.float64)
+        out[..., 0] = (self.origin_m[0] + (np.arange(nx) + 0.5) * self.dx)[:, None]
+        out[..., 1] = (self.origin_m[1] + (np.arange(nz) + 0.5) * self.dz)[None, :]
+        return out
 
     def cell_range(
         self, rect_m: tuple[float, float, float, float] | np.ndarray
