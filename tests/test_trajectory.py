@@ -144,6 +144,37 @@ def test_smoothing_keeps_clearance_and_shortens(model, scene_path):
         assert sm.duration_s <= raw.duration_s + 1e-9
 
 
+def _greedy_reference(model, p, branch, thr):
+    """String pulling written plainly: from each kept vertex the farthest later vertex
+    whose whole segment keeps ``thr`` (every candidate checked from its first sample)."""
+    from app.motion.collision import segment_clearance
+
+    keep, i = [0], 0
+    while i < len(p) - 1:
+        j_ok = i + 1
+        for j in range(len(p) - 1, i + 1, -1):
+            if segment_clearance(model, p[i], p[j], branch, thr) >= thr:
+                j_ok = j
+                break
+        keep.append(j_ok)
+        i = j_ok
+    return keep
+
+
+@pytest.mark.parametrize("extra_m", [-np.inf, -0.01, 0.0, 0.004, 0.012, 0.03])
+def test_shortcuts_are_the_plain_greedy_ones_at_any_threshold(model, scene_path, extra_m):
+    """The shortcut kernel (which decides each vertex's own sample once for all its
+    candidates) keeps exactly the vertices of the plain greedy loop, thresholds above and
+    below the path's own clearance included (a vertex then fails its own sample)."""
+    from app.motion.trajectory import _dedupe, _shortcut_indices, choose_branch
+
+    p = _dedupe(np.asarray(scene_path, dtype=float))
+    branch, c_raw = choose_branch(model, p)
+    thr = -np.inf if extra_m == -np.inf else c_raw + extra_m
+    got = _shortcut_indices(model, p, branch, thr).tolist()
+    assert got == _greedy_reference(model, p, branch, thr)
+
+
 def test_single_cell_path_is_at_rest(arm):
     free = rect_model(arm, [])
     traj = build_trajectory(free, np.array([[0.6, 0.5]]))

@@ -31,6 +31,7 @@ from app.motion.collision import (
     MAX_CUP_STEP_M,
     CollisionModel,
     SweptClearance,
+    sample_clear,
     segment_sweep,
     swept_clearance,
 )
@@ -188,11 +189,20 @@ def _shortcut_kernel(
     last = p.shape[0] - 1
     while i < last:
         j_ok = i + 1
+        # Every candidate's first sample is vertex i itself (t = 0 gives its exact
+        # coordinates): decided once here instead of once per candidate, which at
+        # 1000 x 1000 is about half of the samples of the rejected shortcuts.
+        start_clear = thr > -np.inf and sample_clear(
+            p[i, 0], p[i, 1], thr, br, ikp, lower, upper,
+            chain, frame, start, count, verts, radius, y_lo, y_hi, centre, reach, pairs,
+        )  # fmt: skip
+        tries = start_clear or thr == -np.inf  # else every candidate fails at that sample
         # Feasibility is not monotone in j: try every later vertex, farthest first.
-        for j in range(last, i + 1, -1):
+        for j in range(last, i + 1 if tries else last + 1, -1):
             c = segment_sweep(
                 p[i, 0], p[i, 1], p[j, 0], p[j, 1], thr, br, ikp, lower, upper,
                 chain, frame, start, count, verts, radius, y_lo, y_hi, centre, reach, pairs,
+                start_clear,
             )  # fmt: skip
             if c >= thr:
                 j_ok = j

@@ -38,6 +38,7 @@ from app.motion.collision.model import (
 from app.motion.collision.sweep import (
     SweptClearance,
     densify,
+    sample_clear,
     segment_clearance,
     segment_sweep,
     swept_clearance,
@@ -68,6 +69,7 @@ __all__ = [
     "obstacle_elements",
     "update_feasibility_map",
     "in_collision",
+    "sample_clear",
     "segment_clearance",
     "segment_sweep",
     "swept_clearance",

@@ -246,6 +246,7 @@ def segment_sweep(
     centre,
     reach,
     pairs,
+    start_clear,
 ):
     """Swept clearance of the straight cup segment a -> b on IK branch ``br``.
 
@@ -255,7 +256,9 @@ def segment_sweep(
     value below ``thr`` as soon as a sample is below it (-inf if a sample has no IK),
     else a value >= thr. A rejected shortcut usually costs a few samples, visited
     coarse to fine (ends, middle, quarters, ...); an accepted one skips every sample
-    that provably stays above the threshold (see ``_sweep``).
+    that provably stays above the threshold (see ``_sweep``). ``start_clear``: the
+    caller found the sample at a itself at least ``thr`` (string pulling tries many
+    segments from one vertex), so the coarse pass does not look at it again.
     """
     q = np.empty(4)
     length = math.sqrt((bx - ax) ** 2 + (bz - az) ** 2)
@@ -267,7 +270,7 @@ def segment_sweep(
         first = True
         while stride >= 8 or first:
             for k in range(0, n + 1, stride):
-                if not first and k % (2 * stride) == 0:
+                if (not first and k % (2 * stride) == 0) or (k == 0 and start_clear):
                     continue
                 t = k / n
                 x, z = ax + t * (bx - ax), az + t * (bz - az)
@@ -316,6 +319,21 @@ def segment_sweep(
     return best
 
 
+@kernel
+def sample_clear(
+    x, z, thr, br, ikp, lower, upper, chain, frame, start, count, verts, radius, y_lo, y_hi,
+    centre, reach, pairs,
+):  # fmt: skip
+    """True when the cup at (x, z) on branch ``br`` has IK and no sample of
+    :func:`segment_sweep` there would be below ``thr`` (its first sample of a segment
+    starting at (x, z), the same computation)."""
+    q = np.empty(4)
+    if _ik_branch_point(x, z, br, ikp, lower, upper, q) != IK_OK:
+        return False
+    c, _ = _one(q, chain, frame, start, count, verts, radius, y_lo, y_hi, centre, reach, pairs, thr)
+    return not c < thr
+
+
 def segment_clearance(
     model: CollisionModel, a_xz: np.ndarray, b_xz: np.ndarray, branch: str,
     threshold_m: float = -np.inf,
@@ -331,6 +349,6 @@ def segment_clearance(
         segment_sweep(
             float(a_xz[0]), float(a_xz[1]), float(b_xz[0]), float(b_xz[1]), float(threshold_m),
             BRANCHES.index(branch), ik_params(arm, model.plane_y_m), arm.lower, arm.upper,
-            *model.kernel_args,
+            *model.kernel_args, False,
         )
     )  # fmt: skip
