@@ -98,7 +98,38 @@ def _compile_or_python(d: Any, compile_for_args: Callable[..., Any], *args: Any,
             if entry is None:
                 entry = _entries[id(d)] = _entry(_python_of(d))
         return entry
+    _load_numba_targets()
     return compile_for_args(*args, **kws)
+
+
+_targets_lock = threading.Lock()
+_BLAS_MODULE = "scipy.linalg.cython_blas"
+
+
+def _load_numba_targets() -> None:
+    """Import numba's array implementations without its BLAS probe.
+
+    numba 0.68 loads ``numba.np.arraymath`` with its target registries on the first
+    kernel a process loads from the cache, and that module's import-time check for a
+    BLAS (``_check_blas``, for ``np.dot``) imports all of ``scipy.linalg``: about 40 % of
+    the cache load of a warm ``narrowspace plan`` (0.2 of 0.5 s on two busy cores). No
+    kernel here calls BLAS (tests/test_jit.py checks their sources), so the probe is
+    made to find none; numba's ``np.dot`` then falls back to its own loop, and
+    ``scipy.linalg`` imports as usual afterwards.
+    """
+    if "numba.np.arraymath" in sys.modules:
+        return
+    with _targets_lock:
+        if "numba.np.arraymath" in sys.modules:
+            return
+        hide = _BLAS_MODULE not in sys.modules
+        if hide:
+            sys.modules[_BLAS_MODULE] = None  # type: ignore[assignment]  # import fails
+        try:
+            import numba.np.arraymath  # noqa: F401
+        finally:
+            if hide and sys.modules.get(_BLAS_MODULE, 0) is None:
+                del sys.modules[_BLAS_MODULE]
 
 
 def _entry(twin: Callable[..., Any]) -> Callable[..., Any]:

@@ -92,3 +92,32 @@ def test_a_first_plan_with_the_kernels_as_python_is_the_compiled_plan(name: str)
     assert np.array_equal(np.array(got["q"]), want.trajectory.positions)
     assert np.array_equal(np.array(got["t"]), want.trajectory.times_s)
     assert got["clearance"] == want.trajectory.min_clearance_m
+
+
+def test_no_kernel_calls_blas() -> None:
+    """app.jit loads numba's array implementations without their BLAS probe (it would
+    import all of scipy.linalg): no kernel may then need BLAS."""
+    import inspect
+    import re
+
+    import app.motion.certify  # noqa: F401  (every module with kernels)
+    import app.motion.topp  # noqa: F401
+    import app.motion.trajectory  # noqa: F401
+
+    blas = re.compile(r"np\.(dot|vdot|inner|outer|matmul|linalg|cov|corrcoef)\b|\s@\s")
+    for d in jit.kernels():
+        src = inspect.getsource(d.py_func)
+        assert not blas.search(src), f"{d.py_func.__qualname__} calls BLAS"
+
+
+def test_numba_loads_without_scipy_linalg() -> None:
+    """A warm plan's kernel loads do not import scipy.linalg (numba's BLAS probe)."""
+    code = (
+        "import sys\n"
+        "from app.planning import cost\n"
+        "import numpy as np\n"
+        "cost.taxicab_distance(np.eye(3, dtype=bool))\n"
+        "print('scipy.linalg' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
