@@ -77,6 +77,20 @@ def test_builtin_scene_by_name_and_scenes_listing(capsys):
     assert "product box" in out and "weighting divide" in out
 
 
+def test_scenes_listing_imports_nothing_numeric():
+    """`narrowspace scenes` reads every built-in scene's search block with neither
+    numpy nor numba nor the robot loaded (it answers in a few tenths of a second)."""
+    code = (
+        "import sys\n"
+        "from app.cli import main\n"
+        "assert main(['scenes']) == 0\n"
+        "print(sorted(m for m in ('numpy', 'numba', 'scipy', 'trimesh', 'shapely') "
+        "if m in sys.modules))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.splitlines()[-1] == "[]"
+
+
 def test_unknown_scene_name_lists_the_builtin_scenes():
     from app.scene import builtin_scenes
 

@@ -27,8 +27,8 @@ from app.scene import (
     parse_scene,
     scene_to_dict,
 )
-from app.scene.model import exported, yaml_fields, yaml_keys
-from app.scene.parse import TOP_KEYS, section_keys
+from app.scene.fields import exported, section_keys, yaml_fields, yaml_keys
+from app.scene.parse import TOP_KEYS
 from app.scene.shapes import PolygonShape, RectShape
 
 MODEL = (Scene, Obstacle, CostSpec, SearchSpec, TrajectorySpec)

@@ -9,8 +9,8 @@ import numpy as np
 
 from app.planning.search import SearchResult
 from app.scene import Scene
+from app.scene.fields import exported
 from app.scene.grid import Grid
-from app.scene.model import exported
 from app.scene.shapes import Footprint
 
 # The robot modules are imported lazily: the paper's experiments (arm_constraints off)
@@ -113,7 +113,7 @@ class Plan:
         """The ``plan`` block of the trajectory export (JSON-ready)."""
         s = self.scene
         traj = self.trajectory
-        # The scene's settings by their declared export names (app.scene.model.key).
+        # The scene's settings by their declared export names (app.scene.fields.key).
         return {
             **exported(s.cost),
             "weights": {o.name: o.weight for o in s.obstacles},

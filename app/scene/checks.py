@@ -1,7 +1,7 @@
 """Checks of one scene-document value: each returns the value as the model holds it or
 raises a :class:`~app.errors.SceneError` naming the key path and what would be valid.
 
-The scene's fields name their check (see :func:`app.scene.model.key`), the shapes use
+The scene's fields name their check (see :func:`app.scene.fields.key`), the shapes use
 the same ones for their own keys, so every message reads alike.
 """
 

@@ -8,7 +8,8 @@ from typing import Any
 
 import yaml
 
-from app.scene.model import CostSpec, Endpoint, Obstacle, Scene, yaml_fields
+from app.scene.fields import yaml_fields
+from app.scene.model import CostSpec, Endpoint, Obstacle, Scene
 from app.scene.payload import Payload, payload_to_dict
 from app.scene.shapes import Shape
 from app.scene.task import task_to_list

@@ -1,13 +1,11 @@
-"""Scene files: reading them (size-limited safe YAML), the built-in scenes, overrides.
-
-:func:`load_scene` is the one call that turns a file (and ``key.path=value``
-overrides) into a validated :class:`~app.scene.model.Scene`.
+"""Scene files into scenes: :func:`load_scene` is the one call that turns a file (and
+``key.path=value`` overrides) into a validated :class:`~app.scene.model.Scene`.
+Reading the file itself and the built-in scenes are :mod:`app.scene.library`.
 """
 
 from __future__ import annotations
 
 import copy
-import importlib.resources
 import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -16,82 +14,9 @@ from typing import Any
 import yaml
 
 from app.errors import SceneError
-from app.scene import checks
-from app.scene.model import DEFAULT_SCENE, MAX_SCENE_BYTES, Scene, SearchSpec
-from app.scene.parse import TOP_KEYS, parse_scene, parse_search
-
-
-def builtin_scenes() -> dict[str, str]:
-    """Name (file stem) -> path of every scene shipped with the package."""
-    root = importlib.resources.files("app.scenes")
-    out = {}
-    for entry in sorted(root.iterdir(), key=lambda e: e.name):
-        if entry.name.endswith(".yaml"):
-            out[entry.name[: -len(".yaml")]] = str(entry)
-    return out
-
-
-def scene_summary(path: str | Path) -> str:
-    """The one-line description of a scene file: its first comment line ("" if none)."""
-    try:
-        with open(path, encoding="utf-8") as f:
-            first = f.readline(1000)
-    except OSError:
-        return ""
-    return first[1:].strip() if first.startswith("#") else ""
-
-
-def scene_search(path: str | Path) -> SearchSpec:
-    """A scene file's ``search`` keys, validated, without reading its mesh files (the
-    scene list needs no trimesh)."""
-    return parse_search(read_scene_document(path))
-
-
-def builtin_scene_path(name: str) -> str | None:
-    """The path of a built-in scene given by name (``product_box``, ``product-box`` or
-    ``product_box.yaml``), or None when there is no such built-in scene."""
-    key = name.removesuffix(".yaml").replace("-", "_")
-    return builtin_scenes().get(key)
-
-
-def default_scene_path() -> str:
-    return str(importlib.resources.files("app.scenes").joinpath(DEFAULT_SCENE))
-
-
-def read_scene_document(path: str | Path | None = None) -> dict[str, Any]:
-    """Read a scene file into a plain mapping (not yet validated)."""
-    p = Path(default_scene_path() if path is None else path)
-    try:
-        data = p.read_bytes()
-    except FileNotFoundError:
-        raise SceneError("", f"scene file {str(p)!r} does not exist") from None
-    except OSError as e:
-        raise SceneError("", f"scene file {str(p)!r} cannot be read: {e.strerror}") from None
-    return parse_scene_text(data, source=str(p))
-
-
-def parse_scene_text(data: bytes | str, source: str = "<scene>") -> dict[str, Any]:
-    """YAML text -> mapping, with safe_load only and a size limit."""
-    if len(data) > MAX_SCENE_BYTES:
-        raise SceneError(
-            "", f"{source}: scene file is {len(data)} bytes, at most {MAX_SCENE_BYTES}"
-        )
-    try:
-        doc = yaml.safe_load(data)
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-        problem = getattr(e, "problem", None) or "invalid YAML"
-        raise SceneError("", f"{source}: not valid YAML{where}: {problem}") from None
-    if doc is None:
-        raise SceneError(
-            "", f"{source}: the scene file is empty; expected a mapping with keys {TOP_KEYS}"
-        )
-    if not isinstance(doc, dict):
-        raise SceneError(
-            "", f"{source}: a scene must be a YAML mapping, got {checks.type_name(doc)}"
-        )
-    return doc
+from app.scene.library import default_scene_path, read_scene_document
+from app.scene.model import Scene
+from app.scene.parse import parse_scene
 
 
 def load_scene(path: str | Path | None = None, overrides: Sequence[str] = ()) -> Scene:

@@ -1,25 +1,21 @@
-"""The scene model: frozen dataclasses, each field declaring its scene-file key once.
-
-A field's metadata (made by :func:`key`) names its YAML key (a dotted path inside the
-section the dataclass is, ``plane.origin``), the check that reads it and, when the
-trajectory export shows it, its name there. Parsing, dumping and the export's ``plan``
-block iterate over these declarations (:func:`yaml_keys`, :func:`exported`) instead of
-spelling the keys again.
+"""The scene model: frozen dataclasses, each field declaring its scene-file key once
+(:func:`app.scene.fields.key`; the plain ``search`` and ``trajectory`` sections are
+:mod:`app.scene.settings`).
 """
 
 from __future__ import annotations
 
-import dataclasses
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Literal
 
 import numpy as np
 
 from app.scene import checks
+from app.scene.fields import key
 from app.scene.grid import Grid
 from app.scene.payload import Payload
+from app.scene.settings import SearchSpec, TrajectorySpec
 from app.scene.shapes import Shape
 from app.scene.task import TaskStep
 
@@ -28,59 +24,10 @@ METHODS = ("paper", "uniform", "empirical")
 COMBINES = ("max", "sum")
 WEIGHTINGS = ("divide", "multiply")
 """How omega_r enters G: ``divide`` is equation (2), ``multiply`` the opposite reading."""
-CONNECTIVITIES = (4, 8)
 # A 2000 x 2000 grid already needs ~1 GB across cost field, distance fields, search
 # arrays and the arm feasibility map; beyond it a laptop starts swapping.
 MAX_CELLS = 4_000_000
-MAX_SCENE_BYTES = 1_000_000
-DEFAULT_SCENE = "product_box.yaml"
 DEFAULT_RINGS = (8.0, 4.0, 2.0)
-
-
-def _plain(v: Any) -> Any:
-    """A model value as YAML writes it (tuples become lists)."""
-    return [_plain(x) for x in v] if isinstance(v, (tuple, list)) else v
-
-
-def key(
-    yaml: str,
-    check: checks.Check | None = None,
-    *,
-    dump: Callable[[Any], Any] = _plain,
-    export: str | None = None,
-) -> dict[str, Any]:
-    """The metadata of a field: its YAML key, the check that reads a document value
-    into it (None: the section's own rule reads it, as for a key holding several fields),
-    how it is written back, and its name in the trajectory export (None: not shown)."""
-    return {"yaml": yaml, "check": check, "dump": dump, "export": export}
-
-
-def yaml_fields(cls: type) -> list[dataclasses.Field[Any]]:
-    """The fields of a model dataclass that a scene file holds, in declaration order."""
-    return [f for f in dataclasses.fields(cls) if "yaml" in f.metadata]
-
-
-def yaml_keys(cls: type, under: str = "") -> tuple[str, ...]:
-    """The keys a mapping of ``cls`` may have (``under``: inside that key), in order."""
-    out: list[str] = []
-    for f in yaml_fields(cls):
-        parts = f.metadata["yaml"].split(".")
-        if under:
-            if len(parts) < 2 or parts[0] != under:
-                continue
-            parts = parts[1:]
-        if parts[0] and parts[0] not in out:
-            out.append(parts[0])
-    return tuple(out)
-
-
-def exported(obj: object) -> dict[str, Any]:
-    """The fields of ``obj`` the trajectory export shows, by their export names."""
-    return {
-        f.metadata["export"]: _plain(getattr(obj, f.name))
-        for f in yaml_fields(type(obj))
-        if f.metadata["export"] is not None
-    }
 
 
 def base_dir_of(source: str) -> Path:
@@ -163,39 +110,6 @@ class CostSpec:
     """How omega_r enters the paper's G. divide: C / (w_r Dmin_r), equation (2), where a
     larger weight makes the obstacle's cells cheaper; multiply: C w_r / Dmin_r, the
     paper's words ("set according to the possibility of collision"): larger keeps away."""
-
-
-@dataclass(frozen=True)
-class SearchSpec:
-    connectivity: Literal[4, 8] = field(
-        default=4,
-        metadata=key(
-            "connectivity", checks.one_of(CONNECTIVITIES, "4 or 8"), export="connectivity"
-        ),
-    )
-    heuristic_weight: float = field(
-        default=1.0,
-        metadata=key("heuristic_weight", checks.at_least(1.0), export="heuristic_weight"),
-    )
-    """epsilon >= 1; the path cost is at most epsilon times the optimum."""
-    arm_constraints: bool = field(
-        default=True, metadata=key("arm_constraints", checks.boolean, export="arm_constraints")
-    )
-    """True: search only cells where the whole arm fits; False: the paper's setting."""
-    arm_margin_m: float = field(
-        default=0.005, metadata=key("arm_margin", checks.at_least(0.0), export="arm_margin_m")
-    )
-    """Whole-arm clearance a cell needs to count as feasible, metres. Checking only cell
-    centres at 0 m lets the swept motion between two neighbours graze a wall; 5 mm keeps
-    it clear at every resolution of the built-in scenes."""
-
-
-@dataclass(frozen=True)
-class TrajectorySpec:
-    smoothing: bool = field(default=True, metadata=key("smoothing", checks.boolean))
-    """Shortcut the grid staircase where the whole-arm clearance allows it."""
-    max_acceleration: float = field(default=2.0, metadata=key("max_acceleration", checks.positive))
-    """Acceleration limit of every carry joint, rad/s^2 (m/s^2 for the rail)."""
 
 
 @dataclass(frozen=True)

@@ -12,10 +12,11 @@ import dataclasses
 import typing
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any
 
 from app.errors import SceneError
 from app.scene import checks
+from app.scene.fields import read_fields, read_section, section_keys, yaml_fields, yaml_keys
 from app.scene.grid import Grid
 from app.scene.model import (
     CELL_SUFFIX,
@@ -24,17 +25,12 @@ from app.scene.model import (
     Endpoint,
     Obstacle,
     Scene,
-    SearchSpec,
-    TrajectorySpec,
     base_dir_of,
-    yaml_fields,
-    yaml_keys,
 )
 from app.scene.payload import parse_payload
+from app.scene.settings import SearchSpec, TrajectorySpec
 from app.scene.shapes import SHAPE_KINDS, Shape, ShapeContext
 from app.scene.task import parse_task
-
-_T = TypeVar("_T")
 
 
 def _top_keys() -> tuple[str, ...]:
@@ -94,39 +90,15 @@ def parse_scene(
         raise SceneError("payload.name", f"{payload.name!r} is an obstacle's name already")
     return Scene(
         name, origin, size, plane_y, grid.shape, obstacles, start, goal,
-        _parse_cost(doc, grid.shape), _section(doc, "search", SearchSpec),
-        _section(doc, "trajectory", TrajectorySpec), source,
+        _parse_cost(doc, grid.shape), read_section(doc, "search", SearchSpec),
+        read_section(doc, "trajectory", TrajectorySpec), source,
         payload, parse_task(doc.get("task"), grid, payload is not None),
     )  # fmt: skip
 
 
-def read_fields(cls: type[_T], m: Mapping[str, Any], where: str) -> dict[str, Any]:
-    """The values of ``cls``'s checked fields that ``m`` gives (absent: the default)."""
-    out = {}
-    for f in yaml_fields(cls):
-        name, check = f.metadata["yaml"], f.metadata["check"]
-        if check is not None and name in m:
-            out[f.name] = check(m[name], f"{where}.{name}" if where else name)
-    return out
-
-
-def section_keys(cls: type) -> tuple[str, ...]:
-    """The keys of a section: its plain (checked) keys in order, then the keys its own
-    rule reads (as the dump writes them)."""
-    plain = [f.metadata["yaml"] for f in yaml_fields(cls) if f.metadata["check"] is not None]
-    return (*plain, *(k for k in yaml_keys(cls) if k not in plain))
-
-
 def parse_search(doc: Mapping[str, Any]) -> SearchSpec:
     """Only the ``search`` keys of a scene mapping, validated (no mesh file is read)."""
-    return _section(doc, "search", SearchSpec)
-
-
-def _section(doc: Mapping[str, Any], where: str, cls: type[_T]) -> _T:
-    """A section of plain keys (search, trajectory), read field by field."""
-    m = checks.mapping(doc.get(where, {}), where)
-    checks.check_keys(m, section_keys(cls), where)
-    return cls(**read_fields(cls, m, where))
+    return read_section(doc, "search", SearchSpec)
 
 
 def _parse_plane(doc: Mapping[str, Any]) -> tuple[tuple[float, float], tuple[float, float], float]:

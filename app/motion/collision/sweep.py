@@ -345,10 +345,11 @@ def segment_clearance(
     stops at the first sample below it and returns that sample's clearance.
     """
     arm = model.arm
+    geometry = (*model.kernel_args, False)  # False: its first sample is checked too
     return float(
         segment_sweep(
             float(a_xz[0]), float(a_xz[1]), float(b_xz[0]), float(b_xz[1]), float(threshold_m),
             BRANCHES.index(branch), ik_params(arm, model.plane_y_m), arm.lower, arm.upper,
-            *model.kernel_args, False,
+            *geometry,
         )
     )  # fmt: skip
