@@ -95,14 +95,15 @@ def distance_fields(masks: np.ndarray) -> np.ndarray:
 
 
 def paper_cost(
-    dmin: np.ndarray,
+    dmin: np.ndarray | Sequence[np.ndarray],
     weights: Sequence[float] | np.ndarray,
     occupied: np.ndarray,
     C: float | None = None,
     combine: str = "max",
     weighting: str = "divide",
 ) -> CostField:
-    """Equation (2). ``dmin`` (q, nx, nz), ``weights`` (q,), ``occupied`` (nx, nz) bool.
+    """Equation (2). ``dmin`` (q, nx, nz) or q arrays (nx, nz), ``weights`` (q,),
+    ``occupied`` (nx, nz) bool.
 
     ``weighting="divide"`` is the paper's formula, G_r = C / (omega_r * Dmin_r): a larger
     omega_r makes the cells near obstacle r *cheaper*, so the path may pass closer. The
@@ -123,10 +124,11 @@ def paper_cost(
         # per-obstacle term without C: 1 / (w_r D_r) or w_r / D_r
         if combine == "max":
             # max_r 1 / (w_r D_r) = 1 / min_r (w_r D_r); max_r w_r / D_r = 1 / min_r (D_r / w_r)
-            shape_ = _min_scaled(dmin, w[:, 0, 0], weighting == "divide")
+            shape_ = _min_scaled(dmin, w[:, 0, 0], weighting == "divide", free.shape)
             np.divide(1.0, shape_, out=shape_)
         elif combine == "sum":
-            shape_ = (1.0 / (w * dmin) if weighting == "divide" else w / dmin).sum(axis=0)
+            d = np.asarray(dmin, dtype=np.float64).reshape(len(dmin), *free.shape)
+            shape_ = (1.0 / (w * d) if weighting == "divide" else w / d).sum(axis=0)
         else:
             raise ValueError(f"combine must be one of {', '.join(COMBINES)}, got {combine!r}")
     if not any(np.isfinite(d).any() for d in dmin):
@@ -143,12 +145,14 @@ def paper_cost(
     return CostField(G, float(C))
 
 
-def _min_scaled(dmin: np.ndarray, w: np.ndarray, divide: bool) -> np.ndarray:
+def _min_scaled(
+    dmin: np.ndarray | Sequence[np.ndarray], w: np.ndarray, divide: bool, shape: tuple[int, ...]
+) -> np.ndarray:
     """min_r (w_r D_r) (``divide``) or min_r (D_r / w_r), obstacle by obstacle into one
     (nx, nz) array (min is exact, so the order of the obstacles cannot change it)."""
-    out = np.empty(dmin.shape[1:], dtype=np.float64)
+    out = np.empty(shape, dtype=np.float64)
     tmp = np.empty_like(out)
-    for r in range(dmin.shape[0]):
+    for r in range(len(dmin)):
         dst = out if r == 0 else tmp
         if divide:
             np.multiply(w[r], dmin[r], out=dst)
@@ -156,7 +160,7 @@ def _min_scaled(dmin: np.ndarray, w: np.ndarray, divide: bool) -> np.ndarray:
             np.divide(dmin[r], w[r], out=dst)
         if r:
             np.minimum(out, tmp, out=out)
-    if dmin.shape[0] == 0:
+    if len(dmin) == 0:
         out.fill(np.inf)
     return out
 
@@ -211,8 +215,9 @@ class Distances(Protocol):
         ...
 
     @property
-    def dmin(self) -> np.ndarray:
-        """(q, nx, nz) float64 Dmin_r in cells."""
+    def dmin(self) -> np.ndarray | tuple[np.ndarray, ...]:
+        """Dmin_r in cells, (nx, nz) float64 per obstacle r: a (q, nx, nz) array or a
+        tuple of q arrays."""
         ...
 
     @property

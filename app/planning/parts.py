@@ -57,6 +57,8 @@ class Parts:
         fp = self.footprint(shape, slab_m)
         mask = rasterize(grid, (fp,))
         p = Part(fp, mask[0], costmod.distance_fields(mask)[0])
+        for a in (p.mask, p.dmin):
+            a.setflags(write=False)  # every geometry with this obstacle holds these arrays
         with self._lock:
             self._parts[key] = p
             while len(self._parts) > max(keep, self._size):

@@ -66,7 +66,7 @@ def build_geometry(
             masks[free[0], cell[0], cell[1]] = False
     dmin = costmod.distance_fields(masks)
     return Geometry(
-        grid, footprints, slab_m, masks, np.asarray(masks.any(axis=0)), dmin,
+        grid, footprints, slab_m, masks, np.asarray(masks.any(axis=0)), tuple(dmin),
         np.asarray(dmin.min(axis=0)),
     )  # fmt: skip
 
@@ -174,10 +174,12 @@ class Planner:
             return build_geometry(grid, [o.shape for o in scene.obstacles], slab, free)
         parts = self._parts.geometry_parts(scene, slab)
         masks = np.array([p.mask for p in parts]).reshape(len(parts), *grid.shape)
-        dmin = np.array([p.dmin for p in parts]).reshape(len(parts), *grid.shape)
+        nearest = np.full(grid.shape, np.inf)
+        for p in parts:  # min is exact: the same numbers as over a stacked array
+            np.minimum(nearest, p.dmin, out=nearest)
         return Geometry(
             grid, tuple(p.footprint for p in parts), slab, masks, np.asarray(masks.any(axis=0)),
-            dmin, np.asarray(dmin.min(axis=0)),
+            tuple(p.dmin for p in parts), nearest,
         )  # fmt: skip
 
     def touch(self, scene: Scene) -> tuple[str, Shape] | None:

@@ -33,8 +33,10 @@ class Geometry:
     """(q, nx, nz) bool, one conservative rasterization per obstacle."""
     occupied: np.ndarray
     """(nx, nz) bool, any obstacle."""
-    dmin: np.ndarray
-    """(q, nx, nz) float64, Dmin_r of equation (1) in cells."""
+    dmin: tuple[np.ndarray, ...]
+    """Dmin_r of equation (1) in cells: one (nx, nz) float64 array per obstacle (not
+    stacked: the obstacles' own cached fields, which at 1000 x 1000 would cost a 40 MB
+    copy per geometry; ``np.stack`` them for one (q, nx, nz) array)."""
     dmin_nearest: np.ndarray
     """(nx, nz) float64, min_r Dmin_r: distance to the nearest obstacle in cells."""
 
