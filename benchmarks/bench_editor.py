@@ -1,6 +1,7 @@
 """The obstacle editor's costs, server side, medians of repeated runs, side by side.
 
     python benchmarks/bench_editor.py [--sizes 20 200] [--repeats 9] [--json out.json]
+    python benchmarks/bench_editor.py --quick        # 3 repeats: well under 2 minutes
 
 1. Loading a box (target in TARGETS_MS): the shipped CAD box (``scenes/cad_box.yaml``,
    five STL parts in millimetres) read, parsed and sectioned over the carry arm's slab
@@ -25,6 +26,7 @@ from __future__ import annotations
 import argparse
 import copy
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -140,7 +142,11 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--sizes", type=int, nargs="+", default=[20, 200])
     ap.add_argument("--repeats", type=int, default=9)
     ap.add_argument("--json", default="", help="also write the figures to this file")
+    ap.add_argument("--quick", action="store_true", help="3 repeats (a check, not a figure)")
     a = ap.parse_args(argv)
+    if a.quick:
+        a.repeats = min(a.repeats, 3)
+    load_start = os.getloadavg()[0]
     warm_up()
     load = bench_load(a.repeats)
     target = TARGETS_MS["cad_box_load_ms"]
@@ -175,9 +181,13 @@ def main(argv: list[str]) -> int:
         "medians in ms; move total = check (parse + Planner.check, on the callback thread) + "
         "move plan (the worker); ratio = move total / weight change"
     )
+    load_avg = {"start": load_start, "end": os.getloadavg()[0]}
+    print(
+        f"load average (1 min) {load_avg['start']:.2f} at the start, {load_avg['end']:.2f} at the end"
+    )
     if a.json:
         with open(a.json, "w") as f:
-            json.dump({"load": load, "move": moves}, f, indent=1)
+            json.dump({"load": load, "move": moves, "load_avg": load_avg}, f, indent=1)
     return 0
 
 

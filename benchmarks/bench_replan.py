@@ -2,6 +2,8 @@
 
     python benchmarks/bench_replan.py [--sizes 20 200 1000] [--repeats 9] [--json out.json]
                                       [--no-publish] [--no-trajectory]
+    python benchmarks/bench_replan.py --quick    # 20² and 200², new sizes 100² and 400²,
+                                                 # 3 repeats, no viser app: about a minute
 
 Per grid size n x n of the built-in product box:
 
@@ -37,6 +39,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import socket
 import statistics
 import sys
@@ -223,7 +226,13 @@ def main(argv: list[str]) -> int:
     ap.add_argument(
         "--no-trajectory", action="store_true", help="stop after the search; no viser app"
     )
+    ap.add_argument(
+        "--quick", action="store_true", help="small sizes, 3 repeats, no viser app (a check)"
+    )
     a = ap.parse_args(argv)
+    if a.quick:
+        a.sizes, a.new_sizes, a.repeats, a.no_publish = [20, 200], [100, 400], 3, True
+    load_start = os.getloadavg()[0]
     warm_up()
     rows = [bench(n, a.repeats, not a.no_trajectory) for n in a.sizes]
     if not (a.no_publish or a.no_trajectory):
@@ -263,9 +272,13 @@ def main(argv: list[str]) -> int:
                 f"  {r['brute_map_ms']:15.2f}  {r['brute_over_map']:5.1f}x"
             )
         print("medians in ms; ratio = brute-force map / map (higher: the map is faster)")
+    load_avg = {"start": load_start, "end": os.getloadavg()[0]}
+    print(
+        f"load average (1 min) {load_avg['start']:.2f} at the start, {load_avg['end']:.2f} at the end"
+    )
     if a.json:
         with open(a.json, "w") as f:
-            json.dump({"replan": rows, "new_size": new}, f, indent=1)
+            json.dump({"replan": rows, "new_size": new, "load_avg": load_avg}, f, indent=1)
     return 0
 
 

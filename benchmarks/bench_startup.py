@@ -1,6 +1,7 @@
 """Start-up as a user meets it: `narrowspace plan` and `narrowspace serve`, cold and warm.
 
     python benchmarks/bench_startup.py [--runs 3] [--json out.json]
+    python benchmarks/bench_startup.py --quick     # one run of `plan` alone: about a minute
 
 Cold = a fresh, empty numba cache folder (NUMBA_CACHE_DIR), as on a first run after
 installing (which starts the compile in a background process); warm = the same folder
@@ -8,6 +9,7 @@ again once that compile has filled it (``compiled_after_cold_plan``: seconds fro
 cold run's start). For each, ``runs`` processes of
 
 - ``narrowspace plan`` (the built-in scene): wall time of the whole process, and
+- ``narrowspace scenes`` (warm only: it loads no kernel, nor numpy), and
 - ``narrowspace serve --port P``: time until the page answers HTTP, and until the app
   prints that its first plan is on the page; then Ctrl-C (SIGINT), and the process
   must exit 0.
@@ -34,6 +36,7 @@ from typing import Any
 TARGETS_S = {
     "plan_cold": 6.0,
     "plan_warm": 1.0,
+    "scenes_warm": 0.3,
     "serve_page_cold": 3.0,
     "serve_first_plan_cold": 8.0,
 }
@@ -53,6 +56,12 @@ def _env(cache: str) -> dict[str, str]:
 def time_plan(cache: str) -> float:
     t0 = time.perf_counter()
     subprocess.run([*CLI, "plan"], env=_env(cache), check=True, capture_output=True)
+    return time.perf_counter() - t0
+
+
+def time_scenes(cache: str) -> float:
+    t0 = time.perf_counter()
+    subprocess.run([*CLI, "scenes"], env=_env(cache), check=True, capture_output=True)
     return time.perf_counter() - t0
 
 
@@ -118,7 +127,11 @@ def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--json", default="bench_startup.json")
+    ap.add_argument("--quick", action="store_true", help="one run, `plan` only (no serve): a check")
     a = ap.parse_args(argv)
+    if a.quick:
+        a.runs = 1
+    load_start = os.getloadavg()[0]
     rows: dict[str, list[float]] = {k: [] for k in (*TARGETS_S, "serve_page_warm")}
     rows["serve_first_plan_warm"] = []
     rows["compiled_after_cold_plan"] = []
@@ -128,6 +141,9 @@ def main(argv: list[str]) -> int:
             rows["plan_cold"].append(time_plan(cache))
             rows["compiled_after_cold_plan"].append(wait_compiled(cache, t0))
             rows["plan_warm"].append(time_plan(cache))
+            rows["scenes_warm"].append(time_scenes(cache))
+        if a.quick:
+            continue
         with tempfile.TemporaryDirectory(prefix="narrowspace-bench-cache-") as cache:
             t0 = time.perf_counter()
             page, first = time_serve(cache)
@@ -137,7 +153,7 @@ def main(argv: list[str]) -> int:
             page, first = time_serve(cache)
             rows["serve_page_warm"].append(page)
             rows["serve_first_plan_warm"].append(first)
-    out: dict[str, Any] = {k: _summary(v) for k, v in rows.items()}
+    out: dict[str, Any] = {k: _summary(v) for k, v in rows.items() if v}
     print(f"{'what':<24} {'median':>8} {'min-max':>14}  target")
     for k, v in out.items():
         t = TARGETS_S.get(k)
@@ -145,6 +161,10 @@ def main(argv: list[str]) -> int:
         spread = f"{v['min_s']:.2f}-{v['max_s']:.2f}"
         print(f"{k:<24} {v['median_s']:8.2f} {spread:>14}  {mark}")
     print(f"seconds; {a.runs} runs each, a fresh numba cache per cold run")
+    out["load_avg"] = {"start": load_start, "end": os.getloadavg()[0]}
+    print(
+        f"load average (1 min) {load_start:.2f} at the start, {out['load_avg']['end']:.2f} at the end"
+    )
     if a.json:
         with open(a.json, "w") as f:
             json.dump(out, f, indent=1)

@@ -35,13 +35,25 @@ SUMMARY_END = "<!-- end of speed summary -->"
 
 PEERS = ("pyastar2d", "skimage MCP", "scipy csgraph", "networkx")
 
-LOADED_NOTE = (
-    "\nThe start-up, editing and new-grid-size figures (`startup.json`, `editor.json`,\n"
-    "`replan.json`) were last measured while the machine was shared with other jobs (load\n"
-    "average 5-13 on its 2 cores): their absolute values are 1.3-4x the idle machine's (the\n"
-    "brute-force feasibility map, code unchanged, took 2.4x its idle time at 400²). Compare\n"
-    "within a table, not across them.\n"
-)
+
+def loaded_note() -> str:
+    """What the machine was doing meanwhile: the load average each benchmark that
+    records it saw (on 2 cores, above ~1.5 other jobs share them and every absolute
+    figure of that run grows; compare within a table, not across them)."""
+    seen = []
+    for name in ("startup.json", "editor.json", "replan.json"):
+        d = _load(name)
+        la = d.get("load_avg") if isinstance(d, dict) else None
+        if la is not None:
+            seen.append(f"`{name}` {la['start']:.1f}–{la['end']:.1f}")
+    if not seen:
+        return ""
+    return (
+        "\nThe 1-minute load average while the start-up, editing and new-grid-size figures\n"
+        f"were measured: {', '.join(seen)} (start–end of the run). On these 2 cores a load\n"
+        "above about 1.5 means other jobs shared them, and every absolute figure of that run\n"
+        "grows with it (1.3-4x at a load of 5-13): compare within a table, not across them.\n"
+    )
 
 
 def _load(name: str) -> Any:
@@ -146,7 +158,9 @@ def new_size_table(r: Any) -> list[str]:
 
 
 def _startup_cell(s: dict[str, Any], k: str) -> str:
-    v = s[k]
+    v = s.get(k)
+    if v is None:  # a --quick run measures `plan` alone
+        return "–"
     return f"{v['median_s']:.2f} s ({v['min_s']:.2f}–{v['max_s']:.2f})"
 
 
@@ -162,6 +176,7 @@ def startup_table(s: dict[str, Any]) -> list[str]:
         "| start-up | cold (fresh numba cache) | warm | target (cold, warm) |",
         "|---|---:|---:|---|",
         f"| `narrowspace plan` | {c('plan_cold')} | {c('plan_warm')} | ≤ 6 s, ≤ 1 s |",
+        f"| `narrowspace scenes` | – | {c('scenes_warm')} | –, ≤ 0.3 s |",
         f"| `serve`: the page answers | {c('serve_page_cold')} | {c('serve_page_warm')} | ≤ 3 s, – |",
         f"| `serve`: the first plan on the page | {c('serve_first_plan_cold')} | "
         f"{c('serve_first_plan_warm')} | ≤ 8 s, – |",
@@ -224,7 +239,7 @@ Measured on this project's CI machine ({_machine(a)}), medians of alternating ru
 one process (`pip install ".[bench]"` for the peers). Every table below is written by
 `python benchmarks/readme_tables.py` from the JSON in `docs/bench/` that the benchmark
 named beside it writes; the benchmarks live in `benchmarks/`, never as timed tests.
-{LOADED_NOTE}
+{loaded_note()}
 
 ## A\\* against peer libraries
 
