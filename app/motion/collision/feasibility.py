@@ -6,6 +6,7 @@ from __future__ import annotations
 import functools
 import math
 import os
+import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -260,6 +261,22 @@ _THREAD_MIN_CELLS = 4_096
 """Maps with fewer cells run in the calling thread (threads cost more than they give)."""
 
 
+_pool: ThreadPoolExecutor | None = None
+_pool_lock = threading.Lock()
+
+
+def _workers() -> ThreadPoolExecutor:
+    """The map's threads, started once per process: a drag decides the map three times,
+    and starting two threads each time cost more than the work on a busy machine."""
+    global _pool
+    with _pool_lock:
+        if _pool is None:
+            _pool = ThreadPoolExecutor(
+                max_workers=min(os.cpu_count() or 1, 8), thread_name_prefix="feasibility"
+            )
+        return _pool
+
+
 def _in_column_chunks(nx: int, nz: int, run: Callable[[int, int], object]) -> None:
     """run(lo, hi) over column ranges covering 0..nx, on a few threads for big maps (the
     kernel releases the GIL). More chunks than threads even out the work: obstacle
@@ -270,9 +287,9 @@ def _in_column_chunks(nx: int, nz: int, run: Callable[[int, int], object]) -> No
         return
     chunks = min(nx, 4 * workers)
     bounds = [nx * c // chunks for c in range(chunks + 1)]
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        for f in [pool.submit(run, lo, hi) for lo, hi in zip(bounds, bounds[1:], strict=False)]:
-            f.result()
+    pool = _workers()
+    for f in [pool.submit(run, lo, hi) for lo, hi in zip(bounds, bounds[1:], strict=False)]:
+        f.result()
 
 
 @functools.lru_cache(maxsize=8)
