@@ -10,10 +10,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from app.errors import SceneError
+from app.errors import NoPathError, SceneError
 from app.motion.collision import closest
 from app.planning import parts
-from app.planning.planner import Planner
+from app.planning.planner import Planner, build_geometry
 from app.scene import builtin_scene_path, parse_scene, read_scene_document
 from app.ui.editor import move_entry
 
@@ -44,8 +44,11 @@ moves = st.lists(
 def _assert_same(fast: Planner, scene: Any) -> None:
     full = Planner()
     g, h = fast.geometry(scene), full.geometry(scene)
+    # and the plain build: every obstacle rasterized and transformed together, stacked
+    plain = build_geometry(scene.grid, [o.shape for o in scene.obstacles], g.slab_m)
     for name in ("masks", "occupied", "dmin", "dmin_nearest"):
         assert np.array_equal(getattr(g, name), getattr(h, name)), name
+        assert np.array_equal(getattr(g, name), getattr(plain, name)), name
     a, b = fast.feasibility(scene), full.feasibility(scene)
     for name in ("q", "ik_reason", "ik_valid", "feasible_branch", "feasible"):
         assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), name
@@ -60,6 +63,19 @@ def _assert_same(fast: Planner, scene: Any) -> None:
             assert exact >= bound - 1e-9, (b_, i, j, exact, bound)
         else:
             assert exact <= bound + 1e-9, (b_, i, j, exact, bound)
+    # the plan made from the carried caches is the fresh planner's, to the last bit
+    try:
+        p = fast.plan(scene, certify=False)
+    except (SceneError, NoPathError) as e:
+        with pytest.raises(type(e)):
+            full.plan(scene, certify=False)
+        return
+    q = full.plan(scene, certify=False)
+    assert np.array_equal(p.path_cells, q.path_cells) and p.search.cost == q.search.cost
+    assert np.array_equal(p.cost_field, q.cost_field)
+    assert (p.trajectory is None) == (q.trajectory is None)
+    if p.trajectory is not None and q.trajectory is not None:
+        assert np.array_equal(p.trajectory.positions, q.trajectory.positions)
 
 
 @settings(max_examples=25)
