@@ -282,7 +282,12 @@ The first plan at a grid size the planner has not seen (the robot loaded, the ke
 compiled) is dominated by the arm feasibility map: IK and whole-robot clearance at every
 cell, which the compiled map kernel bounds per column with Lipschitz bounds of each
 joint's lever and skips obstacle cells and cells provably clear, with the same result as
-checking every cell (a test compares them on random scenes):
+checking every cell (a test compares them on random scenes). The closed-form IK of
+every cell, both elbow branches, is about 60 % of the map at 1000² (the map with every
+cell skipped takes that long). The rest of the plan: one L1 transform per obstacle,
+kept per obstacle (no stacked copy), the paper's G built obstacle by obstacle in place,
+A\*, and the trajectory, whose string pulling decides each kept vertex's own sample
+once for all its candidates:
 
 {chr(10).join(new_size_table(r))}
 
@@ -295,15 +300,17 @@ obstacle drag redoes only what the move can change (`app/planning/parts.py`,
 `update_feasibility_map`): the moved obstacle's section (a mesh moved in the plane is
 not sectioned again: its section is cached in its own frame and translated),
 rasterization and distance field, and the feasibility map where the moved pieces
-decide; then the cost field, A\\* and the trajectory. It replans in
+decide, on threads started once per process; then the cost field, A\\* and the
+trajectory. It replans in
 {_ms(moves[("product_box", 20)]["move_total_ms"])} ms at 20² and
 {_ms(moves[("product_box", 200)]["move_total_ms"])} ms at 200² on the product box
 (targets 15 and 40 ms), {_ms(moves[("cad_box", 40)]["move_total_ms"])} ms at 40² and
 {_ms(moves[("cad_box", 200)]["move_total_ms"])} ms at 200² on the CAD box (targets 15 and
 40 ms), against a weight change's {_ms(moves[("product_box", 20)]["weight_change_ms"])} and
-{_ms(moves[("product_box", 200)]["weight_change_ms"])} ms; what is left is mostly the new
-trajectory (its swept checks see the moved obstacle). A hypothesis test holds the
-result equal to a full rebuild on random moves.
+{_ms(moves[("product_box", 200)]["weight_change_ms"])} ms; what is left is the map's update
+(three passes over the moved pieces' pairs) and the new trajectory (its swept checks see
+the moved obstacle). A hypothesis test holds the geometry, the map and the plan equal
+to a full rebuild on random moves.
 
 ## The 3-D check
 
@@ -328,7 +335,11 @@ own Python source meanwhile (`app/jit.py`: the same source, so the same plan, bi
 bit; a test compares them), so the first plan of the built-in box takes a few seconds;
 the cache is full {startup_compiled(s)} after a cold `narrowspace plan` started, and
 later plans use the compiled kernels. A larger grid on a cold cache waits for the
-compile. The app's page answers at once and says "compiling" until the first plan. The
+compile. The app's page answers at once and says "compiling" until the first plan.
+Warm, `narrowspace plan` is mostly importing numpy and numba and loading the dozen
+kernels a plan calls from the cache (numba's target set-up on the first of them; its
+probe for a BLAS, which imported all of `scipy.linalg`, is skipped: no kernel calls
+BLAS). `narrowspace scenes` imports nothing numeric (`app/scene/library.py`). The
 cache lives beside the sources, or in `~/.cache/numba` for a read-only install, or in a
 private temp folder when neither is writable (`app/_numba_cache.py`).
 
