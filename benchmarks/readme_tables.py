@@ -286,7 +286,7 @@ checking every cell (a test compares them on random scenes). The closed-form IK 
 every cell, both elbow branches, is about 60 % of the map at 1000² (the map with every
 cell skipped takes that long). The rest of the plan: one L1 transform per obstacle,
 kept per obstacle (no stacked copy), the paper's G built obstacle by obstacle in place,
-A\*, and the trajectory, whose string pulling decides each kept vertex's own sample
+A\\*, and the trajectory, whose string pulling decides each kept vertex's own sample
 once for all its candidates:
 
 {chr(10).join(new_size_table(r))}

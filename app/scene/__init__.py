@@ -2,13 +2,14 @@
 
 The wing's modules, lowest first: :mod:`~app.scene.grid` (metres <-> cells),
 :mod:`~app.scene.shapes` (obstacle kinds and their footprints),
-:mod:`~app.scene.checks` (value checks), :mod:`~app.scene.fields` (how a dataclass
-declares its scene-file keys), :mod:`~app.scene.settings` (the plain ``search`` and
-``trajectory`` sections), :mod:`~app.scene.model` (the dataclasses, each field
-declaring its scene-file key), :mod:`~app.scene.parse` (mapping -> Scene),
-:mod:`~app.scene.library` (scene files as documents, the built-in scenes),
-:mod:`~app.scene.files` (files -> scenes, overrides) and :mod:`~app.scene.dump`
-(Scene -> YAML). Callers import from here. The schema is documented in the README.
+:mod:`~app.scene.checks` (value checks), :mod:`~app.scene.fields` (a field declares its
+scene-file key), :mod:`~app.scene.settings` (the plain ``search`` and ``trajectory``
+sections), the sections :mod:`~app.scene.payload`, :mod:`~app.scene.weld` (seams) and
+:mod:`~app.scene.task` (steps), :mod:`~app.scene.model` (the Scene),
+:mod:`~app.scene.parse` (mapping -> Scene), :mod:`~app.scene.library` (scene files as
+documents, the built-in scenes), :mod:`~app.scene.files` (files -> scenes, overrides)
+and :mod:`~app.scene.dump` (Scene -> YAML). Callers import from here. The schema is
+documented in docs/scene-format.md.
 
 The names are imported on first use (PEP 562), so that listing the built-in scenes
 (:mod:`~app.scene.library`, :mod:`~app.scene.settings`) loads no numerical module.
@@ -60,6 +61,13 @@ if TYPE_CHECKING:
         SearchSpec,
         TrajectorySpec,
     )
+    from app.scene.task import (
+        TaskStep,
+    )
+    from app.scene.weld import (
+        Seam,
+        Weld,
+    )
 
 _WHERE = {
     "dump_scene": "app.scene.dump",
@@ -90,6 +98,9 @@ _WHERE = {
     "SearchSpec": "app.scene.settings",
     "TrajectorySpec": "app.scene.settings",
     "parse_scene": "app.scene.parse",
+    "TaskStep": "app.scene.task",
+    "Seam": "app.scene.weld",
+    "Weld": "app.scene.weld",
 }
 
 __all__ = [
@@ -104,9 +115,12 @@ __all__ = [
     "METHODS",
     "Obstacle",
     "Scene",
+    "Seam",
     "SearchSpec",
+    "TaskStep",
     "TrajectorySpec",
     "WEIGHTINGS",
+    "Weld",
     "apply_overrides",
     "base_dir_of",
     "builtin_scene_path",

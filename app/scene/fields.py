@@ -1,10 +1,9 @@
-"""How a model dataclass declares its scene-file keys, and reading a section by them.
-
-A field's metadata (made by :func:`key`) names its YAML key (a dotted path inside the
-section the dataclass is, ``plane.origin``), the check that reads it and, when the
-trajectory export shows it, its name there. Parsing, dumping and the export's ``plan``
-block iterate over these declarations instead of spelling the keys again. Plain Python
-only: the scene list reads its sections without the numerical stack.
+"""Scene keys declared on dataclass fields: :func:`key` makes a field's metadata (its
+YAML name, the check that reads it, how it is written back, its export name), and the
+helpers here iterate over those declarations, so parse, dump and export never spell a key
+twice, and read a section by them. The lowest module of the scene model: every
+section's dataclass uses it. Plain Python only: the scene list reads its sections
+without the numerical stack.
 """
 
 from __future__ import annotations
