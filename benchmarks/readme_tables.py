@@ -380,7 +380,13 @@ def readme_summary() -> str:
         + ("under 1 ms" if start_only < 1 else f"at most {start_only:.2f} ms")
         + f". A first run shows its first plan after {s['serve_first_plan_cold']['median_s']:.2f} s "
         f"(the kernels run as Python while numba compiles them in the background); warm, "
-        f"`narrowspace plan` takes {s['plan_warm']['median_s']:.2f} s. In "
+        f"`narrowspace plan` takes {s['plan_warm']['median_s']:.2f} s"
+        + (
+            f" (measured at a load average of {s['load_avg']['start']:.0f} on its 2 cores)"
+            if "load_avg" in s
+            else ""
+        )
+        + ". In "
         f"headless, software-rendered Chromium a key press reaches the Result panel in "
         f"{_span([x['median_ms'] for x in b], '{:.0f}')} ms: the page's frames, not the "
         f"planner. Every table: [docs/speed.md](docs/speed.md)."
