@@ -9,8 +9,8 @@ import numpy as np
 
 from app.planning.search import SearchResult
 from app.scene import Obstacle, Scene
+from app.scene.fields import exported
 from app.scene.grid import Grid
-from app.scene.model import exported
 from app.scene.shapes import Footprint
 
 # The robot modules are imported lazily: the paper's experiments (arm_constraints off)
@@ -33,8 +33,10 @@ class Geometry:
     """(q, nx, nz) bool, one conservative rasterization per obstacle."""
     occupied: np.ndarray
     """(nx, nz) bool, any obstacle."""
-    dmin: np.ndarray
-    """(q, nx, nz) float64, Dmin_r of equation (1) in cells."""
+    dmin: tuple[np.ndarray, ...]
+    """Dmin_r of equation (1) in cells: one (nx, nz) float64 array per obstacle (not
+    stacked: the obstacles' own cached fields, which at 1000 x 1000 would cost a 40 MB
+    copy per geometry; ``np.stack`` them for one (q, nx, nz) array)."""
     dmin_nearest: np.ndarray
     """(nx, nz) float64, min_r Dmin_r: distance to the nearest obstacle in cells."""
 
@@ -113,7 +115,7 @@ class Plan:
         """The ``plan`` block of the trajectory export (JSON-ready)."""
         s = self.scene
         traj = self.trajectory
-        # The scene's settings by their declared export names (app.scene.model.key).
+        # The scene's settings by their declared export names (app.scene.fields.key).
         return {
             **exported(s.cost),
             "weights": {o.name: o.weight for o in s.obstacles},
