@@ -230,3 +230,14 @@ def test_bare_narrowspace_with_a_bad_port_is_serves_one_line(capsys):
     assert main(["--port", "70000"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["narrowspace: error: --port: must be an integer from 0 to 65535, got 70000"]
+
+
+def test_a_plane_no_obstacle_meets_exports_null_clearance_cells(tmp_path):
+    """With the plane moved along the rail past the box's depth no obstacle meets the
+    arm's slab: the grid path's clearance is infinite, which the JSON writes as null
+    (it used to refuse the whole export as not JSON-serialisable)."""
+    import json
+
+    out = tmp_path / "o.json"
+    assert main(["plan", "product_box", "--set", "plane.rail=0.5", "--json", str(out)]) == 0
+    assert json.loads(out.read_text())["plan"]["min_clearance_cells"] is None

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -129,7 +130,10 @@ class Plan:
             "path_length_m": self.path_length_m,
             "expansions": None if self.expansions_pending else self.search.expansions,
             "search_time_s": self.search.duration_s,
-            "min_clearance_cells": self.min_clearance_cells,
+            # inf when no obstacle meets the arm's slab; JSON has no infinity.
+            "min_clearance_cells": (
+                self.min_clearance_cells if math.isfinite(self.min_clearance_cells) else None
+            ),
             "min_clearance_m": None if traj is None else float(traj.min_clearance_m),
             "start_offset_m": self.endpoint_offsets_m[0],
             "goal_offset_m": self.endpoint_offsets_m[1],
