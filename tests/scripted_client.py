@@ -162,6 +162,9 @@ class ScriptedClient:
         self.lights: list[tuple[bool, bool]] = []
         """(enabled, cast_shadow) of every EnableLightsMessage received, in order."""
         self.messages = 0
+        self.frames: list[list[tuple[str, str]]] = []
+        """(type, scene node name or GUI uuid) of every message, one list per websocket
+        frame received after the replay, in order."""
         self._ws: websockets.asyncio.client.ClientConnection | None = None
         self._reader: asyncio.Task[None] | None = None
         self._changed = asyncio.Event()
@@ -248,7 +251,9 @@ class ScriptedClient:
         try:
             async for frame in self._ws:
                 assert isinstance(frame, bytes)
-                for m in decode_frame(frame):
+                ms = decode_frame(frame)
+                self.frames.append([(m["type"], str(m.get("name", m.get("uuid", "")))) for m in ms])
+                for m in ms:
                     self._record(m)
                 self._changed.set()
         except websockets.exceptions.ConnectionClosed as e:

@@ -361,18 +361,26 @@ class Planner:
             p = self.certify(p)
         return dataclasses.replace(p, plan_time_s=time.perf_counter() - t0)
 
-    def certify(self, p: Plan, refuse: bool = True) -> Plan:
+    def certify(self, p: Plan, refuse: bool = True, known_only: bool = False) -> Plan:
         """The plan with its trajectory checked in 3-D (:mod:`app.motion.certify`).
 
         A motion that fails is never kept: with arm constraints on and ``refuse`` it is
         NoPathError; otherwise the plan keeps its path, loses the trajectory, says why
         in ``trajectory_error`` and keeps the failed certificate (the browser app shows
-        which pair, where and when)."""
+        which pair, where and when). ``known_only``: only a certificate this planner
+        already has for this motion among these obstacles is used (no check runs; the
+        plan comes back unchanged without one)."""
         if p.trajectory is None or p.certificate is not None:
             return p
         t = p.trajectory
-        # A replan that keeps the motion (a task's unchanged steps) keeps its certificate.
+        # A replan that keeps the motion (a task's unchanged steps, a weight change that
+        # keeps the path) keeps its certificate.
         key = (_motion_key(p.scene), t.positions.tobytes() + t.times_s.tobytes())
+        if known_only:
+            with self._lock:
+                known = self._certs.get(key)
+            if known is None:
+                return p
         cert = self._cached(
             self._certs,
             key,

@@ -170,9 +170,15 @@ class Room:
     def reset(self) -> None:
         """Another scene is loaded; :meth:`sync` follows."""
 
+    def show_panel(self, outcome: Outcome, refines: Plan | None) -> None:
+        """The panel text a published outcome changes that is read first (the Result
+        table), GUI only: sent before :meth:`show` in a websocket message of its own,
+        which the page applies at once instead of with the next 3-D frame."""
+
     def show(self, outcome: Outcome, refines: Plan | None) -> None:
-        """Draw a published outcome (inside ``server.atomic()``); ``refines``: the plan
-        of the same request this one completes (the same path), None for a new one."""
+        """Draw a published outcome (inside ``server.atomic()``, after every room's
+        :meth:`show_panel`); ``refines``: the plan of the same request this one
+        completes (the same path), None for a new one."""
 
     def show_failure(self, error: str) -> None:
         """Planning crashed (a bug, not the user's input): the previous plan stays on

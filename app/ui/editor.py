@@ -287,7 +287,9 @@ class Editor(Room):
         o = scene.obstacles[r] if r is not None else None
         ui = kind(o.shape) if o is not None else None
         with ctx.quiet():
-            h.obstacle.options = (NO_OBSTACLE, *options)
+            if tuple(h.obstacle.options) != (NO_OBSTACLE, *options):
+                # (viser 1.1.1 sends a dropdown's options again even when equal)
+                h.obstacle.options = (NO_OBSTACLE, *options)
             set_value(h.obstacle, NO_OBSTACLE if r is None else options[r])
             if o is None or ui is None:
                 h.info.content = (

@@ -1,9 +1,11 @@
-"""The heat map of a cost field: its colour scale and its image (no viser)."""
+"""The heat map of a cost field: its colour scale, its image and its PNG (no viser)."""
 
 from __future__ import annotations
 
 import functools
 import math
+import struct
+import zlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -156,5 +158,36 @@ def heat_image(
 def with_alpha(rgb: np.ndarray, alpha: float = PLANE_ALPHA) -> np.ndarray:
     """(H, W, 3) uint8 -> (H, W, 4) with a constant opacity (viser draws images with a
     transparent material: what lies behind the plane shows through)."""
-    a = np.full(rgb.shape[:2] + (1,), round(alpha * 255), dtype=np.uint8)
-    return np.ascontiguousarray(np.concatenate([rgb, a], axis=-1))
+    out = np.empty(rgb.shape[:2] + (4,), dtype=np.uint8)
+    out[..., :3] = rgb
+    out[..., 3] = round(alpha * 255)
+    return out
+
+
+def _chunk(kind: bytes, data: bytes) -> bytes:
+    return (
+        struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+    )
+
+
+def png_bytes(rgba: np.ndarray, level: int = 1) -> bytes:
+    """(H, W, 4) uint8 -> a lossless PNG, every row "Up"-filtered, zlib ``level``.
+
+    The heat map is upscaled with whole rows repeated, so Up-filtered rows are mostly
+    zeros: at 480 x 480 this takes ~4 ms where viser's encoder (PIL, level 6, adaptive
+    filters) took ~35 ms of every publish, for a file about 1.7x as large (~15 kB)."""
+    img = np.ascontiguousarray(rgba, dtype=np.uint8)
+    h, w, c = img.shape
+    assert c == 4, f"png_bytes takes (H, W, 4) RGBA, got {img.shape}"
+    rows = img.reshape(h, w * 4)
+    raw = np.empty((h, 1 + w * 4), dtype=np.uint8)
+    raw[:, 0] = 2  # filter type Up (the first row's "up" is zeros: it stays itself)
+    raw[0, 1:] = rows[0]
+    np.subtract(rows[1:], rows[:-1], out=raw[1:, 1:])  # modulo 256, as PNG defines Up
+    header = struct.pack(">IIBBBBB", w, h, 8, 6, 0, 0, 0)  # 8 bit RGBA, no interlace
+    return (
+        b"\x89PNG\r\n\x1a\n"
+        + _chunk(b"IHDR", header)
+        + _chunk(b"IDAT", zlib.compress(raw.tobytes(), level))
+        + _chunk(b"IEND", b"")
+    )

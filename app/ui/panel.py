@@ -38,6 +38,9 @@ if TYPE_CHECKING:
 
 logger = logging.getLogger(__name__)
 
+SEND_WAIT_S = 0.03
+"""How long a publish waits for the tabs' websockets to take the Result panel before it
+queues the 3-D drawing (a tab that does not keep up gets both in one message)."""
 TOAST_DEDUPE_S = 8.0
 """A notification that stays until closed counts as shown for this long: the same
 message again within it adds no second toast."""
@@ -144,7 +147,11 @@ class Panel:
             return whole_plan(plan_task(self.planner, scene))
         # reuse: a start-only change follows the cached cost-to-go; the worker then
         # publishes at once and fills in the A* metrics (Planner.complete) afterwards.
-        return self.planner.plan(scene, reuse=True, certify=False)
+        # A motion already checked among these obstacles (a weight change that keeps the
+        # path) comes with its certificate: nothing is left to refine, so the page gets
+        # one publish, not a second one that only re-sends the same check.
+        p = self.planner.plan(scene, reuse=True, certify=False)
+        return self.planner.certify(p, refuse=False, known_only=True)
 
     def _refine(self, p: Plan) -> Plan:
         """After the plan is on screen: the A* metrics of a reused path, then the 3-D
@@ -345,18 +352,47 @@ class Panel:
             self._open_toasts = {k: v for k, v in self._open_toasts.items() if id(v[0]) not in gone}
 
     def _publish_new(self, out: Outcome) -> None:
-        """A new plan (or why there is none): every room draws what it shows of it."""
-        with self.server.atomic():
-            self.outcome = out
-            self._field = field_of(self.planner, self.robot_ok, out)
-            for room in self.rooms:
-                room.show(out, None)
+        """A new plan (or why there is none): every room draws what it shows of it,
+        the Result panel first (:meth:`_show`)."""
+        self.outcome = out
+        self._field = field_of(self.planner, self.robot_ok, out)
+        self._show(out, None)
 
     def _publish_refined(self, before: Plan, out: Outcome) -> None:
         """The worker's second publish of a request (the A* metrics of a reused path,
         the 3-D check): the same path and field, so only what changed is sent; the
         browser re-renders the panel, not the heat map and the paths."""
+        self.outcome = out
+        self._show(out, before)
+
+    def _show(self, out: Outcome, refines: Plan | None) -> None:
+        """Every room's :meth:`~app.ui.context.Room.show_panel`, handed to the websocket
+        on its own, then every room's :meth:`~app.ui.context.Room.show`, each part
+        atomic. The page applies a batch that holds any 3-D message with its next 3-D
+        frame, which without a GPU takes ~100 ms, and the frames the 3-D change then
+        starts delay the panel further: a GUI-only batch it applies at once."""
         with self.server.atomic():
-            self.outcome = out
             for room in self.rooms:
-                room.show(out, before)
+                room.show_panel(out, refines)
+        self._send_queued()
+        with self.server.atomic():
+            for room in self.rooms:
+                room.show(out, refines)
+
+    def _send_queued(self) -> None:
+        """Wait (at most SEND_WAIT_S) until every tab's websocket has taken what is
+        queued, so that what is queued next goes in a later websocket message.
+
+        viser 1.1.1 has no public call for it: every tab's broadcast window generator
+        keeps a cursor of the last message it took (``generator_cursors``); without
+        them this only flushes."""
+        server = self.server
+        server.flush()
+        buffer = getattr(getattr(server, "_websock_server", None), "_broadcast_buffer", None)
+        cursors = getattr(buffer, "generator_cursors", None)
+        if buffer is None or not isinstance(cursors, dict):
+            return
+        last = buffer.message_counter - 1
+        deadline = time.monotonic() + SEND_WAIT_S
+        while any(c < last for c in list(cursors.values())) and time.monotonic() < deadline:
+            time.sleep(0.0005)

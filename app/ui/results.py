@@ -244,15 +244,21 @@ class Results(Room):
         h.pin.on_click(lambda e: self.pin())
         h.unpin.on_click(lambda e: self.unpin())
 
-    def show(self, outcome: Outcome, refines: Plan | None) -> None:
+    def show_panel(self, outcome: Outcome, refines: Plan | None) -> None:
+        """The table first (the charts and the 3-D mark follow in :meth:`show`)."""
         self.failure = None
         if outcome.compiled:
             self.compiled = (outcome.request_id, outcome.compiled)
+        if outcome.plan is None:
+            self._handles().result.content = f"**no path**: {outcome.error}"
+        else:
+            self.show_table()
+
+    def show(self, outcome: Outcome, refines: Plan | None) -> None:
         p = outcome.plan
         if p is None:
             self.show_no_path(outcome.error)
             return
-        self.show_table()
         if refines is None:
             self.show_chart(p)
         self.show_check_chart(p)
@@ -319,11 +325,11 @@ class Results(Room):
         margin = np.full(len(t), c.margin_m * 1e3)
         finite = mm[np.isfinite(mm)]
         lo = min(0.0, float(finite.min()))
-        h.check_chart.scales = {
+        scales = {
             "x": viser.uplot.Scale(time=False, auto=False, range=(float(t[0]), float(t[-1]))),
             "y": viser.uplot.Scale(auto=False, range=(lo, _nice_ceil(finite, margin))),
         }
-        h.check_chart.data = (t, mm, margin)
+        _set_chart(h.check_chart, scales, (t, mm, margin))
         verdict = "clear" if c.ok else "REFUSED"
         h.check_chart.title = (
             f"3-D check over time: {verdict}, min {c.min_clearance_m * 1e3:.1f} mm "
@@ -352,12 +358,12 @@ class Results(Room):
         # but poisons its automatic ranges: every range is set here instead. (An automatic
         # x range also went wrong on its own: viser 1.1.1 keeps the old chart's relative
         # x zoom when new scales rebuild it, and showed 0 to 80 for a 29-cell path.)
-        h.chart.scales = {
+        scales = {
             "x": viser.uplot.Scale(time=False, auto=False, range=(0.0, float(n - 1))),
             "G": viser.uplot.Scale(auto=False, range=(0.0, _nice_ceil(g, pg))),
             "clr": viser.uplot.Scale(auto=False, range=(0.0, _nice_ceil(clr, pclr) + 1.0)),
         }
-        h.chart.data = (
+        data = (
             np.arange(n, dtype=np.float64),
             _padded(g, n),
             _padded(clr, n),
@@ -365,6 +371,7 @@ class Results(Room):
             _padded(pclr, n),
             mark,
         )
+        _set_chart(h.chart, scales, data)
         pinned = f", pinned {len(pg)}" if shown else ""
         h.chart.title = f"Along the path ({len(g)} cells{pinned})"
         h.chart.visible = True
@@ -448,6 +455,25 @@ class Results(Room):
         if self.pinned is not None and self.ctx.showing("pinned"):
             xz = self.pinned.path_xz_m
         view.show_path("pinned", xz, PINNED_COLOUR)
+
+
+def _set_chart(
+    chart: viser.GuiUplotHandle, scales: dict[str, viser.uplot.Scale], data: tuple[np.ndarray, ...]
+) -> None:
+    """Give a chart new scales and data, sending only what differs from what it has.
+
+    viser 1.1.1 compares a new GUI value with the old one only when it hashes: a dict
+    of scales or a tuple of arrays is sent again even when equal, and new scales make
+    the page rebuild the whole uPlot chart."""
+    if chart.scales != scales:
+        chart.scales = scales
+    old = chart.data
+    same = len(old) == len(data) and all(
+        np.shape(a) == np.shape(b) and np.array_equal(a, b, equal_nan=True)
+        for a, b in zip(old, data, strict=True)
+    )
+    if not same:
+        chart.data = data
 
 
 def _along(p: Plan) -> tuple[np.ndarray, np.ndarray]:

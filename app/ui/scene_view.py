@@ -22,7 +22,7 @@ import viser
 
 from app.scene import Obstacle, Scene
 from app.scene.shapes import Footprint, Shape
-from app.ui.heat import block_any, display_step, heat_image, with_alpha
+from app.ui.heat import block_any, display_step, heat_image, png_bytes, with_alpha
 from app.ui.kinds import look_of
 from app.ui.palette import (
     CLOSEST_COLOUR,
@@ -140,9 +140,13 @@ class SceneView:
     on_obstacle_click: Callable[[int, viser.ClientHandle], None] | None = None
     """Called with (obstacle index, tab) when an obstacle's solid is clicked."""
     _drawn: list[tuple[Shape, tuple[bytes, ...] | None]] = field(default_factory=list)
+    """What each obstacle's drawing shows, by index: only changed ones are sent again."""
     _generation: int = 0
     """Numbers the obstacles' scene nodes (see _draw_obstacle)."""
-    """What each obstacle's drawing shows, by index: only changed ones are sent again."""
+    _heat_rgba: np.ndarray | None = None
+    """The heat map's image as last sent (an unchanged one is not encoded or sent)."""
+    _path_xz: dict[str, np.ndarray] = field(default_factory=dict)
+    """Each path polyline's points as last drawn, by name (the same path is not sent)."""
 
     # ------------------------------------------------------------------ static content
 
@@ -260,6 +264,8 @@ class SceneView:
 
     def remove(self) -> None:
         self._drawn.clear()
+        self._heat_rgba = None
+        self._path_xz.clear()
         for node in self.nodes.values():
             with contextlib.suppress(Exception):  # already gone with its parent
                 node.remove()
@@ -309,13 +315,29 @@ class SceneView:
         show_cost: bool,
         show_infeasible: bool,
     ) -> None:
-        """Redraw the heat map: G (nx, nz), masks (q, nx, nz), feasible (nx, nz) | None."""
-        self.nodes["heat"].image = with_alpha(
+        """Redraw the heat map: G (nx, nz), masks (q, nx, nz), feasible (nx, nz) | None.
+
+        One texture update of the image node made in :meth:`build`, and none when the
+        image is the one the page has (a replan that keeps the cost field)."""
+        rgba = with_alpha(
             heat_image(G, masks, feasible, show_cost=show_cost, show_infeasible=show_infeasible)
         )
+        old = self._heat_rgba
+        if old is not None and old.shape == rgba.shape and np.array_equal(old, rgba):
+            return
+        node = self.nodes["heat"]
+        # What viser 1.1.1's ImageHandle.image setter does, with our PNG encoder
+        # (app.ui.heat.png_bytes: ~4 ms at 480 x 480 where viser's took ~35 ms).
+        node._image = rgba
+        node._format = "png"
+        node._data = png_bytes(rgba)
+        self._heat_rgba = rgba
 
     def show_path(self, name: str, xz: np.ndarray | None, colour: tuple[int, int, int]) -> None:
-        """Draw (or hide, with ``xz=None``) a path polyline in the working plane."""
+        """Draw (or hide, with ``xz=None``) a path polyline in the working plane.
+
+        The same polyline again is not sent (a weight change that keeps the path keeps
+        its node); a new one replaces the node's points, not the node."""
         node = self.nodes.get(name)
         if xz is None or len(xz) == 0:
             if node is not None:
@@ -323,6 +345,10 @@ class SceneView:
             return
         g = self.scene.grid
         xz = np.asarray(xz, dtype=np.float64)
+        drawn = self._path_xz.get(name)
+        if node is not None and drawn is not None and np.array_equal(drawn, xz):
+            node.visible = True
+            return
         # Front to back: the thin executed path, the pinned path, the grid path; each one
         # stays visible where it lies on another.
         lift = LIFT_PATH_M * {"cup": 1.3, "pinned": 1.15}.get(name, 1.0)
@@ -336,6 +362,14 @@ class SceneView:
             thickness *= 0.8
         elif name == "cup":
             thickness *= 0.45
+        self._path_xz[name] = xz.copy()
+        if node is not None and node.thickness == thickness:
+            # the same kind of line: new points (one colour for any count), no new
+            # node, so the page builds no new line object
+            node.points = segs
+            node.colors = np.asarray(colour, dtype=np.uint8)
+            node.visible = True
+            return
         if node is not None:
             node.remove()
         self.nodes[name] = self.server.scene.add_line_segments(
