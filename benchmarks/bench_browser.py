@@ -163,7 +163,10 @@ def bench(
                 if tracer is not None:
                     assert trace is not None
                     trace.mkdir(parents=True, exist_ok=True)
-                    out = trace / f"{n}-{'playing' if playing else 'idle'}-{viewport[0]}x{viewport[1]}.json"
+                    out = (
+                        trace
+                        / f"{n}-{'playing' if playing else 'idle'}-{viewport[0]}x{viewport[1]}.json"
+                    )
                     top = tracer.stop(out)
             finally:
                 browser.close()

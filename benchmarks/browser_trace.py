@@ -40,9 +40,7 @@ class Tracer:
         self.cdp.on("Tracing.dataCollected", lambda e: self.events.extend(e["value"]))
         self._done = False
         self.cdp.on("Tracing.tracingComplete", lambda e: setattr(self, "_done", True))
-        self.cdp.send(
-            "Tracing.start", {"categories": CATEGORIES, "transferMode": "ReportEvents"}
-        )
+        self.cdp.send("Tracing.start", {"categories": CATEGORIES, "transferMode": "ReportEvents"})
 
     def mark(self, name: str) -> None:
         self.page.evaluate("name => performance.mark(name)", name)
@@ -86,9 +84,13 @@ def _inside(a: float, b: float, windows: list[tuple[float, float]]) -> float:
 
 def _thread(events: list[dict[str, Any]], pid: int | None, name: str) -> tuple[int, int] | None:
     for e in events:
-        if e.get("ph") == "M" and e.get("name") == "thread_name":
-            if e["args"].get("name") == name and (pid is None or e["pid"] == pid):
-                return e["pid"], e["tid"]
+        if (
+            e.get("ph") == "M"
+            and e.get("name") == "thread_name"
+            and e["args"].get("name") == name
+            and (pid is None or e["pid"] == pid)
+        ):
+            return e["pid"], e["tid"]
     return None
 
 
@@ -120,7 +122,9 @@ def _self_times(
     return out
 
 
-def _busy(events: list[dict[str, Any]], key: tuple[int, int], windows: list[tuple[float, float]]) -> float:
+def _busy(
+    events: list[dict[str, Any]], key: tuple[int, int], windows: list[tuple[float, float]]
+) -> float:
     """Microseconds one thread runs top-level tasks inside the windows."""
     total, end = 0.0, -1.0
     for e in sorted(
@@ -137,7 +141,7 @@ def _busy(events: list[dict[str, Any]], key: tuple[int, int], windows: list[tupl
 def _js_samples(
     events: list[dict[str, Any]], pid: int | None, windows: list[tuple[float, float]]
 ) -> dict[str, float]:
-    """"function (file)" -> sampled self time (us) inside the windows (V8's profiler)."""
+    """ "function (file)" -> sampled self time (us) inside the windows (V8's profiler)."""
     nodes: dict[tuple[Any, int], str] = {}
     out: dict[str, float] = defaultdict(float)
     starts: dict[Any, float] = {}
@@ -173,7 +177,9 @@ def top_items(events: list[dict[str, Any]], n: int = 14) -> list[dict[str, Any]]
     if not windows:
         return []
     per = 1e-3 / len(windows)
-    items: list[tuple[float, str]] = [(sum(w1 - w0 for w0, w1 in windows) * per, "window: key press -> Result panel")]
+    items: list[tuple[float, str]] = [
+        (sum(w1 - w0 for w0, w1 in windows) * per, "window: key press -> Result panel")
+    ]
     main = _thread(events, pid, "CrRendererMain")
     if main is not None:
         items.append((_busy(events, main, windows) * per, "main: busy (top-level tasks)"))

@@ -72,7 +72,7 @@ class MessageTap:
         return [str(getattr(m, "name", getattr(m, "uuid", ""))) for m in kept]
 
     def summary(self) -> str:
-        """"N messages, B bytes: Type xk, ..." (most frequent first)."""
+        """ "N messages, B bytes: Type xk, ..." (most frequent first)."""
         t = self.types()
         parts = ", ".join(f"{k} x{v}" for k, v in t.most_common())
         return f"{sum(t.values())} messages, {self.total_bytes()} bytes: {parts}"

@@ -99,9 +99,7 @@ def test_a_new_path_moves_the_points_of_the_path_node(box_app):
         raise AssertionError("no weight moved the path")
     names, types = tap.names(), tap.types()
     assert "/plane/path" in names
-    assert types["RemoveSceneNodeMessage"] == 0 and types["LineSegmentsMessage"] == 0, (
-        tap.summary()
-    )
+    assert types["RemoveSceneNodeMessage"] == 0 and types["LineSegmentsMessage"] == 0, tap.summary()
 
 
 def test_the_result_panel_reaches_the_tab_before_the_3d_drawing(box_app):
@@ -136,4 +134,3 @@ def test_the_result_panel_reaches_the_tab_before_the_3d_drawing(box_app):
 def test_the_heat_maps_png_decodes_to_its_image(rgba):
     """Our PNG encoder is lossless: any RGBA image decodes back bit for bit."""
     assert np.array_equal(iio.imread(png_bytes(rgba)), rgba)
-

@@ -165,9 +165,7 @@ def with_alpha(rgb: np.ndarray, alpha: float = PLANE_ALPHA) -> np.ndarray:
 
 
 def _chunk(kind: bytes, data: bytes) -> bytes:
-    return (
-        struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
-    )
+    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
 
 
 def png_bytes(rgba: np.ndarray, level: int = 1) -> bytes:
