@@ -18,7 +18,10 @@ The split (medians, ms after the key press): ``server`` the app's edit callback 
 (the browser's input handling, viser's GUI throttle, the websocket), ``published`` the
 new plan's publish has returned (the plan and what it sends), ``arrived`` the first
 websocket frame after it reaches the page, and the rest until the table changed is the
-browser's own work (applying the messages and rendering frames). ``messages`` and
+browser's own work (applying the messages and rendering frames). ``dom`` is the same
+press timed inside the page: keydown to the table's text changing (a MutationObserver),
+which frames of the page's own rendering cannot hold back as they can hold back the
+polling wait. ``messages`` and
 ``bytes`` are what the server queued per press (medians), ``load`` the machine's 1-minute
 load average when the row started (the machine may be shared). The small viewport leaves
 the software rasteriser little to draw, so what it measures is the page's own work.
@@ -66,6 +69,26 @@ RESULT = """() => {
 }"""
 
 
+OBSERVE = """() => {
+  // When the Result table's text changes, in the page's clock, next to the key press:
+  // a MutationObserver runs right after the change, where a polling wait can be held
+  // back for frames by the page's own rendering.
+  const find = () => {
+    const t = [...document.querySelectorAll('table')].find(e => e.textContent.includes('plan time'));
+    return t === undefined ? '' : t.textContent;
+  };
+  const ns = window.__ns = {key: 0, changed: 0, last: find()};
+  document.addEventListener('keydown', () => {
+    ns.key = performance.now(); ns.changed = 0; ns.last = find();
+  }, true);
+  new MutationObserver(() => {
+    if (ns.key === 0 || ns.changed !== 0) return;
+    if (find() !== ns.last) ns.changed = performance.now();
+  }).observe(document.body, {subtree: true, childList: true, characterData: true});
+}"""
+DOM_MS = "() => window.__ns.changed > 0 ? window.__ns.changed - window.__ns.key : NaN"
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -111,6 +134,7 @@ def bench(
     frames: list[float] = []
     splits: list[list[float]] = []
     sent: list[tuple[int, int]] = []
+    dom: list[float] = []
     top: list[dict[str, Any]] = []
     load = os.getloadavg()[0]
     _mark_calls(app, marks)
@@ -130,6 +154,7 @@ def bench(
                 page.wait_for_function(RESULT, timeout=60_000)
                 wait_for(lambda: app.server.get_clients(), 20, "the tab's websocket")
                 time.sleep(3.0)
+                page.evaluate(OBSERVE)
                 slider = gui_row(page, app.scene.obstacles[0].name).get_by_role("slider")
                 slider.focus()
                 tracer = None
@@ -152,6 +177,7 @@ def bench(
                     if tracer is not None:
                         tracer.mark("shown")
                     if k >= 0:
+                        dom.append(float(page.evaluate(DOM_MS)))
                         assert app.wait_idle(60)
                         sent.append((sum(tap.types().values()), tap.total_bytes()))
                         latencies.append(time.perf_counter() - t0)
@@ -178,6 +204,7 @@ def bench(
     return {
         "viewport": f"{viewport[0]}x{viewport[1]}",
         "load": round(load, 2),
+        "dom_ms": float(np.nanmedian(dom)),
         "messages": float(np.median(counts[:, 0])),
         "bytes": float(np.median(counts[:, 1])),
         **({"trace_top": top} if top else {}),
@@ -219,7 +246,8 @@ def main(argv: list[str]) -> int:
                     rows.append(bench(n, playing, a.presses, Path(tmp), (w, h), a.trace))
     print(
         f"{'grid':>6} {'arm':>8} {'viewport':>9} {'median':>16} {'p95':>8} {'min-max':>14}"
-        f" {'server':>7} {'published':>10} {'arrived':>8} {'msgs':>5} {'bytes':>8} {'load':>5}"
+        f" {'server':>7} {'published':>10} {'arrived':>8} {'dom':>5} {'msgs':>5} {'bytes':>8}"
+        f" {'load':>5}"
     )
     for r in rows:
         t = TARGETS_MS.get(r["n"])
@@ -229,7 +257,8 @@ def main(argv: list[str]) -> int:
         print(
             f"{r['n']:>5}² {state:>8} {r['viewport']:>9} {r['median_ms']:7.0f} {mark:>8}"
             f" {r['p95_ms']:8.0f} {spread:>14} {r['server_ms']:7.0f} {r['published_ms']:10.0f}"
-            f" {r['arrived_ms']:8.0f} {r['messages']:5.0f} {r['bytes']:8.0f} {r['load']:5.2f}"
+            f" {r['arrived_ms']:8.0f} {r['dom_ms']:5.0f} {r['messages']:5.0f} {r['bytes']:8.0f}"
+            f" {r['load']:5.2f}"
         )
         for item in r.get("trace_top", [])[:8]:
             print(f"{'':>16} trace: {item['ms_per_press']:6.1f} ms/press  {item['what']}")

@@ -170,16 +170,20 @@ def startup_table(s: dict[str, Any]) -> list[str]:
 
 def browser_table(b: list[dict[str, Any]]) -> list[str]:
     out = [
-        "| grid | arm | key press → Result panel, median (target) | p95 | the server has it "
-        "| published | arrived in the page |",
-        "|---|---|---:|---:|---:|---:|---:|",
+        "| grid | arm | viewport | key press → Result panel, median (target) | p95 "
+        "| the server has it | published | arrived in the page | sent per press | load |",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for x in b:
-        t = {20: " (≤ 150)", 200: " (≤ 250)"}.get(x["n"], "")
+        small = x.get("viewport", "1100x760") == "320x240"
+        t = {20: " (≤ 150)", 200: " (≤ 250)"}.get(x["n"], "") if small else ""
         arm = "playing" if x["playing"] else "resting"
+        sent = f"{x['messages']:.0f} msgs, {x['bytes'] / 1e3:.1f} kB" if "messages" in x else "–"
         out.append(
-            f"| {x['n']}² | {arm} | {x['median_ms']:.0f} ms{t} | {x['p95_ms']:.0f} ms "
-            f"| {x['server_ms']:.0f} ms | {x['published_ms']:.0f} ms | {x['arrived_ms']:.0f} ms |"
+            f"| {x['n']}² | {arm} | {x.get('viewport', '1100x760').replace('x', ' × ')} "
+            f"| {x['median_ms']:.0f} ms{t} | {x['p95_ms']:.0f} ms "
+            f"| {x['server_ms']:.0f} ms | {x['published_ms']:.0f} ms | {x['arrived_ms']:.0f} ms "
+            f"| {sent} | {x.get('load', float('nan')):.1f} |"
         )
     return out
 

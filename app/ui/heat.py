@@ -108,8 +108,10 @@ def heat_image(
     show_cost: bool = True,
     show_infeasible: bool = True,
     grid_lines: bool = False,
+    alpha: float | None = None,
 ) -> np.ndarray:
-    """RGB image (H, W, 3) uint8 of a cost field, first row = lowest z.
+    """RGB image (H, W, 3) uint8 of a cost field, first row = lowest z; with ``alpha``
+    RGBA (H, W, 4) of that constant opacity (made per cell, before upscaling).
 
     G: (nx, nz) cost (inf on obstacles, any value >= 0 elsewhere); masks: (q, nx, nz)
     per obstacle; feasible: (nx, nz) bool or None. Free cells: G on the white-to-blue
@@ -139,14 +141,20 @@ def heat_image(
         rgb[infeasible] = INFEASIBLE_COLOUR
     # (x, z) -> image (row = z, column = x). viser 1.1.1 draws image row 0 at the
     # local -y edge once the plane is rotated into world x-z (seen in a screenshot).
-    cells = np.ascontiguousarray(np.transpose(rgb, (1, 0, 2)).astype(np.uint8))
+    cells = np.transpose(rgb, (1, 0, 2)).astype(np.uint8)
+    if alpha is not None:
+        cells = np.concatenate([cells, np.full(cells.shape[:2] + (1,), round(alpha * 255))], -1)
+        cells = cells.astype(np.uint8)
     stripes_on = np.ascontiguousarray(infeasible.T)
-    sz, sx = cells.shape[:2]
+    sz, sx, ch = cells.shape
     k = max(1, TARGET_IMAGE_PX // max(sx, sz))
-    img = np.repeat(np.repeat(cells, k, axis=0), k, axis=1)  # nearest upscale (sz*k, sx*k, 3)
+    # nearest upscale (sz*k, sx*k, ch), one copy
+    img = np.broadcast_to(cells[:, None, :, None, :], (sz, k, sx, k, ch)).reshape(
+        sz * k, sx * k, ch
+    )
     if stripes_on.any():
-        big = np.repeat(np.repeat(stripes_on, k, axis=0), k, axis=1)
-        img[big & _stripes(sz * k, sx * k, max(2, k // 3))] = (INFEASIBLE_COLOUR * 0.75).astype(
+        big = np.broadcast_to(stripes_on[:, None, :, None], (sz, k, sx, k)).reshape(sz * k, sx * k)
+        img[big & _stripes(sz * k, sx * k, max(2, k // 3)), :3] = (INFEASIBLE_COLOUR * 0.75).astype(
             np.uint8
         )
     if grid_lines and k >= 4:

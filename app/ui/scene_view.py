@@ -22,7 +22,7 @@ import viser
 
 from app.scene import Obstacle, Scene
 from app.scene.shapes import Footprint, Shape
-from app.ui.heat import block_any, display_step, heat_image, png_bytes, with_alpha
+from app.ui.heat import PLANE_ALPHA, block_any, display_step, heat_image, png_bytes, with_alpha
 from app.ui.kinds import look_of
 from app.ui.palette import (
     CLOSEST_COLOUR,
@@ -145,6 +145,8 @@ class SceneView:
     """Numbers the obstacles' scene nodes (see _draw_obstacle)."""
     _heat_rgba: np.ndarray | None = None
     """The heat map's image as last sent (an unchanged one is not encoded or sent)."""
+    _heat_key: tuple[Any, ...] | None = None
+    """The arrays and options the heat map was last drawn from."""
     _path_xz: dict[str, np.ndarray] = field(default_factory=dict)
     """Each path polyline's points as last drawn, by name (the same path is not sent)."""
 
@@ -264,7 +266,7 @@ class SceneView:
 
     def remove(self) -> None:
         self._drawn.clear()
-        self._heat_rgba = None
+        self._heat_rgba = self._heat_key = None
         self._path_xz.clear()
         for node in self.nodes.values():
             with contextlib.suppress(Exception):  # already gone with its parent
@@ -319,8 +321,18 @@ class SceneView:
 
         One texture update of the image node made in :meth:`build`, and none when the
         image is the one the page has (a replan that keeps the cost field)."""
-        rgba = with_alpha(
-            heat_image(G, masks, feasible, show_cost=show_cost, show_infeasible=show_infeasible)
+        key = (G, masks, feasible, show_cost, show_infeasible)
+        last = self._heat_key
+        if last is not None and all(a is b for a, b in zip(last, key, strict=True)):
+            return  # the same arrays (the planner's caches): the same image
+        self._heat_key = key
+        rgba = heat_image(
+            G,
+            masks,
+            feasible,
+            show_cost=show_cost,
+            show_infeasible=show_infeasible,
+            alpha=PLANE_ALPHA,
         )
         old = self._heat_rgba
         if old is not None and old.shape == rgba.shape and np.array_equal(old, rgba):

@@ -80,6 +80,46 @@ def test_weight_slider_replans_and_export_changes(app, page):
     assert after != before
 
 
+RESULT_TEXT = """() => {
+  const t = [...document.querySelectorAll('table')].find(e => e.innerText.includes('plan time'));
+  return t === undefined ? '' : t.innerText;
+}"""
+
+
+def test_result_panel_follows_each_key_press_and_the_path_stays_drawn(app, page):
+    """Each key press on a weight slider reaches the page's Result table (the panel is
+    sent before the 3-D drawing, in its own message): it shows the server's new cost;
+    after a press that moves the path, the path is drawn where the new plan has it."""
+    from app.ui.palette import PATH_COLOUR
+    from app.ui.results import metrics
+
+    slider = gui_row(page, app.scene.obstacles[0].name).get_by_role("slider")
+    slider.focus()
+    paths = {app.outcome.plan.path_cells.tobytes()}
+    for key in ("ArrowRight", "ArrowRight", "End"):
+        before = app.scene.obstacles[0].weight
+        page.keyboard.press(key)
+        wait_for(lambda b=before: app.scene.obstacles[0].weight != b, 10, "the new weight")
+        assert app.wait_idle(30)
+        cost = metrics(app.outcome.plan)["cost"]
+        page.wait_for_function(f"() => ({RESULT_TEXT})().includes('cost\\t{cost}')", timeout=15_000)
+        paths.add(app.outcome.plan.path_cells.tobytes())
+    assert len(paths) > 1, "no press moved the path (End sets the largest weight)"
+    time.sleep(1.5)  # the 3-D frames after the last publish
+    client = client_of(app)
+    box = canvas_box(page)
+    img = shot(page, "result_follows_key_press")
+    cells = app.outcome.plan.path_cells
+    hits = 0
+    for cell in cells[:: max(1, len(cells) // 8)]:
+        u, v = pixel_of(app, client, page, (int(cell[0]), int(cell[1])))
+        if not (box["x"] < u < box["x"] + box["width"] and box["y"] < v < box["y"] + box["height"]):
+            continue
+        patch = img[int(v) - 3 : int(v) + 4, int(u) - 3 : int(u) + 4].astype(int)
+        hits += bool((np.abs(patch - np.array(PATH_COLOUR)).max(axis=-1) <= 40).any())
+    assert hits >= 3, f"the new path is drawn at only {hits} of its sampled cells"
+
+
 def test_export_downloads_valid_json_and_scene_yaml(app, page):
     """Export trajectory is valid JSON of the current plan; Export scene is its YAML."""
     doc = json.loads(download(page, "Export trajectory"))
