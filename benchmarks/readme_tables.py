@@ -324,21 +324,35 @@ private temp folder when neither is writable (`app/_numba_cache.py`).
 ## The browser
 
 In headless Chromium with software rendering (`python benchmarks/bench_browser.py
---presses 15 --json docs/bench/browser.json`): a weight key press until the Result table
-in the page has changed, split into when the server's callback ran, when the publish
-returned and when its first websocket frame reached the page; the rest is the browser's
-own work:
+--presses 15 --json docs/bench/browser.json`): a weight key press (the slider focused,
+ArrowRight / ArrowLeft) until the Result table in the page has changed, at a 320 × 240
+viewport (little to rasterise: the targets are for it) and at 1100 × 760. The split:
+when the server's callback ran, when the publish returned, when its first websocket
+frame reached the page; "in the page" times the same press inside the page, keydown to
+the table's text changing (a MutationObserver); "sent" is what the server queued per
+press; "load" is the machine's 1-minute load average when the row started (its 2 cores
+are shared with other jobs, so compare rows of one run):
 
 {chr(10).join(browser_table(b))}
 
-The server's part (its callback to the publish returning) is
-{_span([x["published_ms"] - x["server_ms"] for x in b], "{:.0f}")} ms; the key press reaches it
-{_span([x["server_ms"] for x in b], "{:.0f}")} ms after the press, while the page is still
-drawing the slider's own frame. The rest is rendering: without a GPU each frame of this
-scene takes about 130 ms (220 ms with shadows, which is why they start off), viser
-renders a 250 ms window of frames after any 3-D change, and the panel's update lands
-between those frames. A panel-only update reaches the page in about 30 ms. On a machine
-with a GPU a frame takes milliseconds.
+A replan sends only what it changed (`app/ui/panel.py`, `app/ui/scene_view.py`): a
+weight change that keeps the path keeps the path's and the cup's nodes, sends the heat
+map as one texture update (PNG-encoded in a few ms, and not at all when unchanged), the
+chart's new values and one Result table, and a motion already checked among the same
+obstacles comes with its 3-D check, so no second publish follows
+({_span([x["messages"] for x in b if not x["playing"]], "{:.0f}")} messages per press
+with the arm resting, where it was 25). The Result table goes first, in a websocket
+message of its own, which the page applies at once instead of with its next 3-D frame:
+in the page the table changes {_span([x["dom_ms"] for x in b if not x["playing"]], "{:.0f}")} ms
+after the key press with the arm resting. The polling wait sees it later, and the
+pixels follow with the next frame: without a GPU every frame of this scene takes about
+100 ms even at 320 × 240 (a Chrome trace of a press: the page's main thread waits in
+`Commit` for SwiftShader to finish the WebGL frame; the default lights and the robot are
+most of it), viser's client keeps rendering for 250 ms after any 3-D change, and an
+arrow key on a focused slider also turns viser's keyboard camera, so the press starts
+frames of its own (viser 1.1.1's client; nothing the server can switch off). While the
+arm plays, the page renders without pause and a panel update waits for a frame. On a
+machine with a GPU a frame takes milliseconds.
 """
     return _reflow(text)
 
@@ -359,9 +373,10 @@ def readme_summary() -> str:
         + f". A first run shows its first plan after {s['serve_first_plan_cold']['median_s']:.2f} s "
         f"(the kernels run as Python while numba compiles them in the background); warm, "
         f"`narrowspace plan` takes {s['plan_warm']['median_s']:.2f} s. In "
-        f"headless, software-rendered Chromium a key press reaches the Result panel in "
-        f"{_span([x['median_ms'] for x in b], '{:.0f}')} ms: the page's frames, not the "
-        f"planner. Every table: [docs/speed.md](docs/speed.md)."
+        f"headless, software-rendered Chromium a key press changes the Result panel in "
+        f"{_span([x['dom_ms'] for x in b if not x['playing']], '{:.0f}')} ms with the arm "
+        f"resting (the page's frames, not the planner, decide when it is drawn). Every "
+        f"table: [docs/speed.md](docs/speed.md)."
     )
     return _reflow(text).rstrip("\n")
 

@@ -44,8 +44,11 @@ def test_the_motion_shown_is_certified_and_the_panel_says_by_what(app):
 
 
 def test_a_replan_is_shown_before_its_check_and_then_certified(app, monkeypatch):
-    """The plan reaches the screen uncertified ("checking…"); the worker's second
-    publish brings the certificate for the same trajectory (playback goes on)."""
+    """The plan of a motion not checked yet reaches the screen uncertified
+    ("checking…"); the worker's second publish brings the certificate for the same
+    trajectory (playback goes on). (A motion already checked among the same obstacles
+    comes with its certificate at once: tests/test_ui_publish.py.)"""
+    app.planner._certs.clear()  # no motion is known to be checked
     seen: list[tuple[object, object]] = []
     publish = app._publish
 
