@@ -156,7 +156,7 @@ def bench(
                 time.sleep(3.0)
                 page.evaluate(OBSERVE)
                 slider = gui_row(page, app.scene.obstacles[0].name).get_by_role("slider")
-                slider.focus()
+                slider.focus(timeout=120_000)  # a loaded machine draws the panel late
                 tracer = None
                 for k in range(-WARM_PRESSES, presses):  # the first ones are not timed
                     if k == 0 and trace is not None:

@@ -96,7 +96,7 @@ def test_result_panel_follows_each_key_press_and_the_path_stays_drawn(app, page)
     slider = gui_row(page, app.scene.obstacles[0].name).get_by_role("slider")
     slider.focus()
     paths = {app.outcome.plan.path_cells.tobytes()}
-    for key in ("ArrowRight", "ArrowRight", "End"):
+    for key in ("ArrowRight", "Home", "End"):  # Home (0.1) moves the path, End moves it back
         before = app.scene.obstacles[0].weight
         page.keyboard.press(key)
         wait_for(lambda b=before: app.scene.obstacles[0].weight != b, 10, "the new weight")
@@ -104,7 +104,7 @@ def test_result_panel_follows_each_key_press_and_the_path_stays_drawn(app, page)
         cost = metrics(app.outcome.plan)["cost"]
         page.wait_for_function(f"() => ({RESULT_TEXT})().includes('cost\\t{cost}')", timeout=15_000)
         paths.add(app.outcome.plan.path_cells.tobytes())
-    assert len(paths) > 1, "no press moved the path (End sets the largest weight)"
+    assert len(paths) > 1, "no press moved the path"
     time.sleep(1.5)  # the 3-D frames after the last publish
     client = client_of(app)
     box = canvas_box(page)
