@@ -352,7 +352,10 @@ most of it), viser's client keeps rendering for 250 ms after any 3-D change, and
 arrow key on a focused slider also turns viser's keyboard camera, so the press starts
 frames of its own (viser 1.1.1's client; nothing the server can switch off). While the
 arm plays, the page renders without pause and a panel update waits for a frame. On a
-machine with a GPU a frame takes milliseconds.
+machine with a GPU a frame takes milliseconds. This run was made at a load average of
+{_span([x["load"] for x in b], "{:.0f}")} on the 2 cores: the browser, the server and other
+jobs took turns on them, so its figures are several times an idle machine's; compare
+its rows with each other.
 """
     return _reflow(text)
 
