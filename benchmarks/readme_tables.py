@@ -35,13 +35,25 @@ SUMMARY_END = "<!-- end of speed summary -->"
 
 PEERS = ("pyastar2d", "skimage MCP", "scipy csgraph", "networkx")
 
-LOADED_NOTE = (
-    "\nThe start-up, editing and new-grid-size figures (`startup.json`, `editor.json`,\n"
-    "`replan.json`) were last measured while the machine was shared with other jobs (load\n"
-    "average 5-13 on its 2 cores): their absolute values are 1.3-4x the idle machine's (the\n"
-    "brute-force feasibility map, code unchanged, took 2.4x its idle time at 400²). Compare\n"
-    "within a table, not across them.\n"
-)
+
+def loaded_note() -> str:
+    """What the machine was doing meanwhile: the load average each benchmark that
+    records it saw (on 2 cores, above ~1.5 other jobs share them and every absolute
+    figure of that run grows; compare within a table, not across them)."""
+    seen = []
+    for name in ("startup.json", "editor.json", "replan.json"):
+        d = _load(name)
+        la = d.get("load_avg") if isinstance(d, dict) else None
+        if la is not None:
+            seen.append(f"`{name}` {la['start']:.1f}–{la['end']:.1f}")
+    if not seen:
+        return ""
+    return (
+        "\nThe 1-minute load average while the start-up, editing and new-grid-size figures\n"
+        f"were measured: {', '.join(seen)} (start–end of the run). On these 2 cores a load\n"
+        "above about 1.5 means other jobs shared them, and every absolute figure of that run\n"
+        "grows with it (1.3-4x at a load of 5-13): compare within a table, not across them.\n"
+    )
 
 
 def _load(name: str) -> Any:
@@ -146,7 +158,9 @@ def new_size_table(r: Any) -> list[str]:
 
 
 def _startup_cell(s: dict[str, Any], k: str) -> str:
-    v = s[k]
+    v = s.get(k)
+    if v is None:  # a --quick run measures `plan` alone
+        return "–"
     return f"{v['median_s']:.2f} s ({v['min_s']:.2f}–{v['max_s']:.2f})"
 
 
@@ -162,6 +176,7 @@ def startup_table(s: dict[str, Any]) -> list[str]:
         "| start-up | cold (fresh numba cache) | warm | target (cold, warm) |",
         "|---|---:|---:|---|",
         f"| `narrowspace plan` | {c('plan_cold')} | {c('plan_warm')} | ≤ 6 s, ≤ 1 s |",
+        f"| `narrowspace scenes` | – | {c('scenes_warm')} | –, ≤ 0.3 s |",
         f"| `serve`: the page answers | {c('serve_page_cold')} | {c('serve_page_warm')} | ≤ 3 s, – |",
         f"| `serve`: the first plan on the page | {c('serve_first_plan_cold')} | "
         f"{c('serve_first_plan_warm')} | ≤ 8 s, – |",
@@ -228,7 +243,7 @@ Measured on this project's CI machine ({_machine(a)}), medians of alternating ru
 one process (`pip install ".[bench]"` for the peers). Every table below is written by
 `python benchmarks/readme_tables.py` from the JSON in `docs/bench/` that the benchmark
 named beside it writes; the benchmarks live in `benchmarks/`, never as timed tests.
-{LOADED_NOTE}
+{loaded_note()}
 
 ## A\\* against peer libraries
 
@@ -271,7 +286,12 @@ The first plan at a grid size the planner has not seen (the robot loaded, the ke
 compiled) is dominated by the arm feasibility map: IK and whole-robot clearance at every
 cell, which the compiled map kernel bounds per column with Lipschitz bounds of each
 joint's lever and skips obstacle cells and cells provably clear, with the same result as
-checking every cell (a test compares them on random scenes):
+checking every cell (a test compares them on random scenes). The closed-form IK of
+every cell, both elbow branches, is about 60 % of the map at 1000² (the map with every
+cell skipped takes that long). The rest of the plan: one L1 transform per obstacle,
+kept per obstacle (no stacked copy), the paper's G built obstacle by obstacle in place,
+A\\*, and the trajectory, whose string pulling decides each kept vertex's own sample
+once for all its candidates:
 
 {chr(10).join(new_size_table(r))}
 
@@ -284,15 +304,17 @@ obstacle drag redoes only what the move can change (`app/planning/parts.py`,
 `update_feasibility_map`): the moved obstacle's section (a mesh moved in the plane is
 not sectioned again: its section is cached in its own frame and translated),
 rasterization and distance field, and the feasibility map where the moved pieces
-decide; then the cost field, A\\* and the trajectory. It replans in
+decide, on threads started once per process; then the cost field, A\\* and the
+trajectory. It replans in
 {_ms(moves[("product_box", 20)]["move_total_ms"])} ms at 20² and
 {_ms(moves[("product_box", 200)]["move_total_ms"])} ms at 200² on the product box
 (targets 15 and 40 ms), {_ms(moves[("cad_box", 40)]["move_total_ms"])} ms at 40² and
 {_ms(moves[("cad_box", 200)]["move_total_ms"])} ms at 200² on the CAD box (targets 15 and
 40 ms), against a weight change's {_ms(moves[("product_box", 20)]["weight_change_ms"])} and
-{_ms(moves[("product_box", 200)]["weight_change_ms"])} ms; what is left is mostly the new
-trajectory (its swept checks see the moved obstacle). A hypothesis test holds the
-result equal to a full rebuild on random moves.
+{_ms(moves[("product_box", 200)]["weight_change_ms"])} ms; what is left is the map's update
+(three passes over the moved pieces' pairs) and the new trajectory (its swept checks see
+the moved obstacle). A hypothesis test holds the geometry, the map and the plan equal
+to a full rebuild on random moves.
 
 ## The 3-D check
 
@@ -317,7 +339,11 @@ own Python source meanwhile (`app/jit.py`: the same source, so the same plan, bi
 bit; a test compares them), so the first plan of the built-in box takes a few seconds;
 the cache is full {startup_compiled(s)} after a cold `narrowspace plan` started, and
 later plans use the compiled kernels. A larger grid on a cold cache waits for the
-compile. The app's page answers at once and says "compiling" until the first plan. The
+compile. The app's page answers at once and says "compiling" until the first plan.
+Warm, `narrowspace plan` is mostly importing numpy and numba and loading the dozen
+kernels a plan calls from the cache (numba's target set-up on the first of them; its
+probe for a BLAS, which imported all of `scipy.linalg`, is skipped: no kernel calls
+BLAS). `narrowspace scenes` imports nothing numeric (`app/scene/library.py`). The
 cache lives beside the sources, or in `~/.cache/numba` for a read-only install, or in a
 private temp folder when neither is writable (`app/_numba_cache.py`).
 
@@ -375,7 +401,13 @@ def readme_summary() -> str:
         + ("under 1 ms" if start_only < 1 else f"at most {start_only:.2f} ms")
         + f". A first run shows its first plan after {s['serve_first_plan_cold']['median_s']:.2f} s "
         f"(the kernels run as Python while numba compiles them in the background); warm, "
-        f"`narrowspace plan` takes {s['plan_warm']['median_s']:.2f} s. In "
+        f"`narrowspace plan` takes {s['plan_warm']['median_s']:.2f} s"
+        + (
+            f" (measured at a load average of {s['load_avg']['start']:.0f} on its 2 cores)"
+            if "load_avg" in s
+            else ""
+        )
+        + ". In "
         f"headless, software-rendered Chromium a key press changes the Result panel in "
         f"{_span([x['dom_ms'] for x in b if not x['playing']], '{:.0f}')} ms with the arm "
         f"resting (the page's frames, not the planner, decide when it is drawn). Every "

@@ -27,8 +27,8 @@ from app.scene import (
     parse_scene,
     scene_to_dict,
 )
-from app.scene.model import exported, yaml_fields, yaml_keys
-from app.scene.parse import TOP_KEYS, section_keys
+from app.scene.fields import exported, section_keys, yaml_fields, yaml_keys
+from app.scene.parse import TOP_KEYS
 from app.scene.shapes import PolygonShape, RectShape
 from app.scene.task import TaskStep
 from app.scene.weld import Seam, Weld
@@ -38,9 +38,9 @@ MODEL = (Scene, Obstacle, CostSpec, SearchSpec, TrajectorySpec, Seam, Weld, Task
 
 @pytest.mark.parametrize("cls", MODEL)
 def test_every_field_but_the_source_declares_its_yaml_name(cls):
-    """... and but cup_touches, which a task's step sets (it is in no file)."""
+    """... and but cup_touches and moving, which a task's step sets (in no file)."""
     missing = {f.name for f in dataclasses.fields(cls)} - {f.name for f in yaml_fields(cls)}
-    assert missing == ({"source", "cup_touches"} if cls is Scene else set())
+    assert missing == ({"source", "cup_touches", "moving"} if cls is Scene else set())
 
 
 def test_the_allowed_keys_are_the_declared_names():

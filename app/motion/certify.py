@@ -6,7 +6,10 @@ MoveIt uses; coal is what Pinocchio uses), on the URDF's collision primitives as
 written (spheres, cylinders, boxes), posed by forward
 kinematics of the whole robot (the carry arm moving, the weld arm parked), against the
 obstacle solids (``rect`` x ``depth`` boxes, polygon prisms, the meshes themselves) and
-against the robot itself (every link pair the SRDF does not disable). The motion is
+against the robot itself (every link pair the SRDF does not disable). A tool link may be
+allowed near an obstacle (:class:`Allowed`, MoveIt's allowed-collision entries): the cup
+checked against a lowered copy of the part it rests on, the weld gun closer than the
+margin to the two parts of its seam but never touching them. The motion is
 sampled as densely as the swept checks: linear in joint space between its samples, at
 most 5 mm of cup travel and 1 degree of any joint apart.
 
@@ -23,20 +26,24 @@ from __future__ import annotations
 
 import math
 import threading
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
-from typing import Any
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
 
 import coal
 import numpy as np
 
 from app.jit import kernel
+from app.motion.coal_parts import Part as _Part
+from app.motion.coal_parts import aabb_gap as _aabb_gap
+from app.motion.coal_parts import obstacle_parts as _obstacle_parts
+from app.motion.coal_parts import payload_part as _payload_part
+from app.motion.coal_parts import robot_part as _robot_part
 from app.motion.collision import densify
-from app.motion.distance import GJK_TOLERANCE, REQUEST, primitive_shape, transform
-from app.motion.kinematics import CarryArm, fk, rail_for_plane
+from app.motion.distance import GJK_TOLERANCE, REQUEST, transform
+from app.motion.kinematics import Arm, fk, fk_planar, rail_for_plane
 from app.motion.robot import CollisionPrimitive
 from app.scene.payload import Payload
-from app.scene.shapes import BoxSolid, ConvexSolid, MeshSolid, Shape
+from app.scene.shapes import Shape
 
 CHECKER = f"coal {coal.__version__} (signed distance: GJK to {GJK_TOLERANCE:g} m, EPA)"
 """What the certificate's numbers come from, as exports name it."""
@@ -50,14 +57,32 @@ MESH_NO_DEPTH_M = 1e3
 
 
 @dataclass(frozen=True)
+class Allowed:
+    """An obstacle one tool link may come closer to than the margin (MoveIt's
+    allowed-collision entry for a touch link or a torch). Every other link keeps the
+    margin from the obstacle."""
+
+    link: str
+    """The robot link (the tool of a planning group) the entry is for."""
+    obstacle: str
+    """The obstacle's name."""
+    stand_in: Shape | None = None
+    """Checked against ``link`` instead of the obstacle, with the margin: the lowered
+    copy of the part the cup picks or has just placed (so it may rest on it). None: the
+    obstacle itself, which ``link`` may come closer to than the margin but never touch
+    (distance > 0), reported apart (``Certificate.near_min_m``): the gun on its seam."""
+
+
+@dataclass(frozen=True)
 class Certificate:
     """What FCL found along a motion."""
 
     ok: bool
-    """True when every sample clears every pair by the margin (see GJK_TOL_M)."""
+    """True when every sample clears every pair by the margin (see GJK_TOL_M) and no
+    allowed-near pair touches."""
     min_clearance_m: float
-    """Smallest 3-D signed distance over all samples and pairs (0 for a mesh contact,
-    whose depth FCL does not give), metres."""
+    """Smallest 3-D signed distance over all samples and the pairs held to the margin
+    (0 for a mesh contact, whose depth FCL does not give), metres."""
     pair: tuple[str, str]
     """The closest pair: (carry-arm or robot link, link or 'obstacle name')."""
     at_time_s: float
@@ -77,10 +102,44 @@ class Certificate:
     """Every checked pair as (link, link or 'obstacle name')."""
     queries: int
     """Narrow-phase distance queries made (for the benchmark)."""
+    near_min_m: float = math.inf
+    """Smallest distance of an allowed-near pair (:class:`Allowed` without a stand-in),
+    which must only stay above 0; inf without such a pair. Not in ``min_clearance_m``."""
+    near_pair: tuple[str, str] = ("", "")
+    """That pair (tool link, 'obstacle name')."""
+    near_at_time_s: float = 0.0
+    """When along the motion it occurs."""
+    near_clearance_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """(n,) the smallest allowed-near distance at each sample (inf without one); empty
+    when no pair is allowed near."""
+    near_sample_pair: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    """(n,) int: each sample's closest allowed-near pair, an index into ``pair_names``
+    (-1: none); empty when no pair is allowed near."""
+    near_bound_m: float = math.inf
+    """A lower bound of the allowed-near distance all along the motion, between the
+    samples too: with no margin to spend there, two samples d1 and d2 apart from the
+    parts, between which no point of the tool travels farther than D, keep the tool at
+    least (d1 + d2 - D) / 2 away. At most ``near_min_m``."""
+
+    @property
+    def near_ok(self) -> bool:
+        """No allowed-near pair touches, at a sample or between two."""
+        return self.near_bound_m > 0.0
 
     @property
     def reason(self) -> str:
         """One line: which pair, when, how close (what a refusal says)."""
+        if not self.near_ok and (self.min_clearance_m >= self.margin_m - GJK_TOL_M):
+            a, b = self.near_pair
+            d = self.near_min_m
+            how = (
+                f"overlap by {-d * 1000:.1f} mm" if d < 0 else
+                ("touch" if d == 0 else "may touch between two samples")
+            )  # fmt: skip
+            return (
+                f"3-D check (coal): {a} and {b} {how} at t = {self.near_at_time_s:.2f} s "
+                "(allowed near, never touching)"
+            )
         a, b = self.pair
         d = self.min_clearance_m
         how = (
@@ -93,47 +152,21 @@ class Certificate:
         return f"3-D check (coal): {a} and {b} {how} at t = {self.at_time_s:.2f} s{need}"
 
 
-@dataclass(frozen=True, eq=False)
-class _Part:
-    """One coal geometry and how to bound it."""
-
-    owner: str
-    """Link name, or obstacle name in quotes."""
-    name: str
-    """The URDF collision element's name (``piece k`` of an obstacle)."""
-    link: str | None
-    """The link it is fixed to (None for an obstacle)."""
-    geom: coal.CollisionGeometry
-    mesh: object | None
-    """The obstacle's trimesh when it is a mesh (coal sees only its surface)."""
-    T_link: np.ndarray
-    """(4, 4) pose in its link; for an obstacle (no link), its pose in the world."""
-    spheres: np.ndarray
-    """(k, 4) covering spheres (x, y, z, r) in the part's own frame (robot parts)."""
-    aabb: np.ndarray
-    """(2, 3) world bounding box (obstacles and static robot parts)."""
-    attached: bool = False
-    """The held part: fixed to carry_cup, checked against everything but carry_cup."""
-    cup_only: bool | None = None
-    """For the obstacle the cup may touch: True for its lowered copy (checked against
-    carry_cup only), False for the obstacle itself (checked against all but carry_cup)."""
-
-
 class Certifier:
     """coal models of one robot at one working plane among one set of obstacles."""
 
     def __init__(
         self,
-        arm: CarryArm,
+        arm: Arm,
         plane_y_m: float,
         shapes: Sequence[Shape] = (),
         obstacle_names: Sequence[str] = (),
         payload: Payload | None = None,
-        touch: tuple[str, Shape] | None = None,
+        allowed: Sequence[Allowed] = (),
     ) -> None:
         """``payload``: the held part, attached to carry_cup (its touch link: the pair
-        is not checked). ``touch``: (obstacle name, a copy of it lowered by the margin):
-        carry_cup is checked against the copy, everything else against the obstacle."""
+        is not checked). ``allowed``: the obstacles a tool link may come closer to than
+        the margin (:class:`Allowed`): against a stand-in, or near but never touching."""
         self.arm = arm
         self.plane_y_m = float(plane_y_m)
         self._lock = threading.Lock()  # one query at a time (coal's results are reused)
@@ -150,16 +183,34 @@ class Certifier:
         if payload is not None:
             parts.append(_payload_part(payload, self.tool, world[self.tool]))
         self.n_robot = len(parts)
-        for r, shape in enumerate(shapes):
-            name = obstacle_names[r] if r < len(obstacle_names) else f"obstacle {r + 1}"
-            own = [replace(p, cup_only=False) for p in _obstacle_parts(name, shape)]
+        names = [
+            obstacle_names[r] if r < len(obstacle_names) else f"obstacle {r + 1}"
+            for r in range(len(shapes))
+        ]
+        for a in allowed:
+            if a.obstacle not in names:
+                raise ValueError(f"allowed near: no obstacle {a.obstacle!r} among {names}")
+            if a.stand_in is None and a.link != self.tool:
+                # the bound between samples (_tool_travel) is the tool's
+                raise ValueError(f"allowed near: only the tool {self.tool} may be, not {a.link}")
+        stand_in = {a.obstacle: a for a in allowed if a.stand_in is not None}
+        for name, shape in zip(names, shapes, strict=True):
+            entry = stand_in.get(name)
             parts.extend(
-                own if touch is not None and name == touch[0] else _obstacle_parts(name, shape)
+                replace(p, not_link=None if entry is None else entry.link)
+                for p in _obstacle_parts(name, shape)
             )
-        if touch is not None:
-            parts.extend(replace(p, cup_only=True) for p in _obstacle_parts(*touch))
+        for entry in stand_in.values():
+            assert entry.stand_in is not None
+            parts.extend(
+                replace(p, only_link=entry.link)
+                for p in _obstacle_parts(entry.obstacle, entry.stand_in)
+            )
+        near_of = {(a.link, repr(a.obstacle)) for a in allowed if a.stand_in is None}
         self.parts = parts
         self.attached_far_m = _far_from_wrist(arm, payload)
+        self.tool_reach_m = _reach_from_wrist(arm, model.collision.get(self.tool, ()))
+        """How far the tool's collision geometry reaches from the wrist axis."""
         moving = set(self.moving_links)
         self.moving = [i for i, p in enumerate(parts[: self.n_robot]) if p.link in moving]
         static = [i for i in range(len(parts)) if i not in set(self.moving)]
@@ -171,6 +222,14 @@ class Certifier:
             if b != a and (b not in self.moving or b > a) and self._checked(a, b)
         ]
         self.pair_names = tuple((parts[a].owner, parts[b].owner) for a, b in self.pairs)
+        self.near = np.array(
+            [
+                not parts[a].attached and (parts[a].link, parts[b].owner) in near_of
+                for a, b in self.pairs
+            ],
+            dtype=bool,
+        )
+        """(P,) the pair is allowed near (kept above 0, not the margin)."""
         # World poses of the parts that do not move with the carry arm (an obstacle's
         # pose is its T_link: obstacles are posed in the world).
         self._static_pose = {
@@ -186,7 +245,10 @@ class Certifier:
     def _checked(self, a: int, b: int) -> bool:
         pa, pb = self.parts[a], self.parts[b]
         if pb.link is None:
-            return pb.cup_only is None or (pa.link == self.tool and not pa.attached) == pb.cup_only
+            tool = pa.link if not pa.attached else None  # a held part is no tool
+            if pb.only_link is not None:
+                return tool == pb.only_link
+            return pb.not_link is None or tool != pb.not_link
         if pa.attached or pb.attached:
             return pa.link != self.tool or pb.link != self.tool  # its touch link, or itself
         return pa.link != pb.link and self.arm.model.collision_checked(pa.link, pb.link)  # type: ignore[arg-type]
@@ -253,37 +315,95 @@ class Certifier:
         }
         lb = self._bounds(pose, len(qd))
         order = np.argsort(lb, axis=1)
+        near = self.near
         per = np.full(len(qd), math.inf)
+        per_near = np.full(len(qd), math.inf)
         where = np.zeros((len(qd), 2, 3))
         who = np.full(len(qd), -1)
+        who_near = np.full(len(qd), -1)
         calls = 0
         with self._lock:
             for s in range(len(qd)):
-                best = math.inf
+                # the margin pairs and the allowed-near ones have a minimum each
+                best = near_best = math.inf
                 for k in order[s]:
-                    if lb[s, k] >= best:
+                    if lb[s, k] >= max(best, near_best):
                         break
+                    if lb[s, k] >= (near_best if near[k] else best):
+                        continue
                     a, b = self.pairs[k]
                     d, pts = self._distance(a, pose[a][s], b, pose[b][s] if b in pose else None)
                     calls += 1
-                    if d < best:
+                    if near[k]:
+                        if d < near_best:
+                            near_best, per_near[s], who_near[s] = d, d, k
+                    elif d < best:
                         best, per[s], where[s], who[s] = d, d, pts, k
-        s_min = int(np.argmin(per)) if len(per) else 0
-        d_min = float(per[s_min]) if len(per) else math.inf
-        pair = ("", "")
-        if len(per) and who[s_min] >= 0:
-            a, b = self.pairs[int(who[s_min])]
-            pair = (self.parts[a].owner, self.parts[b].owner)
-        t_min = float(td[s_min]) if len(td) else 0.0
+        d_min, pair, t_min = self._minimum(per, who, td)
         sd, spair, _ = self.static_min
         if sd < d_min:
             d_min, pair, t_min = sd, spair, 0.0
-        ok = d_min > 0.0 and (d_min >= margin_m - GJK_TOL_M if margin_m > 0 else True)
+        near_min, near_pair, near_t = self._minimum(per_near, who_near, td)
+        near_bound = near_min
+        if len(qd) > 1 and bool(near.any()):
+            step, bulge = self._tool_travel(qd)
+            gap = (per_near[:-1] + per_near[1:] - step) / 2 - bulge
+            k = int(np.argmin(gap))
+            if gap[k] < near_bound:
+                near_bound = float(gap[k])
+                if near_min > 0.0:  # where it may touch: the step's closer end
+                    near_t = float(td[k + int(per_near[k + 1] < per_near[k])])
+        ok = (
+            d_min > 0.0
+            and (d_min >= margin_m - GJK_TOL_M if margin_m > 0 else True)
+            and near_bound > 0.0
+        )
         return Certificate(
             ok=bool(ok), min_clearance_m=d_min, pair=pair, at_time_s=t_min,
             margin_m=float(margin_m), samples=len(qd), time_s=td, clearance_m=per,
             points_m=where, sample_pair=who, pair_names=self.pair_names, queries=calls,
+            near_min_m=near_min, near_pair=near_pair, near_at_time_s=near_t,
+            near_clearance_m=per_near if bool(near.any()) else np.zeros(0),
+            near_sample_pair=who_near if bool(near.any()) else np.zeros(0, dtype=np.int64),
+            near_bound_m=near_bound,
         )  # fmt: skip
+
+    def _tool_travel(self, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(C, e), each (n - 1,): between neighbouring samples of ``qd`` (n, 4), linear in
+        joint space, a point of the tool link at fraction f of the step lies within
+        f C + e of where it was and (1 - f) C + e of where it will be; so two samples d0
+        and d1 away from a part keep it at least (d0 + d1 - C) / 2 - e away between them.
+
+        The upper arm and forearm turn at constant rates. While the tool's angle is held
+        (the wrist link does not turn) every point of it moves as the tool frame does:
+        C is that frame's straight step and e bounds its path's bulge off the chord,
+        max|p''| / 8 = (L1 dθ1² + L2 dθ2²) / 8. Else C is a point's whole path length
+        (the rail's travel plus each link's length times its turn, the tool's reach
+        from the wrist axis for the wrist link's) and e = 0."""
+        arm = self.arm
+        th = fk_planar(arm, qd)[:, :3, 2]  # upper arm, forearm, wrist link angles
+        dth = np.abs(np.diff(th, axis=0))
+        lever = np.array([arm.upper_arm_m, arm.forearm_m, self.tool_reach_m])
+        path = np.abs(np.diff(qd[:, 0])) + dth @ lever
+        origin = fk(arm, qd)[self.tool][:, :3, 3]
+        chord = np.linalg.norm(np.diff(origin, axis=0), axis=1)
+        bulge = (dth[:, :2] ** 2 @ lever[:2]) / 8
+        # rounding: a chord and its bulge in metres are good to ~1e-15
+        rigid = dth[:, 2] <= 1e-12
+        return np.where(rigid, chord + 1e-12, path), np.where(rigid, bulge, 0.0)
+
+    def _minimum(
+        self, per: np.ndarray, who: np.ndarray, td: np.ndarray
+    ) -> tuple[float, tuple[str, str], float]:
+        """(distance, pair, time) of the smallest of per-sample minima ``per`` (n,)."""
+        if not len(per):
+            return math.inf, ("", ""), 0.0
+        s = int(np.argmin(per))
+        pair = ("", "")
+        if who[s] >= 0:
+            a, b = self.pairs[int(who[s])]
+            pair = (self.parts[a].owner, self.parts[b].owner)
+        return float(per[s]), pair, float(td[s])
 
     def all_pairs_count(self, q: np.ndarray) -> int:
         """How many narrow-phase queries checking every pair at every sample would be
@@ -350,76 +470,7 @@ def _bounds_kernel(T, sph, starts, counts, boxes, pa, pb, box_b):  # pragma: no 
     return lb
 
 
-def _aabb_gap(a: np.ndarray, b: np.ndarray) -> float:
-    gap = np.maximum(np.maximum(a[0] - b[1], b[0] - a[1]), 0.0)
-    return float(np.linalg.norm(gap))
-
-
-def _robot_part(link: str, prim: CollisionPrimitive, T_world_link: np.ndarray) -> _Part:
-    geom = primitive_shape(prim)
-    if prim.kind == "sphere":
-        half = np.full(3, prim.size[0])
-        spheres = np.array([[0.0, 0.0, 0.0, prim.size[0]]])
-    elif prim.kind == "cylinder":
-        r, length = prim.size
-        half = np.array([r, r, length / 2])
-        n = max(1, math.ceil(length / (2 * r)))
-        zs = (np.arange(n) + 0.5) / n * length - length / 2
-        rad = math.sqrt(r * r + (length / (2 * n)) ** 2)
-        spheres = np.array([[0.0, 0.0, z, rad] for z in zs])
-    else:
-        half = np.array(prim.size) / 2
-        k = int(np.argmax(prim.size))
-        n = max(1, math.ceil(prim.size[k] / max(1e-9, 2 * min(prim.size))))
-        sub = np.array(prim.size, dtype=float)
-        sub[k] /= n
-        rad = float(np.linalg.norm(sub) / 2)
-        spheres = np.zeros((n, 4))
-        spheres[:, k] = (np.arange(n) + 0.5) / n * prim.size[k] - prim.size[k] / 2
-        spheres[:, 3] = rad
-    T = np.asarray(prim.T_link_shape, dtype=float)
-    Tw = T_world_link @ T
-    corners = np.array([[a, b, c] for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)]) * half
-    world = corners @ Tw[:3, :3].T + Tw[:3, 3]
-    aabb = np.stack([world.min(axis=0), world.max(axis=0)])
-    return _Part(link, prim.name, link, geom, None, T, spheres, aabb)
-
-
-def _payload_part(payload: Payload, tool: str, T_world_cup: np.ndarray) -> _Part:
-    """The held part as a part of carry_cup: its box, or its mesh's convex hull (the
-    solid it spans, never smaller than the mesh)."""
-    if payload.box_m is not None:
-        prim = CollisionPrimitive(
-            tool, payload.name, "box", tuple(payload.box_m), payload.T_cup_part()
-        )
-        part = _robot_part(tool, prim, T_world_cup)
-        return replace(part, owner=payload.name, attached=True, spheres=_box_cover(payload.box_m))
-    v = payload.vertices_cup_m()
-    centre = (v.min(axis=0) + v.max(axis=0)) / 2
-    T = np.eye(4)
-    T[:3, 3] = centre
-    local = v - centre
-    spheres = np.array([[0.0, 0.0, 0.0, float(np.linalg.norm(local, axis=1).max())]])
-    world = v @ T_world_cup[:3, :3].T + T_world_cup[:3, 3]
-    aabb = np.stack([world.min(axis=0), world.max(axis=0)])
-    geom = _convex(local)
-    return _Part(payload.name, "mesh", tool, geom, None, T, spheres, aabb, attached=True)
-
-
-def _box_cover(size: tuple[float, float, float], most: int = 4) -> np.ndarray:
-    """(k, 4) spheres covering a box centred at its origin: its sub-boxes' circumspheres,
-    split along each axis into up to ``most`` near-cubes (a plate is covered far more
-    tightly than by spheres along its longest axis alone)."""
-    s = np.asarray(size, dtype=float)
-    n = np.minimum(np.ceil(s / s.min()), most).astype(int)
-    sub = s / n
-    r = float(np.linalg.norm(sub) / 2)
-    axes = [(np.arange(k) + 0.5) * d - w / 2 for k, d, w in zip(n, sub, s, strict=True)]
-    c = np.array(np.meshgrid(*axes, indexing="ij")).reshape(3, -1).T
-    return np.column_stack([c, np.full(len(c), r)])
-
-
-def _far_from_wrist(arm: CarryArm, payload: Payload | None) -> float:
+def _far_from_wrist(arm: Arm, payload: Payload | None) -> float:
     """How far the held part's farthest point lies from the wrist axis (0 without one)."""
     if payload is None:
         return 0.0
@@ -428,56 +479,17 @@ def _far_from_wrist(arm: CarryArm, payload: Payload | None) -> float:
     return float(np.hypot(v[:, 0], v[:, 2]).max())
 
 
-def _box_part(owner: str, piece: str, solid: BoxSolid) -> _Part:
-    lo, hi = np.asarray(solid.lo_m, dtype=float), np.asarray(solid.hi_m, dtype=float)
-    T = np.eye(4)
-    T[:3, 3] = (lo + hi) / 2
-    return _Part(owner, piece, None, coal.Box(*(hi - lo)), None, T, _NO_SPHERES, np.stack([lo, hi]))
-
-
-def _convex_part(owner: str, piece: str, solid: ConvexSolid) -> _Part:
-    verts = np.asarray(solid.vertices_m, dtype=float)
-    aabb = np.stack([verts.min(axis=0), verts.max(axis=0)])
-    return _Part(owner, piece, None, _convex(verts), None, np.eye(4), _NO_SPHERES, aabb)
-
-
-def _mesh_part(owner: str, piece: str, solid: MeshSolid) -> _Part:
-    import trimesh
-
-    v = np.asarray(solid.vertices_m, dtype=float)
-    faces = np.asarray(solid.faces, dtype=np.int64)
-    bvh = coal.BVHModelOBBRSS()
-    bvh.beginModel(len(v), len(faces))
-    bvh.addVertices(v)
-    bvh.addTriangles(faces)
-    bvh.endModel()
-    inside = trimesh.Trimesh(vertices=v, faces=faces, process=False)
-    box = np.stack([v.min(axis=0), v.max(axis=0)])
-    return _Part(owner, piece, None, bvh, inside, np.eye(4), _NO_SPHERES, box)
-
-
-_NO_SPHERES = np.zeros((0, 4))
-"""An obstacle part is bounded by its box only."""
-# How each kind of solid becomes a coal geometry (app.scene.shapes says which solids an
-# obstacle is made of; a new kind of shape reuses these).
-_PART_OF: dict[type, Callable[[str, str, Any], _Part]] = {
-    BoxSolid: _box_part,
-    ConvexSolid: _convex_part,
-    MeshSolid: _mesh_part,
-}
-
-
-def _obstacle_parts(name: str, shape: Shape) -> list[_Part]:
-    """The coal parts of an obstacle's solid: ``piece k`` (convex parts), ``mesh``."""
-    out = []
-    for k, solid in enumerate(shape.solids()):
-        piece = "mesh" if isinstance(solid, MeshSolid) else f"piece {k + 1}"
-        out.append(_PART_OF[type(solid)](repr(name), piece, solid))
-    return out
-
-
-def _convex(verts: np.ndarray) -> coal.ConvexBase:
-    pts = coal.StdVec_Vec3s()
-    for p in verts:
-        pts.append(np.asarray(p, dtype=float))
-    return coal.ConvexBase.convexHull(pts, False, "")
+def _reach_from_wrist(arm: Arm, prims: Sequence[CollisionPrimitive]) -> float:
+    """The farthest any point of the tool's primitives lies from the wrist axis: their
+    bounding boxes' corners, in the wrist frame."""
+    T_wrist_tool = np.asarray(arm.T_joint_origins[3], dtype=float)
+    far = 0.0
+    for p in prims:
+        half = {
+            "box": np.asarray(p.size, dtype=float) / 2,
+            "cylinder": np.array([p.size[0], p.size[0], p.size[1] / 2]),
+        }.get(p.kind, np.full(3, p.size[0]))
+        c = np.array([[a, b, d, 1.0] for a in (-1, 1) for b in (-1, 1) for d in (-1, 1)])
+        v = (T_wrist_tool @ np.asarray(p.T_link_shape, dtype=float) @ (c * [*half, 1.0]).T).T
+        far = max(far, float(np.hypot(v[:, 0], v[:, 2]).max()))
+    return far

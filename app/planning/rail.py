@@ -30,7 +30,7 @@ Entry points, lowest first:
 
 ``scene`` is the scene the arm is in before the move (its grid, obstacles, margin,
 acceleration limit and held part; its ``plane.rail`` is replaced by the arm's rail
-position). Every function takes the arm as a :class:`~app.motion.kinematics.CarryArm`
+position). Every function takes the arm as a :class:`~app.motion.kinematics.Arm`
 (``arm_of(model, group)``, ``dataclasses.replace(arm, parked_q=...)`` for where the other
 arm is), so either arm is served.
 """
@@ -53,7 +53,7 @@ from app.scene.shapes import rasterize
 if TYPE_CHECKING:
     from app.motion.certify import Certificate
     from app.motion.collision import FeasibilityMap
-    from app.motion.kinematics import CarryArm
+    from app.motion.kinematics import Arm
     from app.motion.slide import RailProfile
     from app.motion.trajectory import Trajectory
     from app.planning.planner import Planner
@@ -106,7 +106,7 @@ class RailMove:
     slide: Slide
 
 
-def _footprints(arm: CarryArm, scene: Scene, rail_from_m: float, rail_to_m: float) -> list:
+def _footprints(arm: Arm, scene: Scene, rail_from_m: float, rail_to_m: float) -> list:
     from app.motion.slide import swept_slab
 
     slab = swept_slab(arm, rail_from_m, rail_to_m, held_part(scene.payload))
@@ -114,7 +114,7 @@ def _footprints(arm: CarryArm, scene: Scene, rail_from_m: float, rail_to_m: floa
 
 
 def transfer_poses(
-    arm: CarryArm, scene: Scene, rail_from_m: float, rail_to_m: float
+    arm: Arm, scene: Scene, rail_from_m: float, rail_to_m: float
 ) -> tuple[TransferPose, ...]:
     """Every transfer pose of the plane at ``rail_from_m`` for a slide to ``rail_to_m``,
     best first (see the module doc); empty when no cell qualifies."""
@@ -143,7 +143,7 @@ def transfer_poses(
 
 
 def _slide_map(
-    arm: CarryArm, scene: Scene, rail_from_m: float, rail_to_m: float
+    arm: Arm, scene: Scene, rail_from_m: float, rail_to_m: float
 ) -> tuple[FeasibilityMap, np.ndarray]:
     """(feasibility map of the slide model on the scene's grid, obstacle cells)."""
     from app.motion.collision import feasibility_map
@@ -160,7 +160,7 @@ def _slide_map(
     return fm, occupied
 
 
-def _fold_xz(arm: CarryArm, rail_m: float) -> np.ndarray:
+def _fold_xz(arm: Arm, rail_m: float) -> np.ndarray:
     """(2,) the tool position of the arm's SRDF park pose (folded)."""
     from app.motion.arm import PARK_STATE
     from app.motion.kinematics import cup_xyz
@@ -170,7 +170,7 @@ def _fold_xz(arm: CarryArm, rail_m: float) -> np.ndarray:
     return cup_xyz(arm, q)[[0, 2]]
 
 
-def no_transfer(arm: CarryArm, scene: Scene, rail_from_m: float, rail_to_m: float) -> RailError:
+def no_transfer(arm: Arm, scene: Scene, rail_from_m: float, rail_to_m: float) -> RailError:
     """The refusal when no cell qualifies: what keeps the cell nearest the fold."""
     from app.motion.slide import move_words
 
@@ -196,7 +196,7 @@ def no_transfer(arm: CarryArm, scene: Scene, rail_from_m: float, rail_to_m: floa
 
 
 def slide(
-    arm: CarryArm, scene: Scene, q_from: np.ndarray, rail_to_m: float, dt_s: float = 0.02
+    arm: Arm, scene: Scene, q_from: np.ndarray, rail_to_m: float, dt_s: float = 0.02
 ) -> Slide:
     """The slide from ``q_from`` (4,) to rail ``rail_to_m``, timed (the rail joint's
     URDF velocity limit, ``trajectory.max_acceleration``) and certified in 3-D against
@@ -242,7 +242,7 @@ def slide(
     return Slide(arm.group, prof, traj, cert)
 
 
-def check_rail_move(arm: CarryArm, r0: float, r1: float, margin_m: float) -> None:
+def check_rail_move(arm: Arm, r0: float, r1: float, margin_m: float) -> None:
     """The refusals that need no plan (RailError): the target outside the rail joint's
     limits, the carriages passing or coming within ``margin_m`` anywhere over [r0, r1].
     A rail position alone is checked with r0 == r1."""
@@ -256,7 +256,7 @@ def check_rail_move(arm: CarryArm, r0: float, r1: float, margin_m: float) -> Non
         raise carriage_refusal(arm, r0, r1, gap)
 
 
-def _branch_of(arm: CarryArm, q: np.ndarray) -> str:
+def _branch_of(arm: Arm, q: np.ndarray) -> str:
     """The elbow branch whose IK at q's tool position is nearest q (the slide holds it)."""
     from app.motion.kinematics import BRANCHES, cup_xyz, ik
     from app.motion.slide import plane_of_rail
@@ -271,7 +271,7 @@ def _branch_of(arm: CarryArm, q: np.ndarray) -> str:
 def plan_rail_move(
     planner: Planner,
     scene: Scene,
-    arm: CarryArm,
+    arm: Arm,
     q_start: np.ndarray,
     rail_to_m: float,
     plan_approach: Callable[[Scene], Plan] | None = None,

@@ -1,16 +1,20 @@
 """Scene keys declared on dataclass fields: :func:`key` makes a field's metadata (its
 YAML name, the check that reads it, how it is written back, its export name), and the
 helpers here iterate over those declarations, so parse, dump and export never spell a key
-twice. The lowest module of the scene model: every section's dataclass uses it.
+twice, and read a section by them. The lowest module of the scene model: every
+section's dataclass uses it. Plain Python only: the scene list reads its sections
+without the numerical stack.
 """
 
 from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import Any, TypeVar
 
 from app.scene import checks
+
+_T = TypeVar("_T")
 
 
 def _plain(v: Any) -> Any:
@@ -59,7 +63,7 @@ def exported(obj: object) -> dict[str, Any]:
     }
 
 
-def read_fields(cls: type, m: Mapping[str, Any], where: str) -> dict[str, Any]:
+def read_fields(cls: type[_T], m: Mapping[str, Any], where: str) -> dict[str, Any]:
     """The values of ``cls``'s checked fields that ``m`` gives (absent: the default)."""
     out = {}
     for f in yaml_fields(cls):
@@ -67,3 +71,17 @@ def read_fields(cls: type, m: Mapping[str, Any], where: str) -> dict[str, Any]:
         if check is not None and name in m:
             out[f.name] = check(m[name], f"{where}.{name}" if where else name)
     return out
+
+
+def section_keys(cls: type) -> tuple[str, ...]:
+    """The keys of a section: its plain (checked) keys in order, then the keys its own
+    rule reads (as the dump writes them)."""
+    plain = [f.metadata["yaml"] for f in yaml_fields(cls) if f.metadata["check"] is not None]
+    return (*plain, *(k for k in yaml_keys(cls) if k not in plain))
+
+
+def read_section(doc: Mapping[str, Any], where: str, cls: type[_T]) -> _T:
+    """A section of plain keys (search, trajectory), read field by field."""
+    m = checks.mapping(doc.get(where, {}), where)
+    checks.check_keys(m, section_keys(cls), where)
+    return cls(**read_fields(cls, m, where))
