@@ -19,8 +19,9 @@ tip acceleration at each end, constant speed between), and every joint's velocit
 acceleration is checked against the limits the trajectories use. Anything the gun
 cannot follow is a :class:`SeamError` naming the seam, the sample and why.
 
-Samples are the exported configurations: linear in joint space between them, the
-nozzle leaves the straight line by far less than a micrometre over 1 mm.
+Samples are the exported configurations: linear in joint space between them the nozzle
+bulges off its chord by at most (L1 dθ1² + L2 dθ2²) / 8 (the links' lengths and turns),
+about 0.3 micrometres over the 1 mm steps of the tests' seams.
 """
 
 from __future__ import annotations
@@ -155,7 +156,7 @@ def weld_path(
     """The approach, weld and retreat of ``seam`` by ``arm`` (the weld arm; its gun is
     turned to the seam's torch angle here), timed within the arm's velocity limits and
     ``max_acceleration`` (a float or (4,) per joint). ``branch``: the elbow branch to
-    hold (None: "up" if the whole motion has IK on it, else "down").
+    hold (None: the first of "up", "down" that follows the whole motion).
 
     Raises SeamError naming the seam, the sample and why: out of reach, a joint limit, a
     joint jump between samples, a joint velocity the weld speed would exceed."""
@@ -219,15 +220,15 @@ def approach_start(seam: Seam, approach_m: float = APPROACH_M) -> np.ndarray:
     """(3,) where the nozzle's end is when the approach starts: the standoff plus
     ``approach_m`` back from the seam's start along the gun (the pose the planner's move
     before the weld ends at, in the plane y of the seam's start)."""
-    return np.asarray(seam.from_xyz_m, dtype=float) - (seam.standoff_m + approach_m) * gun_axis(
-        seam
-    )
+    back = seam.standoff_m + approach_m
+    return np.asarray(seam.from_xyz_m, dtype=float) - back * gun_axis(seam)
 
 
 def retreat_end(seam: Seam, approach_m: float = APPROACH_M) -> np.ndarray:
     """(3,) where the nozzle's end is when the retreat ends (the same back from the
     seam's end): where the planner's move after the weld starts."""
-    return np.asarray(seam.to_xyz_m, dtype=float) - (seam.standoff_m + approach_m) * gun_axis(seam)
+    back = seam.standoff_m + approach_m
+    return np.asarray(seam.to_xyz_m, dtype=float) - back * gun_axis(seam)
 
 
 def _line(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -240,7 +241,7 @@ def _joints(
     arm: CarryArm, seam: Seam, tip: np.ndarray, spans: tuple[tuple[int, int], ...], b: int
 ) -> np.ndarray:
     """(n, 4) joints of the nozzle positions ``tip`` (n, 3) on branch b, each in its own
-    plane y (the rail joint). Raises SeamError at the first sample without IK."""
+    plane y (the rail joint). Raises _Refused at the first sample without IK."""
     q = np.empty((len(tip), 4))
     reason = np.empty(len(tip), dtype=np.int8)
     for y in np.unique(tip[:, 1]):
