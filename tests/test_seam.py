@@ -447,3 +447,23 @@ def test_a_scene_s_seams_plan_from_its_weld_keys(weld):
         assert plan.certificate.margin_m == scene.search.arm_margin_m
         assert plan.path.arm.tool_angle_rad == pytest.approx(math.radians(seam.torch_angle_deg))
     assert [s.name for s in scene.weld.seams] == ["front edge", "seam 2"]
+
+
+def test_a_rail_seam_past_the_rail_s_end_is_refused_at_the_first_sample_beyond(weld):
+    """Along the rail towards its upper limit: refused at the first weld sample whose
+    plane lies beyond it (the URDF's limit, from the sample's y), naming weld_rail."""
+    upper = float(weld.upper[0])
+    seam = Seam("long", (0.60, 1.30, 0.19), (0.60, 1.50, 0.19), 0.0, 0.01, 0.015)
+    with pytest.raises(SeamError) as e:
+        weld_path(weld, seam, ACCEL)
+    m = re.match(
+        r"seam 'long': weld sample (\d+) of 201, nozzle at \(0\.600, ([\d.]+), 0\.205\) m: "
+        rf"elbow (up|down): weld_rail would be ([\d.]+), outside its limits \[-0\.200, {upper:.3f}\]$",
+        str(e.value),
+    )
+    assert m, str(e.value)
+    k = int(m.group(1))
+    y = 1.30 + (np.array([k - 2, k - 1])) * 0.001  # samples k - 1 and k
+    rail = y - weld.plane_y_offset_m  # rail_sign +1 on this robot
+    assert rail[0] <= upper + 1e-12 < rail[1]
+    assert float(m.group(4)) == pytest.approx(rail[1], abs=1e-3)

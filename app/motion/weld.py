@@ -35,10 +35,12 @@ from app.errors import SeamError
 from app.motion.kinematics import (
     BRANCHES,
     IK_OK,
+    IK_OUT_OF_REACH,
     IK_RAIL_LIMIT,
     IK_REASONS,
     CarryArm,
     ik,
+    rail_for_plane,
 )
 from app.scene.weld import Seam
 
@@ -242,12 +244,15 @@ def _joints(
 ) -> np.ndarray:
     """(n, 4) joints of the nozzle positions ``tip`` (n, 3) on branch b, each in its own
     plane y (the rail joint). Raises _Refused at the first sample without IK."""
-    q = np.empty((len(tip), 4))
-    reason = np.empty(len(tip), dtype=np.int8)
-    for y in np.unique(tip[:, 1]):
-        at = np.flatnonzero(tip[:, 1] == y)
-        sol = ik(arm, tip[at][:, [0, 2]], float(y))
-        q[at], reason[at] = sol.q[b], sol.reason[b]
+    # The revolute joints depend on x, z alone: one IK call at a plane whose rail value
+    # is inside its limits (so each sample's code is its revolute joints'), then each
+    # sample's own rail value, checked as the IK kernel checks it.
+    mid = 0.5 * (arm.lower[0] + arm.upper[0])
+    sol = ik(arm, tip[:, [0, 2]], arm.plane_y_offset_m + arm.rail_sign * mid)
+    q, reason = sol.q[b].copy(), sol.reason[b].copy()
+    q[:, 0] = [rail_for_plane(arm, float(y)) for y in tip[:, 1]]
+    off = (q[:, 0] < arm.lower[0] - 1e-12) | (q[:, 0] > arm.upper[0] + 1e-12)
+    reason[off & (reason != IK_OUT_OF_REACH)] = IK_RAIL_LIMIT
     bad = np.flatnonzero(reason != IK_OK)
     if len(bad):
         k = int(bad[0])
