@@ -40,7 +40,7 @@ from app.motion.coal_parts import payload_part as _payload_part
 from app.motion.coal_parts import robot_part as _robot_part
 from app.motion.collision import densify
 from app.motion.distance import GJK_TOLERANCE, REQUEST, transform
-from app.motion.kinematics import CarryArm, fk, fk_planar, rail_for_plane
+from app.motion.kinematics import Arm, fk, fk_planar, rail_for_plane
 from app.motion.robot import CollisionPrimitive
 from app.scene.payload import Payload
 from app.scene.shapes import Shape
@@ -157,7 +157,7 @@ class Certifier:
 
     def __init__(
         self,
-        arm: CarryArm,
+        arm: Arm,
         plane_y_m: float,
         shapes: Sequence[Shape] = (),
         obstacle_names: Sequence[str] = (),
@@ -470,7 +470,7 @@ def _bounds_kernel(T, sph, starts, counts, boxes, pa, pb, box_b):  # pragma: no 
     return lb
 
 
-def _far_from_wrist(arm: CarryArm, payload: Payload | None) -> float:
+def _far_from_wrist(arm: Arm, payload: Payload | None) -> float:
     """How far the held part's farthest point lies from the wrist axis (0 without one)."""
     if payload is None:
         return 0.0
@@ -479,7 +479,7 @@ def _far_from_wrist(arm: CarryArm, payload: Payload | None) -> float:
     return float(np.hypot(v[:, 0], v[:, 2]).max())
 
 
-def _reach_from_wrist(arm: CarryArm, prims: Sequence[CollisionPrimitive]) -> float:
+def _reach_from_wrist(arm: Arm, prims: Sequence[CollisionPrimitive]) -> float:
     """The farthest any point of the tool's primitives lies from the wrist axis: their
     bounding boxes' corners, in the wrist frame."""
     T_wrist_tool = np.asarray(arm.T_joint_origins[3], dtype=float)

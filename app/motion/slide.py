@@ -40,7 +40,7 @@ from app.motion.arm import arm_of
 from app.motion.certify import GJK_TOL_M, Certificate
 from app.motion.collision import MAX_CUP_STEP_M, CollisionModel, carry_slab, collision_model
 from app.motion.distance import primitive_shape, signed_distance
-from app.motion.kinematics import CarryArm
+from app.motion.kinematics import Arm
 from app.motion.robot import RobotModel
 from app.scene.payload import Payload
 from app.scene.shapes import Footprint
@@ -50,14 +50,14 @@ SEARCH_STEPS = 200
 over any rail of a few metres."""
 
 
-def plane_of_rail(arm: CarryArm, rail_m: float) -> float:
+def plane_of_rail(arm: Arm, rail_m: float) -> float:
     """World y of the arm's working plane at rail joint value ``rail_m`` (the inverse
     of :func:`app.motion.kinematics.rail_for_plane`)."""
     return arm.plane_y_offset_m + arm.rail_sign * float(rail_m)
 
 
 def swept_slab(
-    arm: CarryArm, rail_from_m: float, rail_to_m: float, payload: Payload | None = None
+    arm: Arm, rail_from_m: float, rail_to_m: float, payload: Payload | None = None
 ) -> tuple[float, float]:
     """(ymin, ymax) of world y the arm (and the part it holds) sweeps along the slide."""
     a = carry_slab(arm, plane_of_rail(arm, rail_from_m), payload)
@@ -66,7 +66,7 @@ def swept_slab(
 
 
 def slide_model(
-    arm: CarryArm,
+    arm: Arm,
     rail_from_m: float,
     rail_to_m: float,
     footprints: Sequence[Footprint] = (),
@@ -145,7 +145,7 @@ def rail_profile(
 
 
 def slide_motion(
-    arm: CarryArm,
+    arm: Arm,
     q_from: np.ndarray,
     rail_to_m: float,
     max_acceleration: float,
@@ -206,7 +206,7 @@ class CarriageGap:
         return hi > self.lo_m and lo < self.hi_m
 
 
-def _other_arms(arm: CarryArm) -> list[CarryArm]:
+def _other_arms(arm: Arm) -> list[Arm]:
     """The other planning groups of the robot that are arms on a rail (held where
     ``arm.parked_q`` says)."""
     out = []
@@ -222,7 +222,7 @@ def _other_arms(arm: CarryArm) -> list[CarryArm]:
     return out
 
 
-def carriage_gaps(arm: CarryArm, clearance_m: float) -> tuple[CarriageGap, ...]:
+def carriage_gaps(arm: Arm, clearance_m: float) -> tuple[CarriageGap, ...]:
     """For every other arm's carriage: the interval of this arm's rail values at which
     the two carriages' collision shapes would come closer than ``clearance_m`` (0:
     touch), with the other carriage where ``arm.parked_q`` holds it."""
@@ -324,7 +324,7 @@ def _y_extent(kind: str, size: tuple[float, ...], T: np.ndarray) -> tuple[float,
 
 
 def carriage_clash(
-    arm: CarryArm, rail_from_m: float, rail_to_m: float, clearance_m: float
+    arm: Arm, rail_from_m: float, rail_to_m: float, clearance_m: float
 ) -> CarriageGap | None:
     """The first other carriage a slide over [rail_from_m, rail_to_m] would come closer
     than ``clearance_m`` to (it would pass or touch it), or None."""
@@ -337,12 +337,12 @@ def carriage_clash(
 # --------------------------------------------------------------------- the refusals
 
 
-def move_words(arm: CarryArm, rail_from_m: float, rail_to_m: float) -> str:
+def move_words(arm: Arm, rail_from_m: float, rail_to_m: float) -> str:
     """'rail move of weld_arm from 0.80 to 0.00 m' (how every refusal starts)."""
     return f"rail move of {arm.group} from {rail_from_m:.2f} to {rail_to_m:.2f} m"
 
 
-def limit_refusal(arm: CarryArm, rail_from_m: float, rail_to_m: float) -> RailError | None:
+def limit_refusal(arm: Arm, rail_from_m: float, rail_to_m: float) -> RailError | None:
     """A refusal when the target is outside the rail joint's limits, else None."""
     lo, hi = float(arm.lower[0]), float(arm.upper[0])
     if lo <= rail_to_m <= hi:
@@ -355,9 +355,7 @@ def limit_refusal(arm: CarryArm, rail_from_m: float, rail_to_m: float) -> RailEr
     )
 
 
-def carriage_refusal(
-    arm: CarryArm, rail_from_m: float, rail_to_m: float, gap: CarriageGap
-) -> RailError:
+def carriage_refusal(arm: Arm, rail_from_m: float, rail_to_m: float, gap: CarriageGap) -> RailError:
     """'... carry_carriage would come within 5 mm of weld_carriage at rail 0.40 m; the
     carriages keep 5 mm apart: carry_rail outside (0.395, 0.605) m while weld_rail is
     0.50 m' (or 'would pass weld_carriage'). Where: the first rail value of the slide
@@ -377,7 +375,7 @@ def carriage_refusal(
     )
 
 
-def refusal(arm: CarryArm, profile: RailProfile, cert: Certificate, margin_m: float) -> RailError:
+def refusal(arm: Arm, profile: RailProfile, cert: Certificate, margin_m: float) -> RailError:
     """The line a slide refused by its 3-D check says: the closest pair, how close, at
     which rail position, e.g. ``rail move of weld_arm from 0.80 to 0.00 m:
     weld_forearm would be 3 mm inside 'back side' at rail 0.31 m``."""

@@ -1,7 +1,7 @@
 """A weld seam's path: the gun's nozzle end held back from the seam along the gun axis,
 moved at the weld speed.
 
-The weld arm holds its gun at the seam's torch angle (``CarryArm.with_tool_angle``: the
+The weld arm holds its gun at the seam's torch angle (``Arm.with_tool_angle``: the
 gun's +z turned that far from straight down towards +x, in the arm's plane). The
 nozzle's end (the tool frame, ``weld_tip``) is aimed at the seam: it lies ``standoff``
 back from the seam point along the gun's +z. Two kinds of seam:
@@ -38,7 +38,7 @@ from app.motion.kinematics import (
     IK_OUT_OF_REACH,
     IK_RAIL_LIMIT,
     IK_REASONS,
-    CarryArm,
+    Arm,
     ik,
     rail_for_plane,
 )
@@ -93,7 +93,7 @@ class WeldPath:
     """The timed motion of one seam: approach, weld, retreat (n samples)."""
 
     seam: Seam
-    arm: CarryArm
+    arm: Arm
     """The weld arm with its gun at the seam's torch angle (the other arm parked where
     its ``parked_q`` says)."""
     times_s: np.ndarray
@@ -149,7 +149,7 @@ class WeldPath:
 
 
 def weld_path(
-    arm: CarryArm,
+    arm: Arm,
     seam: Seam,
     max_acceleration: float | np.ndarray,
     branch: str | None = None,
@@ -203,7 +203,7 @@ class _Refused(SeamError):
 
 
 def _follow(
-    arm: CarryArm,
+    arm: Arm,
     seam: Seam,
     tip: np.ndarray,
     spans: tuple[tuple[int, int], ...],
@@ -240,7 +240,7 @@ def _line(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _joints(
-    arm: CarryArm, seam: Seam, tip: np.ndarray, spans: tuple[tuple[int, int], ...], b: int
+    arm: Arm, seam: Seam, tip: np.ndarray, spans: tuple[tuple[int, int], ...], b: int
 ) -> np.ndarray:
     """(n, 4) joints of the nozzle positions ``tip`` (n, 3) on branch b, each in its own
     plane y (the rail joint). Raises _Refused at the first sample without IK."""

@@ -21,11 +21,13 @@ import numpy as np
 from app.errors import NoPathError, SceneError
 from app.planning import cost as costmod
 from app.planning import parts
+from app.planning.arms import arm_words, moving_arm
 from app.planning.keys import (
     _cost_to_go_key,
     _feasibility_key,
     _field_key,
     _geometry_key,
+    _model_key,
     _motion_key,
 )
 from app.planning.motion import follow_path, time_motion
@@ -34,6 +36,7 @@ from app.planning.result import Geometry, Plan
 from app.planning.search import CostToGo, SearchResult, astar, cost_to_go, descend, path_cost
 from app.scene import Scene
 from app.scene.grid import Grid
+from app.scene.moving import MovingArm
 from app.scene.payload import held_part, touch_copy
 from app.scene.shapes import Shape, rasterize
 
@@ -42,8 +45,9 @@ from app.scene.shapes import Shape, rasterize
 if TYPE_CHECKING:
     from app.motion.certify import Certificate, Certifier
     from app.motion.collision import CollisionModel, FeasibilityMap
-    from app.motion.kinematics import CarryArm
+    from app.motion.kinematics import Arm
     from app.motion.trajectory import Trajectory
+    from app.motion.weld import SeamLine
 
 _T = TypeVar("_T")
 _K = TypeVar("_K", bound=Hashable)
@@ -66,7 +70,7 @@ def build_geometry(
             masks[free[0], cell[0], cell[1]] = False
     dmin = costmod.distance_fields(masks)
     return Geometry(
-        grid, footprints, slab_m, masks, np.asarray(masks.any(axis=0)), dmin,
+        grid, footprints, slab_m, masks, np.asarray(masks.any(axis=0)), tuple(dmin),
         np.asarray(dmin.min(axis=0)),
     )  # fmt: skip
 
@@ -106,7 +110,8 @@ class Planner:
 
     def __init__(self, urdf_path: str | None = None, cache_size: int = 8) -> None:
         self.urdf_path = urdf_path
-        self._robot: CarryArm | None = None
+        self._robot: Arm | None = None
+        self._arms: dict[MovingArm, Arm] = {}
         self._lock = threading.Lock()
         self._geoms: OrderedDict[Scene, Geometry] = OrderedDict()
         self._feas: OrderedDict[Scene, FeasibilityMap] = OrderedDict()
@@ -120,13 +125,15 @@ class Planner:
             OrderedDict()
         )
         self._certs: OrderedDict[tuple[Scene, bytes], Certificate] = OrderedDict()
+        self._seam_certs: OrderedDict[tuple[Scene, SeamLine], Certifier] = OrderedDict()
+        self._job_motions: OrderedDict[Hashable, object] = OrderedDict()
         self._last_ctg_key: Scene | None = None
         self._parts = Parts(max(2 * cache_size, 16))
         self._last_feas: tuple[Scene, FeasibilityMap, Geometry] | None = None
         self._size = cache_size
 
     @property
-    def robot(self) -> CarryArm:
+    def robot(self) -> Arm:
         """The carry arm read from the URDF (loaded on first use)."""
         with self._lock:
             if self._robot is None:
@@ -134,6 +141,21 @@ class Planner:
 
                 self._robot = load_robot(self.urdf_path)
             return self._robot
+
+    def arm(self, scene: Scene) -> Arm:
+        """The arm a scene moves (``scene.moving``): its planning group with its tool at
+        the angle asked and the other arm held where asked. One object per request, so
+        the caches keyed by the arm (collision elements, sweep levers) stay warm.
+        Raises RobotError naming the valid groups or joints."""
+        # the branch constrains the search, not the arm: one object for both
+        m = dataclasses.replace(scene.moving, branch=None)
+        with self._lock:
+            hit = self._arms.get(m)
+        if hit is not None:
+            return hit
+        made = moving_arm(self.robot, m)
+        with self._lock:
+            return self._arms.setdefault(m, made)
 
     def _cached(
         self,
@@ -154,10 +176,10 @@ class Planner:
         return value
 
     def slab(self, scene: Scene) -> tuple[float, float]:
-        """The y range the carry arm occupies at the scene's plane (see carry_slab)."""
+        """The y range the moving arm occupies at the scene's plane (see carry_slab)."""
         from app.motion.collision import carry_slab
 
-        return carry_slab(self.robot, scene.plane_y_m, held_part(scene.payload))
+        return carry_slab(self.arm(scene), scene.plane_y_m, held_part(scene.payload))
 
     def geometry(self, scene: Scene) -> Geometry:
         """The scene's :class:`Geometry` (cached; :func:`build_geometry`'s result, its
@@ -174,10 +196,12 @@ class Planner:
             return build_geometry(grid, [o.shape for o in scene.obstacles], slab, free)
         parts = self._parts.geometry_parts(scene, slab)
         masks = np.array([p.mask for p in parts]).reshape(len(parts), *grid.shape)
-        dmin = np.array([p.dmin for p in parts]).reshape(len(parts), *grid.shape)
+        nearest = np.full(grid.shape, np.inf)
+        for p in parts:  # min is exact: the same numbers as over a stacked array
+            np.minimum(nearest, p.dmin, out=nearest)
         return Geometry(
             grid, tuple(p.footprint for p in parts), slab, masks, np.asarray(masks.any(axis=0)),
-            dmin, np.asarray(dmin.min(axis=0)),
+            tuple(p.dmin for p in parts), nearest,
         )  # fmt: skip
 
     def touch(self, scene: Scene) -> tuple[str, Shape] | None:
@@ -195,7 +219,8 @@ class Planner:
             if o.shape.must_meet_slab and fp.empty:
                 raise SceneError(
                     f"obstacles[{r}].{o.shape.kind}",
-                    f"misses the carry arm's slab y [{lo:.3f}, {hi:.3f}] m at plane.rail = "
+                    f"misses the {arm_words(self.arm(scene))}'s slab y [{lo:.3f}, {hi:.3f}] m "
+                    f"at plane.rail = "
                     f"{scene.plane_y_m:g}: nothing of it is where the arm works",
                 )
         for kind, ep in (("start", scene.start), ("goal", scene.goal)):
@@ -217,9 +242,9 @@ class Planner:
         touch = self.touch(scene)
         return self._cached(
             self._models,
-            _feasibility_key(scene) if touch is not None else _geometry_key(scene),
+            _feasibility_key(scene) if touch is not None else _model_key(scene),
             lambda: collision_model(
-                self.robot,
+                self.arm(scene),
                 scene.plane_y_m,
                 geom.footprints,
                 [o.name for o in scene.obstacles],
@@ -236,9 +261,9 @@ class Planner:
         cup = self.robot.link_names[4]
         return self._cached(
             self._certifiers,
-            _feasibility_key(scene) if touch is not None else _geometry_key(scene),
+            _feasibility_key(scene) if touch is not None else _model_key(scene),
             lambda: Certifier(
-                self.robot,
+                self.arm(scene),
                 scene.plane_y_m,
                 [o.shape for o in scene.obstacles],
                 [o.name for o in scene.obstacles],
@@ -246,6 +271,28 @@ class Planner:
                 () if touch is None else (Allowed(cup, touch[0], touch[1]),),
             ),
         )
+
+    def remember(self, scene: Scene, key: Hashable, make: Callable[[], _T]) -> _T:
+        """``make()`` cached by the scene (as a timed motion depends on it: geometry,
+        arm, endpoints, margin, trajectory spec) and ``key``: a job's joint moves, rail
+        moves and seam motions, so a replan of an unchanged job only looks them up."""
+        size = max(4 * self._size, 32)
+        out = self._cached(self._job_motions, (_motion_key(scene), key), make, size)
+        return out  # type: ignore[return-value]
+
+    def seam_certifier(self, scene: Scene, seam: SeamLine) -> Certifier:
+        """The 3-D checker of a seam's motion in the scene, the gun allowed near the
+        seam's two parts (:func:`app.planning.seam.seam_certifier`; cached)."""
+        from app.planning.seam import seam_certifier
+
+        return self._cached(
+            self._seam_certs,
+            (_model_key(scene), seam),
+            lambda: seam_certifier(
+                self.arm(scene), seam, [o.shape for o in scene.obstacles],
+                [o.name for o in scene.obstacles],
+            ),
+        )  # fmt: skip
 
     def feasibility(self, scene: Scene) -> FeasibilityMap:
         """The arm feasibility map for the scene's geometry and plane (cached; after an
@@ -312,12 +359,17 @@ class Planner:
         feasible = None
         if scene.search.arm_constraints:
             fm = self.feasibility(scene)
-            feasible = np.asarray(fm.feasible, dtype=bool)
+            branch = scene.moving.branch
+            feasible = np.asarray(
+                fm.feasible if branch is None else fm.feasible_branch[fm.branches.index(branch)],
+                dtype=bool,
+            )
             for key, cell in (("start", start), ("goal", goal)):
                 if not feasible[cell]:
                     raise SceneError(
                         key,
-                        f"cell {cell} is not reachable by the carry arm without collision "
+                        f"cell {cell} is not reachable by the {arm_words(self.arm(scene))} "
+                        "without collision "
                         f"({fm.explain(cell)}); pick another cell or set "
                         "search.arm_constraints: false",
                     )

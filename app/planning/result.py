@@ -8,9 +8,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from app.planning.search import SearchResult
-from app.scene import Scene
+from app.scene import Obstacle, Scene
+from app.scene.fields import exported
 from app.scene.grid import Grid
-from app.scene.model import exported
 from app.scene.shapes import Footprint
 
 # The robot modules are imported lazily: the paper's experiments (arm_constraints off)
@@ -33,8 +33,10 @@ class Geometry:
     """(q, nx, nz) bool, one conservative rasterization per obstacle."""
     occupied: np.ndarray
     """(nx, nz) bool, any obstacle."""
-    dmin: np.ndarray
-    """(q, nx, nz) float64, Dmin_r of equation (1) in cells."""
+    dmin: tuple[np.ndarray, ...]
+    """Dmin_r of equation (1) in cells: one (nx, nz) float64 array per obstacle (not
+    stacked: the obstacles' own cached fields, which at 1000 x 1000 would cost a 40 MB
+    copy per geometry; ``np.stack`` them for one (q, nx, nz) array)."""
     dmin_nearest: np.ndarray
     """(nx, nz) float64, min_r Dmin_r: distance to the nearest obstacle in cells."""
 
@@ -113,7 +115,7 @@ class Plan:
         """The ``plan`` block of the trajectory export (JSON-ready)."""
         s = self.scene
         traj = self.trajectory
-        # The scene's settings by their declared export names (app.scene.model.key).
+        # The scene's settings by their declared export names (app.scene.fields.key).
         return {
             **exported(s.cost),
             "weights": {o.name: o.weight for o in s.obstacles},
@@ -156,3 +158,57 @@ class TaskPlan:
     scene: Scene
     steps: tuple[StepPlan, ...]
     plan_time_s: float
+    segments: tuple[Segment, ...] = ()
+    """A job's every motion in order, both arms (:mod:`app.planning.job`); () for a
+    task of the carry arm alone, whose steps are its motions."""
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One motion of a job: an arm's in-plane move (the paper's A*), a joint move (a
+    slide along the rail, to or from a named state) or a line of the tool (a weld's
+    approach, the weld, its retreat). Certified in 3-D."""
+
+    step: int
+    """The task step it belongs to (index into ``scene.task``)."""
+    kind: str
+    """``move`` (A* in the plane), ``slide`` (a joint move that changes the rail),
+    ``joint`` (one that does not), ``approach`` / ``weld`` / ``retreat``."""
+    group: str
+    """The SRDF planning group that moves."""
+    joint_names: tuple[str, ...]
+    """(4,) its joints."""
+    times_s: np.ndarray
+    """(n,) from 0."""
+    positions: np.ndarray
+    """(n, 4)."""
+    velocities: np.ndarray
+    """(n, 4)."""
+    accelerations: np.ndarray
+    """(n, 4)."""
+    tool_xyz_m: np.ndarray
+    """(n, 3) world position of the moving arm's tool frame."""
+    other_joints: tuple[tuple[str, float], ...]
+    """Every other actuated joint, held at this value throughout."""
+    held: bool
+    """The part is in the carry arm's cup during this motion."""
+    certificate: Certificate
+    """The 3-D check it passed."""
+    tool_angle_rad: float = 0.0
+    """The angle the tool was held at (see :class:`app.scene.moving.MovingArm`)."""
+    plan: Plan | None = None
+    """The in-plane plan of a ``move`` (its cost field, path, scene)."""
+    seam: Any = None
+    """The scene's seam a weld step works on (its approach, weld and retreat)."""
+    then: str | None = None
+    """``pick`` / ``place`` at the end of this motion, or None."""
+    part_lies: Obstacle | None = None
+    """The part where it lies during this motion (an obstacle), None while it is held
+    (or a scene without one)."""
+    cup_may_touch: bool = False
+    """The carry arm's cup alone may touch ``part_lies`` (it picks it, or has just placed
+    it)."""
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.times_s[-1])

@@ -19,7 +19,7 @@ import numpy as np
 
 from app.errors import SeamError
 from app.motion.certify import GJK_TOL_M, Allowed, Certificate, Certifier
-from app.motion.kinematics import BRANCHES, CarryArm
+from app.motion.kinematics import BRANCHES, Arm
 from app.motion.weld import APPROACH_M, WeldPath, weld_path
 from app.scene import Scene
 from app.scene.shapes import Shape
@@ -37,13 +37,13 @@ class SeamPlan:
     ``near_min_m`` over the gun and the seam's two parts."""
 
 
-def gun_link(arm: CarryArm) -> str:
+def gun_link(arm: Arm) -> str:
     """The weld arm's tool link (its SRDF group's), the link allowed near the seam."""
     return arm.model.group(arm.group).tool_link
 
 
 def seam_certifier(
-    arm: CarryArm, seam: Seam, shapes: Sequence[Shape], obstacle_names: Sequence[str]
+    arm: Arm, seam: Seam, shapes: Sequence[Shape], obstacle_names: Sequence[str]
 ) -> Certifier:
     """The 3-D checker of ``seam``'s motion: the robot (the other arm where ``arm``'s
     ``parked_q`` holds it) among the obstacles, the gun allowed near ``seam.between``.
@@ -61,7 +61,7 @@ def seam_certifier(
 
 
 def plan_seam(
-    arm: CarryArm,
+    arm: Arm,
     seam: Seam,
     shapes: Sequence[Shape],
     obstacle_names: Sequence[str],
@@ -146,7 +146,7 @@ def refusal(path: WeldPath, cert: Certificate) -> str:
     return f"{path.describe(k)}: elbow {path.branch}: {why} (3-D check, t = {t:.2f} s)"
 
 
-def plan_step_seam(scene: Scene, arm: CarryArm, seam: Seam, branch: str | None = None) -> SeamPlan:
+def plan_step_seam(scene: Scene, arm: Arm, seam: Seam, branch: str | None = None) -> SeamPlan:
     """:func:`plan_seam` in a step's scene: among its obstacles (in a job the placed part
     is one of them, named after the payload), with its margin and acceleration limit.
     ``arm``: the weld arm, the other arm where the step before left it (``parked_q``)."""

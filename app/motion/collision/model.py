@@ -30,8 +30,9 @@ minus the link pairs the SRDF disables. Negative values are depths of overlap.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
+import threading
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -41,12 +42,12 @@ from app.errors import RobotError, SceneError
 from app.motion.collision.kernels import _many_serial, _place, _poly_sd
 from app.motion.kinematics import (
     AXIS_TOL,
-    CarryArm,
+    Arm,
     fk,
     planar_pose,
     rail_for_plane,
 )
-from app.motion.robot import CollisionPrimitive
+from app.motion.robot import CollisionPrimitive, RobotModel
 from app.scene.payload import Payload
 from app.scene.shapes import Footprint
 
@@ -72,7 +73,7 @@ class CollisionModel:
     (x, z); static ones in the world's.
     """
 
-    arm: CarryArm
+    arm: Arm
     plane_y_m: float
     owner: tuple[str, ...]
     """(E,) link name, or obstacle name, of each element."""
@@ -155,7 +156,7 @@ class _Element:
 
 
 def collision_model(
-    arm: CarryArm,
+    arm: Arm,
     plane_y_m: float,
     footprints: Sequence[Footprint] = (),
     obstacle_names: Sequence[str] = (),
@@ -175,7 +176,8 @@ def collision_model(
     exempt overlap (they would overlap at every configuration), SceneError when the
     held part overlaps the wrist it hangs under.
     """
-    moving, static = _robot_elements(arm, plane_y_m)
+    # copies: the obstacles are appended to these lists, the cache's stay the robot's
+    moving, static = (list(x) for x in _robot_elements_cached(arm, plane_y_m))
     far = 0.0
     if payload is not None:
         held = _payload_elements(arm, plane_y_m, payload)
@@ -228,7 +230,7 @@ def collision_model(
     )
 
 
-def _payload_elements(arm: CarryArm, plane_y_m: float, payload: Payload) -> list[_Element]:
+def _payload_elements(arm: Arm, plane_y_m: float, payload: Payload) -> list[_Element]:
     """The held part as elements of the wrist frame (the cup's): a box exactly (its
     edges lie along the cup's axes, one along y), a mesh as its shadow's convex hull."""
     q0 = np.array([rail_for_plane(arm, plane_y_m), 0.0, 0.0, 0.0])
@@ -251,7 +253,7 @@ def _payload_elements(arm: CarryArm, plane_y_m: float, payload: Payload) -> list
 
 
 def _pack(
-    arm: CarryArm,
+    arm: Arm,
     plane_y_m: float,
     elements: list[_Element],
     pairs: list[tuple[int, int]],
@@ -288,7 +290,7 @@ def _pack(
     )
 
 
-def _robot_elements(arm: CarryArm, plane_y_m: float) -> tuple[list[_Element], list[_Element]]:
+def _robot_elements(arm: Arm, plane_y_m: float) -> tuple[list[_Element], list[_Element]]:
     """(moving carry-arm elements, static robot elements) at the plane y."""
     model = arm.model
     q0 = np.array([rail_for_plane(arm, plane_y_m), 0.0, 0.0, 0.0])
@@ -425,7 +427,7 @@ def _ccw(core: np.ndarray) -> np.ndarray:
     return core if area2 >= 0 else core[::-1].copy()
 
 
-def _check_rigid_pair(arm: CarryArm, a: _Element, b: _Element, attached: str | None) -> None:
+def _check_rigid_pair(arm: Arm, a: _Element, b: _Element, attached: str | None) -> None:
     """Two links moving as one (the wrist and the cup): their distance never changes,
     so an overlap the SRDF does not exempt is a broken robot description (or, for the
     held part, a part that does not fit under the cup)."""
@@ -453,7 +455,7 @@ def _sd_elements(
     return s if gap == 0.0 else math.sqrt(max(s, 0.0) ** 2 + gap * gap)
 
 
-def _chain_params(arm: CarryArm) -> np.ndarray:
+def _chain_params(arm: Arm) -> np.ndarray:
     """(16,) flat planar-chain parameters for the compiled kernels."""
     cx, cz, cth = planar_pose(arm.T_base_rail0)
     return np.array(
@@ -517,9 +519,7 @@ def elements_world(model: CollisionModel, q: np.ndarray) -> tuple[np.ndarray, np
 # ----------------------------------------------------------------------------- slab
 
 
-def carry_slab(
-    arm: CarryArm, plane_y_m: float, payload: Payload | None = None
-) -> tuple[float, float]:
+def carry_slab(arm: Arm, plane_y_m: float, payload: Payload | None = None) -> tuple[float, float]:
     """(ymin, ymax) of the world y the carry arm's collision geometry (and the part it
     holds) occupies when its working plane is at ``plane_y_m``: the slab an obstacle
     must meet to matter.
@@ -532,8 +532,25 @@ def carry_slab(
     return min(e.y_lo for e in moving), max(e.y_hi for e in moving)
 
 
-@functools.lru_cache(maxsize=16)
-def _robot_elements_cached(
-    arm: CarryArm, plane_y_m: float
-) -> tuple[list[_Element], list[_Element]]:
-    return _robot_elements(arm, plane_y_m)
+_ELEMENTS: OrderedDict[tuple, tuple[list[_Element], list[_Element], RobotModel]] = OrderedDict()
+_ELEMENTS_KEPT = 16
+_ELEMENTS_LOCK = threading.Lock()
+
+
+def _robot_elements_cached(arm: Arm, plane_y_m: float) -> tuple[list[_Element], list[_Element]]:
+    """:func:`_robot_elements`, cached by what they depend on: the robot description,
+    the group, where the other groups are held and the plane; not the tool angle (the
+    elements lie in the arm's own frames), so an arm with its tool turned (another
+    object) finds them built."""
+    key = (id(arm.model), arm.group, tuple(sorted(arm.parked_q.items())), float(plane_y_m))
+    with _ELEMENTS_LOCK:
+        hit = _ELEMENTS.get(key)
+        if hit is not None and hit[2] is arm.model:
+            _ELEMENTS.move_to_end(key)
+            return hit[0], hit[1]
+    made = _robot_elements(arm, plane_y_m)
+    with _ELEMENTS_LOCK:
+        _ELEMENTS[key] = (*made, arm.model)  # the model kept: its id is not reused
+        while len(_ELEMENTS) > _ELEMENTS_KEPT:
+            _ELEMENTS.popitem(last=False)
+    return made
