@@ -13,7 +13,7 @@ import coal
 import numpy as np
 import pytest
 import yourdfpy
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from test_trajectory import _coal_shape
 
@@ -311,7 +311,8 @@ def test_no_point_of_the_gun_strays_between_two_samples_beyond_the_bound(
     """Linear in joint space between two configurations (the gun's angle held, or not),
     every corner of the gun's primitives (yourdfpy's FK, 50 points along the step) at
     fraction f lies within f C + e of where it started and (1 - f) C + e of where it
-    ends: the bound that keeps the gun off the seam's parts between samples."""
+    ends: the bound that keeps the gun off the seam's parts between samples (to 1e-9 m,
+    the FK cross-check's tolerance: yourdfpy's FK is noisier than that far below)."""
     from app.motion.certify import Certifier
 
     arm = weld.with_tool_angle(angle)  # rad
@@ -320,6 +321,9 @@ def test_no_point_of_the_gun_strays_between_two_samples_beyond_the_bound(
     if held:  # the wrist makes up for the shoulder and elbow: the gun's angle is kept
         q1[3] = q0[3] - (q1[1] - q0[1]) - (q1[2] - q0[2])
     C, e = (float(v[0]) for v in Certifier(arm, 0.0)._tool_travel(np.stack([q0, q1])))
+    # steps of 0.1 mm and more (the weld's are ~1 mm): far below, yourdfpy's FK of
+    # nearby configurations is not linear to 1e-9 m
+    assume(C >= 1e-4)
     corners = []
     for c in urdf.link_map["weld_tip"].collisions:
         g = c.geometry.cylinder
@@ -334,8 +338,8 @@ def test_no_point_of_the_gun_strays_between_two_samples_beyond_the_bound(
         urdf.update_cfg(dict(zip(arm.urdf_joint_order, arm.full_cfg(q), strict=True)))
         pts.append((urdf.get_transform("weld_tip", "base_link") @ P)[:3])
     for f, p in zip(np.linspace(0.0, 1.0, 50), pts, strict=True):
-        assert np.linalg.norm(p - pts[0], axis=0).max() <= f * C + e + 1e-12
-        assert np.linalg.norm(p - pts[-1], axis=0).max() <= (1 - f) * C + e + 1e-12
+        assert np.linalg.norm(p - pts[0], axis=0).max() <= f * C + e + 1e-9
+        assert np.linalg.norm(p - pts[-1], axis=0).max() <= (1 - f) * C + e + 1e-9
 
 
 def test_the_approach_starts_and_the_retreat_ends_with_the_margin_kept(weld):
