@@ -19,8 +19,9 @@ tip acceleration at each end, constant speed between), and every joint's velocit
 acceleration is checked against the limits the trajectories use. Anything the gun
 cannot follow is a :class:`SeamError` naming the seam, the sample and why.
 
-Samples are the exported configurations: linear in joint space between them, the
-nozzle leaves the straight line by far less than a micrometre over 1 mm.
+Samples are the exported configurations: linear in joint space between them the nozzle
+bulges off its chord by at most (L1 dθ1² + L2 dθ2²) / 8 (the links' lengths and turns),
+about 0.3 micrometres over the 1 mm steps of the tests' seams.
 """
 
 from __future__ import annotations
@@ -34,10 +35,12 @@ from app.errors import SeamError
 from app.motion.kinematics import (
     BRANCHES,
     IK_OK,
+    IK_OUT_OF_REACH,
     IK_RAIL_LIMIT,
     IK_REASONS,
     Arm,
     ik,
+    rail_for_plane,
 )
 from app.scene.weld import Seam
 
@@ -155,7 +158,7 @@ def weld_path(
     """The approach, weld and retreat of ``seam`` by ``arm`` (the weld arm; its gun is
     turned to the seam's torch angle here), timed within the arm's velocity limits and
     ``max_acceleration`` (a float or (4,) per joint). ``branch``: the elbow branch to
-    hold (None: "up" if the whole motion has IK on it, else "down").
+    hold (None: the first of "up", "down" that follows the whole motion).
 
     Raises SeamError naming the seam, the sample and why: out of reach, a joint limit, a
     joint jump between samples, a joint velocity the weld speed would exceed."""
@@ -219,15 +222,15 @@ def approach_start(seam: Seam, approach_m: float = APPROACH_M) -> np.ndarray:
     """(3,) where the nozzle's end is when the approach starts: the standoff plus
     ``approach_m`` back from the seam's start along the gun (the pose the planner's move
     before the weld ends at, in the plane y of the seam's start)."""
-    return np.asarray(seam.from_xyz_m, dtype=float) - (seam.standoff_m + approach_m) * gun_axis(
-        seam
-    )
+    back = seam.standoff_m + approach_m
+    return np.asarray(seam.from_xyz_m, dtype=float) - back * gun_axis(seam)
 
 
 def retreat_end(seam: Seam, approach_m: float = APPROACH_M) -> np.ndarray:
     """(3,) where the nozzle's end is when the retreat ends (the same back from the
     seam's end): where the planner's move after the weld starts."""
-    return np.asarray(seam.to_xyz_m, dtype=float) - (seam.standoff_m + approach_m) * gun_axis(seam)
+    back = seam.standoff_m + approach_m
+    return np.asarray(seam.to_xyz_m, dtype=float) - back * gun_axis(seam)
 
 
 def _line(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -240,13 +243,16 @@ def _joints(
     arm: Arm, seam: Seam, tip: np.ndarray, spans: tuple[tuple[int, int], ...], b: int
 ) -> np.ndarray:
     """(n, 4) joints of the nozzle positions ``tip`` (n, 3) on branch b, each in its own
-    plane y (the rail joint). Raises SeamError at the first sample without IK."""
-    q = np.empty((len(tip), 4))
-    reason = np.empty(len(tip), dtype=np.int8)
-    for y in np.unique(tip[:, 1]):
-        at = np.flatnonzero(tip[:, 1] == y)
-        sol = ik(arm, tip[at][:, [0, 2]], float(y))
-        q[at], reason[at] = sol.q[b], sol.reason[b]
+    plane y (the rail joint). Raises _Refused at the first sample without IK."""
+    # The revolute joints depend on x, z alone: one IK call at a plane whose rail value
+    # is inside its limits (so each sample's code is its revolute joints'), then each
+    # sample's own rail value, checked as the IK kernel checks it.
+    mid = 0.5 * (arm.lower[0] + arm.upper[0])
+    sol = ik(arm, tip[:, [0, 2]], arm.plane_y_offset_m + arm.rail_sign * mid)
+    q, reason = sol.q[b].copy(), sol.reason[b].copy()
+    q[:, 0] = [rail_for_plane(arm, float(y)) for y in tip[:, 1]]
+    off = (q[:, 0] < arm.lower[0] - 1e-12) | (q[:, 0] > arm.upper[0] + 1e-12)
+    reason[off & (reason != IK_OUT_OF_REACH)] = IK_RAIL_LIMIT
     bad = np.flatnonzero(reason != IK_OK)
     if len(bad):
         k = int(bad[0])
