@@ -47,21 +47,32 @@ def download(page, button: str) -> bytes:
 
 def test_page_loads_and_canvas_is_not_blank(app, page):
     """The page renders the scene: many colours, the black grid path and the magenta
-    executed path are on screen."""
+    executed path are on screen. On a loaded machine the first frames after the scene
+    is built can still be pale (every 3-D node seen through a white veil for a second
+    or two, the panel unchanged), so the page gets up to 10 s to settle; what it must
+    show then is checked as before."""
     from app.ui.palette import CUP_PATH_COLOUR, PATH_COLOUR
 
+    def counts() -> tuple[int, int, int]:
+        img = shot(page, "page_loads")
+        box = canvas_box(page)
+        region = img[int(box["y"]) : int(box["y"] + box["height"]), : int(box["width"] * 0.7)]
+        colours = len(np.unique(region.reshape(-1, 3) // 8, axis=0))
+
+        def near(rgb: tuple[int, int, int], tol: int) -> int:
+            return int((np.abs(region.astype(int) - np.array(rgb)).max(axis=-1) <= tol).sum())
+
+        return colours, near(PATH_COLOUR, 24), near(CUP_PATH_COLOUR, 40)
+
     time.sleep(1.5)
-    img = shot(page, "page_loads")
-    box = canvas_box(page)
-    region = img[int(box["y"]) : int(box["y"] + box["height"]), : int(box["width"] * 0.7)]
-    colours = np.unique(region.reshape(-1, 3) // 8, axis=0)
-    assert len(colours) > 40, "canvas looks blank"
-
-    def near(rgb: tuple[int, int, int], tol: int) -> int:
-        return int((np.abs(region.astype(int) - np.array(rgb)).max(axis=-1) <= tol).sum())
-
-    assert near(PATH_COLOUR, 24) > 80, "the grid path (black) is not drawn"
-    assert near(CUP_PATH_COLOUR, 40) > 20, "the executed path (magenta) is not drawn"
+    deadline = time.monotonic() + 10.0
+    colours, black, magenta = counts()
+    while not (colours > 40 and black > 80 and magenta > 20) and time.monotonic() < deadline:
+        time.sleep(0.5)
+        colours, black, magenta = counts()
+    assert colours > 40, "canvas looks blank"
+    assert black > 80, "the grid path (black) is not drawn"
+    assert magenta > 20, "the executed path (magenta) is not drawn"
 
 
 def test_weight_slider_replans_and_export_changes(app, page):
