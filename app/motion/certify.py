@@ -316,6 +316,9 @@ class Certifier:
         lb = self._bounds(pose, len(qd))
         order = np.argsort(lb, axis=1)
         near = self.near
+        # Without allowed-near pairs the sorted bounds stop at the margin pairs' best
+        # (an unset near minimum, inf, must not keep every pair in play).
+        has_near = bool(near.any())
         per = np.full(len(qd), math.inf)
         per_near = np.full(len(qd), math.inf)
         where = np.zeros((len(qd), 2, 3))
@@ -327,9 +330,10 @@ class Certifier:
                 # the margin pairs and the allowed-near ones have a minimum each
                 best = near_best = math.inf
                 for k in order[s]:
-                    if lb[s, k] >= max(best, near_best):
+                    bound = lb[s, k]
+                    if bound >= best and (not has_near or bound >= near_best):
                         break
-                    if lb[s, k] >= (near_best if near[k] else best):
+                    if bound >= (near_best if near[k] else best):
                         continue
                     a, b = self.pairs[k]
                     d, pts = self._distance(a, pose[a][s], b, pose[b][s] if b in pose else None)
