@@ -311,11 +311,14 @@ def _pair_levers(model: CollisionModel) -> np.ndarray:
     ch = model.chain
     link = (0.0, math.hypot(ch[6], ch[7]), math.hypot(ch[9], ch[10]))
     out = np.zeros((len(model.pairs), 3))
+    far_of: dict[int, float] = {}  # an element's reach, once (it is in many pairs)
     for p, (a, o) in enumerate(model.pairs):
         fa, fo = int(model.frame[a]), int(model.frame[o])
         e, f, lo = (a, fa, fo) if fa >= fo else (o, fo, fa)
-        s, n = model.start[e], model.count[e]
-        far = float(np.hypot(*model.verts[s : s + n].T).max())
+        far = far_of.get(int(e))
+        if far is None:
+            s, n = model.start[e], model.count[e]
+            far = far_of[int(e)] = float(np.hypot(*model.verts[s : s + n].T).max())
         for k in range(max(lo, 0) + 1, f + 1):  # the joints that move e against the other
             out[p, k - 1] = sum(link[k:f]) + far
     return out
