@@ -7,13 +7,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import xml.etree.ElementTree as ET
 
 import coal
 import numpy as np
 import pytest
 import yourdfpy
-from test_trajectory import _coal_shape, _obstacle_solids
+from test_trajectory import _obstacle_solids, robot_of_export
 
 from app.cli import main
 from app.errors import NarrowspaceError, SceneError
@@ -61,15 +60,7 @@ def replay_job(doc: dict, obstacles: list) -> dict[str, tuple[float, str]]:
     lying where the segment says. The gun's distance to a weld's ``between`` parts is
     reported apart (key ``near``); the cup's to the part it may touch counts only when
     it overlaps."""
-    u = yourdfpy.URDF.load(str(resolve_robot_file(doc["urdf"])), load_meshes=False)
-    disabled = set()
-    for el in ET.parse(resolve_robot_file(doc["srdf"])).getroot().iter("disable_collisions"):
-        disabled.add(frozenset((el.get("link1"), el.get("link2"))))
-    prims = [
-        (name, col.origin if col.origin is not None else np.eye(4), _coal_shape(col.geometry))
-        for name, link in u.link_map.items()
-        for col in link.collisions
-    ]
+    u, disabled, prims = robot_of_export(doc)
     pay = doc.get("payload")
     part = T_tool_part = None
     if pay is not None:

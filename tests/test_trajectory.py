@@ -319,6 +319,23 @@ def _shipped_arm_scenes() -> list[str]:
     )
 
 
+def robot_of_export(doc: dict) -> tuple[yourdfpy.URDF, set[frozenset], list[tuple]]:
+    """The robot an exported file names, read from the file alone: yourdfpy's URDF (no
+    meshes), the SRDF's disabled link pairs, and every collision primitive as (link,
+    origin 4x4, coal shape)."""
+    u = yourdfpy.URDF.load(str(resolve_robot_file(doc["urdf"])), load_meshes=False)
+    disabled: set[frozenset] = set()
+    if doc.get("srdf"):
+        for el in ET.parse(resolve_robot_file(doc["srdf"])).getroot().iter("disable_collisions"):
+            disabled.add(frozenset((el.get("link1"), el.get("link2"))))
+    prims = [
+        (name, col.origin if col.origin is not None else np.eye(4), _coal_shape(col.geometry))
+        for name, link in u.link_map.items()
+        for col in link.collisions
+    ]
+    return u, disabled, prims
+
+
 def _coal_shape(g):
     if g.sphere is not None:
         return coal.Sphere(g.sphere.radius)
@@ -339,16 +356,7 @@ def replay_distances(
     from app.motion.kinematics import load_robot
 
     urdf_path = resolve_robot_file(doc["urdf"])
-    u = yourdfpy.URDF.load(str(urdf_path), load_meshes=False)
-    disabled = set()
-    if doc["srdf"]:
-        for el in ET.parse(resolve_robot_file(doc["srdf"])).getroot().iter("disable_collisions"):
-            disabled.add(frozenset((el.get("link1"), el.get("link2"))))
-    prims = [
-        (name, col.origin if col.origin is not None else np.eye(4), _coal_shape(col.geometry))
-        for name, link in u.link_map.items()
-        for col in link.collisions
-    ]
+    u, disabled, prims = robot_of_export(doc)
     names = u.actuated_joint_names
     q = np.array([pt["positions"] for pt in doc["points"]])
     dense, _ = densify(load_robot(str(urdf_path)), q)

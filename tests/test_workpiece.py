@@ -4,15 +4,13 @@ and replayed with from the file alone; a pick -> place -> retreat task."""
 from __future__ import annotations
 
 import math
-import xml.etree.ElementTree as ET
 
 import coal
 import numpy as np
 import pytest
-import yourdfpy
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from test_trajectory import _coal_shape, _obstacle_solids
+from test_trajectory import _obstacle_solids, robot_of_export
 
 from app.cli import main
 from app.errors import NoPathError, SceneError
@@ -93,15 +91,7 @@ def _replay_with_part(doc: dict, obstacles: list) -> tuple[float, str]:
     (a box on carry_cup as ``payload`` says) while ``payload_held``, against the
     obstacles and, where it lies, the part (the cup may touch it: only its overlap
     counts, less the release tolerance)."""
-    u = yourdfpy.URDF.load(str(resolve_robot_file(doc["urdf"])), load_meshes=False)
-    disabled = set()
-    for el in ET.parse(resolve_robot_file(doc["srdf"])).getroot().iter("disable_collisions"):
-        disabled.add(frozenset((el.get("link1"), el.get("link2"))))
-    prims = [
-        (name, col.origin if col.origin is not None else np.eye(4), _coal_shape(col.geometry))
-        for name, link in u.link_map.items()
-        for col in link.collisions
-    ]
+    u, disabled, prims = robot_of_export(doc)
     pay = doc["payload"]
     T_cup_part = np.eye(4)
     T_cup_part[:3, 3] = np.array(pay["offset"]) + [0.0, 0.0, pay["box"][2] / 2]
