@@ -98,6 +98,15 @@ class _Collect(logging.Handler):
         self.into.append(record)
 
 
+def rss_bytes() -> int:
+    """Resident set size of this process (a server under test runs in it), bytes."""
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) * 1024
+    raise AssertionError("no VmRSS in /proc/self/status")
+
+
 @contextlib.contextmanager
 def watch_problems(monkeypatch: Any) -> Iterator[Problems]:
     """Collect Problems while the block runs (monkeypatch: pytest's fixture)."""

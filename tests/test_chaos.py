@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 import trimesh
 import viser._messages as vm
-from scripted_client import Problems, ScriptedClient, watch_problems
+from scripted_client import Problems, ScriptedClient, rss_bytes
 
 from app.ui.app import NarrowspaceApp
 from app.ui.editor import obstacle_option
@@ -41,20 +41,6 @@ PROBE_LIMIT_S = 5.0
 chaos queued before it (a drag's replan, a grid change, an upload's sectioning)."""
 RSS_GROWTH = 0.25
 """Most the resident set may grow from the chaos's first 5 s to its last 5 s."""
-
-
-def rss_bytes() -> int:
-    with open("/proc/self/status") as fh:
-        for line in fh:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) * 1024
-    raise AssertionError("no VmRSS")
-
-
-@pytest.fixture
-def problems(monkeypatch: pytest.MonkeyPatch) -> Iterator[Problems]:
-    with watch_problems(monkeypatch) as p:
-        yield p
 
 
 @pytest.fixture

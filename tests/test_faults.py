@@ -13,11 +13,10 @@ import math
 import os
 import threading
 import time
-from collections.abc import Iterator
 from typing import Any
 
 import pytest
-from scripted_client import Problems, ScriptedClient, watch_problems
+from scripted_client import Problems, ScriptedClient
 
 import app.planning.export as trajmod
 from app import cli
@@ -25,12 +24,6 @@ from app.errors import ExportError
 from app.planning.planner import plan as plan_scene
 from app.scene import load_scene
 from app.ui.app import NarrowspaceApp
-
-
-@pytest.fixture
-def problems(monkeypatch: pytest.MonkeyPatch) -> Iterator[Problems]:
-    with watch_problems(monkeypatch) as p:
-        yield p
 
 
 @pytest.fixture

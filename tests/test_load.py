@@ -17,28 +17,13 @@ from typing import Any
 
 import numpy as np
 import pytest
-from scripted_client import Problems, ScriptedClient, http_get_s, watch_problems
+from scripted_client import Problems, ScriptedClient, http_get_s, rss_bytes
 
 from app.ui.app import NarrowspaceApp
 
 RATE_HZ = 100.0
 STORM_S = 10.0
 WARMUP_S = 2.0
-
-
-def rss_bytes() -> int:
-    """Resident set size of this process (the server runs in it), bytes."""
-    with open("/proc/self/status") as fh:
-        for line in fh:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) * 1024
-    raise AssertionError("no VmRSS in /proc/self/status")
-
-
-@pytest.fixture
-def problems(monkeypatch: pytest.MonkeyPatch) -> Iterator[Problems]:
-    with watch_problems(monkeypatch) as p:
-        yield p
 
 
 @pytest.fixture
